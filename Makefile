@@ -1,0 +1,40 @@
+# cloc: the two commands that matter are `make paper` and `make test`; both set up .venv if needed.
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+CLOC   := $(BIN)/cloc
+OUT    ?= results
+
+.PHONY: all setup paper test test-all bench lint clean
+
+all: test
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH (or make PYTHON=...)"; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+setup: $(STAMP)
+
+paper: $(STAMP)
+	$(CLOC) bode configs/controllers/pid.yaml configs/controllers/cglp_pid.yaml \
+	    configs/controllers/cglp_pi.yaml configs/controllers/cloc_pi_1.yaml \
+	    configs/controllers/cloc_pi_2.yaml --plant configs/plant/spyder.yaml --out $(OUT)
+	$(CLOC) bode configs/examples/clegg.yaml configs/examples/cglp_fore.yaml \
+	    configs/examples/cloc_n2.yaml configs/examples/cascade3.yaml --harmonics 1,3,5,7,9,11 \
+	    --out $(OUT)/examples
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python -m bench
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,174 @@
+"""Loop analysis on top of the DF/HOSIDF: open loop, ``K_p``, crossover, margins, slopes.
+
+All quantities are DF based (first harmonic) unless named otherwise. Frequencies in rad/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.optimize
+
+from .df import HarmonicResponse, check_frequencies, describing_function
+from .errors import AnalysisError
+from .plant import Plant
+from .system import ResetSystem
+
+#: Dense internal grid used for summaries whatever the user asks to evaluate (Hz).
+SUMMARY_GRID_HZ = (0.1, 2.0e4, 6000)
+
+
+def summary_grid() -> np.ndarray:
+    """The dense log grid (rad/s) used for crossovers and margins, shape (6000,)."""
+    f0, f1, n = SUMMARY_GRID_HZ
+    return 2 * np.pi * np.logspace(np.log10(f0), np.log10(f1), n)
+
+
+def open_loop(system: ResetSystem, plant: Plant, omega, harmonics=(1,)) -> HarmonicResponse:
+    """Open-loop DF/HOSIDF ``L_n(w) = G_n(w) P(j n w)``, shape (K, H).
+
+    For a measured FRF, harmonics whose frequency ``n w`` lies outside the measured range are NaN
+    and the point is flagged in ``valid`` only for the first harmonic.
+    """
+    ctrl = describing_function(system, omega, harmonics)
+    nw = np.multiply.outer(ctrl.omega, ctrl.harmonics)
+    return ctrl.times(plant.frequency_response(nw, outside="nan"))
+
+
+def _df1(system: ResetSystem, omega: float) -> complex:
+    return complex(describing_function(system, [omega]).values[0, 0])
+
+
+def kp_for_crossover(shape: ResetSystem, plant: Plant, omega_c: float) -> float:
+    """``K_p`` that puts the DF open loop of ``K_p * shape`` at 0 dB at ``omega_c`` (rad/s).
+
+    Exact: the reset instants do not depend on the output gain, so the DF scales with ``K_p``.
+    """
+    value = _df1(shape, omega_c) * complex(plant.frequency_response(np.array([omega_c]))[0])
+    if not np.isfinite(value) or value == 0:
+        raise AnalysisError(f"cannot solve K_p at {omega_c / 2 / np.pi:.6g} Hz: the unit-gain open "
+                            f"loop there is {value}")
+    return float(1.0 / abs(value))
+
+
+def _refine_root(fun, lo: float, hi: float) -> float:
+    return float(np.exp(scipy.optimize.brentq(lambda u: fun(np.exp(u)), np.log(lo), np.log(hi),
+                                              xtol=1e-13, rtol=1e-13)))
+
+
+def crossover_frequency(system: ResetSystem, plant: Plant, omega=None) -> float | None:
+    """Highest frequency (rad/s) where ``|L_1|`` falls through 0 dB; ``None`` if it never does.
+
+    Located on ``omega`` (default: :func:`summary_grid`) and refined by Brent's method.
+    """
+    omega = summary_grid() if omega is None else check_frequencies(omega)
+    omega = _within(plant, omega)
+    mag_db = 20 * np.log10(np.abs(open_loop(system, plant, omega).harmonic(1)))
+    ok = np.isfinite(mag_db)
+    down = np.flatnonzero(ok[:-1] & ok[1:] & (mag_db[:-1] >= 0) & (mag_db[1:] < 0))
+    if down.size == 0:
+        return None
+    k = down[-1]
+
+    def f(w):
+        return 20 * np.log10(abs(_df1(system, w) * plant.frequency_response(np.array([w]))[0]))
+
+    return _refine_root(f, omega[k], omega[k + 1])
+
+
+def _within(plant: Plant, omega: np.ndarray) -> np.ndarray:
+    lo, hi = plant.omega_range
+    inside = omega[(omega >= lo) & (omega <= hi)]
+    if inside.size < 2:
+        raise AnalysisError(f"plant {plant.name!r} is not known on the analysis grid")
+    return inside
+
+
+def _phase_deg_unwrapped(values: np.ndarray) -> np.ndarray:
+    """Unwrapped phase (deg) along the first axis; first point in (-180, 180]."""
+    return np.degrees(np.unwrap(np.angle(values), axis=0))
+
+
+def gain_margin(system: ResetSystem, plant: Plant, omega=None):
+    """DF gain margin: ``(gain_margin_db, omega_180)`` at the highest frequency where the
+    unwrapped open-loop phase crosses -180 deg (mod 360), or ``(None, None)`` if it never does."""
+    omega = summary_grid() if omega is None else check_frequencies(omega)
+    omega = _within(plant, omega)
+    L1 = open_loop(system, plant, omega).harmonic(1)
+    ok = np.isfinite(L1)
+    if ok.sum() < 2:
+        return None, None
+    w, L1 = omega[ok], L1[ok]
+    ph = _phase_deg_unwrapped(L1)
+    # distance to the nearest odd multiple of 180 deg, with sign changes at crossings
+    d = np.mod(ph + 180.0, 360.0)
+    d = np.where(d > 180, d - 360, d)
+    idx = np.flatnonzero((np.sign(d[:-1]) != np.sign(d[1:])) & (np.abs(d[:-1] - d[1:]) < 180))
+    if idx.size == 0:
+        return None, None
+    k = idx[-1]
+    ref = ph[k] - d[k]  # the odd multiple of 180 being crossed
+
+    def f(x):
+        val = _df1(system, x) * plant.frequency_response(np.array([x]))[0]
+        angle = np.degrees(np.angle(val))
+        return np.mod(angle - ref + 180.0, 360.0) - 180.0
+
+    try:
+        w180 = _refine_root(f, w[k], w[k + 1])
+    except ValueError:
+        w180 = float(w[k])
+    mag = abs(_df1(system, w180) * plant.frequency_response(np.array([w180]))[0])
+    return float(-20 * np.log10(mag)), w180
+
+
+def local_slopes(system: ResetSystem, omega: float, step_decades: float = 1e-3):
+    """Gain slope (dB/dec) and phase slope (deg/dec) of the DF of ``system`` at ``omega``.
+
+    Central difference in ``log10(omega)`` with the given step.
+    """
+    w = omega * 10.0 ** np.array([-step_decades, step_decades])
+    G = describing_function(system, w).harmonic(1)
+    mag = 20 * np.log10(np.abs(G))
+    dph = np.degrees(np.angle(G[1] / G[0]))
+    return float((mag[1] - mag[0]) / (2 * step_decades)), float(dph / (2 * step_decades))
+
+
+@dataclass(frozen=True)
+class LoopSummary:
+    """DF-based figures of one loop (``None`` where undefined)."""
+
+    name: str
+    kp: float
+    crossover_hz: float | None
+    phase_margin_deg: float | None
+    gain_margin_db: float | None
+    gain_margin_freq_hz: float | None
+    gain_slope_db_per_dec: float | None
+    phase_slope_deg_per_dec: float | None
+    third_harmonic_ratio_db: float | None
+
+    def as_row(self) -> dict:
+        return asdict(self)
+
+
+def loop_summary(name: str, system: ResetSystem, plant: Plant | None, kp: float) -> LoopSummary:
+    """Summary of the loop ``system`` (with ``K_p`` already applied) and ``plant``.
+
+    Without a plant only ``kp`` is defined.
+    """
+    if plant is None:
+        return LoopSummary(name, kp, None, None, None, None, None, None, None)
+    wc = crossover_frequency(system, plant)
+    if wc is None:
+        return LoopSummary(name, kp, None, None, None, None, None, None, None)
+    L = open_loop(system, plant, [wc], harmonics=(1, 3))
+    L1, L3 = L.values[0]
+    pm = float(np.mod(np.degrees(np.angle(L1)) + 180.0, 360.0))
+    pm = pm - 360.0 if pm > 180.0 else pm
+    gm_db, w180 = gain_margin(system, plant)
+    gs, ps = local_slopes(system, wc)
+    ratio = float(20 * np.log10(abs(L3) / abs(L1))) if np.isfinite(L3) and abs(L3) > 0 else None
+    return LoopSummary(name, kp, wc / (2 * np.pi), pm, gm_db,
+                       None if w180 is None else w180 / (2 * np.pi), gs, ps, ratio)

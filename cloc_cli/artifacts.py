@@ -1,0 +1,133 @@
+"""Atomic artifact writing under ``<out>/<command>/...``.
+
+Artifacts of one command are staged as temporary files next to their destinations and renamed
+into place only when :meth:`ArtifactSet.commit` is called, so a failed run leaves no partial
+artifact behind (and an earlier complete set stays intact). CSV numbers are written with
+``repr(float)``: the shortest string that round-trips exactly (full precision, deterministic).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+def format_value(value) -> str:
+    """CSV cell text: full-precision floats, empty for None/NaN, ints and strings as they are."""
+    if value is None:
+        return ""
+    if isinstance(value, bool | np.bool_):
+        return "1" if value else "0"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        v = float(value)
+        if math.isnan(v):
+            return ""
+        if math.isinf(v):
+            raise ValueError("refusing to write inf to a CSV")
+        return repr(v)
+    return str(value)
+
+
+def csv_text(columns: Sequence[str], rows: Iterable[Mapping | Sequence]) -> str:
+    """Render rows (mappings keyed by column, or sequences in column order) as CSV text."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        if isinstance(row, Mapping):
+            writer.writerow([format_value(row.get(c)) for c in columns])
+        else:
+            writer.writerow([format_value(v) for v in row])
+    return buf.getvalue()
+
+
+class ArtifactSet:
+    """Staged, atomic writes of one command's artifacts.
+
+    Parameters
+    ----------
+    out_dir : path
+        Root output folder (``results/`` by default in the CLI).
+    command : str
+        Sub-folder, e.g. ``"bode"``.
+
+    Use as a context manager: on normal exit the staged files are renamed into place; on an
+    exception they are deleted.
+    """
+
+    def __init__(self, out_dir: str | Path, command: str):
+        self.root = Path(out_dir) / command
+        self._staged: list[tuple[Path, Path]] = []
+        self.written: list[Path] = []
+
+    def path(self, relpath: str | Path) -> Path:
+        return self.root / relpath
+
+    def _stage(self, relpath: str | Path, data: bytes) -> Path:
+        dest = self.path(relpath)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        self._staged.append((Path(tmp), dest))
+        return dest
+
+    def write_text(self, relpath: str | Path, text: str) -> Path:
+        return self._stage(relpath, text.encode())
+
+    def write_bytes(self, relpath: str | Path, data: bytes) -> Path:
+        return self._stage(relpath, data)
+
+    def write_csv(self, relpath: str | Path, columns: Sequence[str],
+                  rows: Iterable[Mapping | Sequence]) -> Path:
+        return self.write_text(relpath, csv_text(columns, rows))
+
+    def write_png(self, relpath: str | Path, fig, dpi: int = 120) -> Path:
+        """Render a matplotlib figure to PNG (deterministic metadata) and close it."""
+        import matplotlib.pyplot as plt
+
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+        plt.close(fig)
+        return self._stage(relpath, buf.getvalue())
+
+    def commit(self) -> list[Path]:
+        for tmp, dest in self._staged:
+            os.replace(tmp, dest)
+            self.written.append(dest)
+        self._staged.clear()
+        return self.written
+
+    def discard(self) -> None:
+        for tmp, _ in self._staged:
+            tmp.unlink(missing_ok=True)
+        self._staged.clear()
+
+    def __enter__(self) -> ArtifactSet:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write one file atomically (temp file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+    return path

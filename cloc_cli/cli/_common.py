@@ -1,0 +1,89 @@
+"""Shared CLI helpers: error translation, warnings, tables and progress bars."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    ProgressColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+from rich.text import Text
+
+from ..errors import ClocError
+
+console = Console()
+err_console = Console(stderr=True)
+
+DEFAULT_OUT = Path("results")
+
+
+def handle_errors(func: Callable) -> Callable:
+    """Turn library errors into ``error: <message>`` on stderr and exit code 2."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            return func(*args, **kwargs)
+        except ClocError as err:
+            typer.echo(f"error: {err}", err=True)
+            raise typer.Exit(code=2) from None
+
+    return wrapper
+
+
+def warn(message: str) -> None:
+    """One-line warning on stderr."""
+    typer.echo(f"warning: {message}", err=True)
+
+
+def fmt(value, digits: int = 6) -> str:
+    """Table cell text: floats to ``digits`` significant digits, ``-`` for missing values."""
+    if value is None or (isinstance(value, float) and value != value):
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence]) -> None:
+    """Print a table to stdout (plain when stdout is not a terminal)."""
+    table = Table(title=title, show_lines=False)
+    for col in columns:
+        table.add_column(col, overflow="fold")
+    for row in rows:
+        table.add_row(*[fmt(v) for v in row])
+    Console(width=max(120, console.width or 120), file=sys.stdout).print(table)
+
+
+class RateColumn(ProgressColumn):
+    """Items per second."""
+
+    def render(self, task) -> Text:
+        speed = task.finished_speed or task.speed
+        return Text("  -- /s" if speed is None else f"{speed:7.2f}/s")
+
+
+def progress_bar() -> Progress:
+    """A rich progress bar showing done/total, rate and time left (on stderr)."""
+    return Progress(
+        TextColumn("[progress.description]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        RateColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=False,
+    )

@@ -1,0 +1,24 @@
+# CLOC-PI 2: complex-order filter of order -0.5 + 1.137j over 1.5 decades centred on w_c, N = 3.
+# Table I: w_p,m = [27.0, 85.4, 270.0] Hz, w_z,m = [48.0, 151.8, 480.3] Hz,
+#          A_rho = diag(0.29, -0.26, 0.3), w_i = 15 Hz.
+# Derived: band [20.2437, 640.39] Hz reproduces these lists by the CRONE formula with alpha = -0.5
+#          (REFERENCE.md); non-reset poles w~_p,m = 10 f_h = 6403.9 Hz (REFERENCE.md default).
+# Defaults: low-pass 1500 Hz (10 w_c); K_p for 150 Hz crossover.
+name: CLOC-PI 2
+description: CLOC-PI 2, order -0.5 + 1.137j, 1.5 decades (Table I)
+plant: ../plant/spyder.yaml
+controller:
+  kp: auto
+  crossover_hz: 150
+  blocks:
+    - type: cloc
+      poles_hz: [27.0, 85.4, 270.0]     # Table I
+      zeros_hz: [48.0, 151.8, 480.3]    # Table I
+      a_rho: [0.29, -0.26, 0.3]         # Table I
+      alpha: -0.5                       # paper, Section IV
+      beta: 1.137                       # paper, Section IV
+      band_hz: [20.2437, 640.39]        # derived (REFERENCE.md), sets w~_p = 10 f_h
+    - type: pi
+      f_i_hz: 15                        # Table I caption
+    - type: lowpass1
+      f_hz: 1500                        # default 10 w_c (REFERENCE.md)
