@@ -30,9 +30,8 @@ from .errors import SpecError
 from .system import ResetSystem
 
 # A periodic response is taken as unique and attracting when the spectral radius of
-# A_R expm(pi A1 / w) is below 1 - _RHO_MARGIN and Delta_R is well conditioned.
+# A_R expm(pi A1 / w) is below 1 - _RHO_MARGIN.
 _RHO_MARGIN = 1e-9
-_COND_LIMIT = 1e12
 
 
 @dataclass(frozen=True)
@@ -123,12 +122,11 @@ def _expm_batched(A: np.ndarray, tau: np.ndarray):
     return scipy.linalg.expm(tau.reshape(-1, 1, 1) * A.reshape(1, n, n))
 
 
-def _theta_b(A, B, a_r, omega):
-    """``Theta_D(w) B`` for one reset system, shape (K, n)."""
+def _theta_b(A, B, a_r, omega, E):
+    """``Theta_D(w) B`` for one reset system, shape (K, n); ``E = expm(pi A / w)`` (K, n, n)."""
     n = A.shape[0]
     K = omega.size
     eye = np.eye(n)
-    E = _expm_batched(A, np.pi / omega)
     Lam = omega.reshape(-1, 1, 1) ** 2 * eye + A @ A
     Delta = eye + E
     Delta_R = eye + a_r.reshape(1, n, 1) * E
@@ -139,12 +137,22 @@ def _theta_b(A, B, a_r, omega):
     return theta_b[..., 0]
 
 
+def _validity_from_expm(a_r, E):
+    """Spectral radius of ``A_R E`` (K,) and validity (K,).
+
+    ``rho(A_R E) < 1`` also makes ``Delta_R = I + A_R E`` invertible (its eigenvalues are
+    ``1 + mu`` with ``|mu| < 1``), so no separate condition-number test is needed.
+    """
+    rho = np.max(np.abs(np.linalg.eigvals(a_r.reshape(1, -1, 1) * E)), axis=-1)
+    return (rho < 1 - _RHO_MARGIN) & np.isfinite(rho), rho
+
+
 def periodic_validity(system: ResetSystem, omega):
     """Where the DF formulas hold: a unique attracting periodic response exists.
 
-    Checked on the reset-relevant states ``x1`` (the rest is a stable-or-not linear filter of them
-    and does not affect uniqueness of the reset cycle): spectral radius of
-    ``A_R expm(pi A1 / w)`` below 1 and ``Delta_R`` invertible.
+    Checked on the reset-relevant states ``x1`` (the rest is a linear filter of them that never
+    resets and does not affect uniqueness of the reset cycle): spectral radius of
+    ``A_R expm(pi A1 / w)`` below 1.
 
     Returns
     -------
@@ -152,24 +160,38 @@ def periodic_validity(system: ResetSystem, omega):
     spectral_radius : ndarray, shape (K,)
     """
     omega = check_frequencies(omega)
-    relevant = reset_relevant_states(system)
-    i1 = np.flatnonzero(relevant)
+    i1 = np.flatnonzero(reset_relevant_states(system))
     if i1.size == 0:
         return np.ones(omega.size, dtype=bool), np.zeros(omega.size)
-    A11 = system.A[np.ix_(i1, i1)]
-    a_r = system.a_r[i1].reshape(1, -1, 1)
-    E = _expm_batched(A11, np.pi / omega)
-    rho = np.max(np.abs(np.linalg.eigvals(a_r * E)), axis=-1)
-    cond = np.linalg.cond(np.eye(i1.size) + a_r * E)
-    valid = (rho < 1 - _RHO_MARGIN) & (cond < _COND_LIMIT) & np.isfinite(cond)
-    return valid, rho
+    E = _expm_batched(system.A[np.ix_(i1, i1)], np.pi / omega)
+    return _validity_from_expm(system.a_r[i1], E)
 
 
 def _resolvent_apply(A, rhs, s):
-    """Solve ``(s_k I - A) x = rhs_k`` for a batch: ``s`` (M,), ``rhs`` (M, n) complex."""
+    """Solve ``(s_k I - A) x_k = rhs_k`` for a whole batch, state-major layout.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    rhs : ndarray of complex, shape (n, M)
+    s : ndarray of complex, shape (M,)
+
+    Returns
+    -------
+    ndarray of complex, shape (n, M)
+
+    One complex Schur decomposition ``A = Q T Q^H`` serves every ``s_k``; the triangular systems
+    ``(s_k I - T) y_k = Q^H rhs_k`` are solved by back substitution vectorised over the batch.
+    Backward stable also for defective ``A`` (repeated poles), unlike an eigendecomposition.
+    """
     n = A.shape[0]
-    M = s.reshape(-1, 1, 1) * np.eye(n) - A
-    return np.linalg.solve(M, rhs[..., None])[..., 0]
+    T, Q = scipy.linalg.schur(A, output="complex")
+    c = Q.conj().T @ rhs
+    y = np.empty_like(c)
+    for i in range(n - 1, -1, -1):
+        acc = c[i] + T[i, i + 1:] @ y[i + 1:] if i < n - 1 else c[i]
+        y[i] = acc / (s - T[i, i])
+    return Q @ y
 
 
 def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str = "reduced"
@@ -198,36 +220,38 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     K, H = omega.size, harmonics.size
     n = system.n_states
     A, B, C, D = system.A, system.B, system.C, system.D
+    relevant = reset_relevant_states(system)
+    i_val = np.flatnonzero(relevant)
     if method == "full":
         relevant = np.ones(n, dtype=bool)
-    elif method == "reduced":
-        relevant = reset_relevant_states(system)
-    else:
+    elif method != "reduced":
         raise ValueError(f"method must be 'reduced' or 'full', not {method!r}")
-    odd = (harmonics % 2 == 1)
-    first = (harmonics == 1)
-    # complex harmonic amplitudes of the states: X[k, h, :]
-    X = np.zeros((K, H, n), dtype=complex)
-    valid, rho = periodic_validity(system, omega)
+    odd = harmonics % 2 == 1
+    first = harmonics == 1
     i1 = np.flatnonzero(relevant)
     i2 = np.flatnonzero(~relevant)
-    s = 1j * np.multiply.outer(omega, harmonics)  # (K, H)
+    s = (1j * np.multiply.outer(harmonics, omega)).reshape(-1)  # (H*K,), harmonic-major
+    # complex harmonic amplitudes of the states, state-major: X[i, h*K + k]
+    X = np.zeros((n, H * K), dtype=complex)
+    valid, rho = np.ones(K, dtype=bool), np.zeros(K)
     if i1.size:
         A11 = A[np.ix_(i1, i1)]
-        B1 = B[i1]
-        theta_b = _theta_b(A11, B1, system.a_r[i1], omega)
-        rhs = np.where(first[None, :, None], B1 + 1j * theta_b[:, None, :], 1j * theta_b[:, None, :])
-        rhs = np.broadcast_to(rhs, (K, H, i1.size)).reshape(-1, i1.size)
-        X1 = _resolvent_apply(A11, rhs, s.reshape(-1)).reshape(K, H, i1.size)
-        X1[:, ~odd, :] = 0.0
-        X[:, :, i1] = X1
+        E = _expm_batched(A11, np.pi / omega)
+        if i_val.size:
+            pos = np.searchsorted(i1, i_val)
+            valid, rho = _validity_from_expm(system.a_r[i_val],
+                                             E[:, pos][:, :, pos] if method == "full" else E)
+        theta_b = _theta_b(A11, B[i1], system.a_r[i1], omega, E).T  # (n1, K)
+        rhs = np.tile(1j * theta_b, (1, H))
+        rhs[:, np.repeat(first, K)] += B[i1][:, None]
+        X1 = _resolvent_apply(A11, rhs, s)
+        X1[:, np.repeat(~odd, K)] = 0.0
+        X[i1] = X1
     if i2.size:
-        A21 = A[np.ix_(i2, i1)]
-        A22 = A[np.ix_(i2, i2)]
-        drive = X[:, :, i1] @ A21.T + first[None, :, None] * B[i2]
-        X[:, :, i2] = _resolvent_apply(A22, drive.reshape(-1, i2.size),
-                                       s.reshape(-1)).reshape(K, H, i2.size)
-    values = X @ C + D * first[None, :]
+        drive = A[np.ix_(i2, i1)] @ X[i1]
+        drive[:, np.repeat(first, K)] += B[i2][:, None]
+        X[i2] = _resolvent_apply(A[np.ix_(i2, i2)], drive, s)
+    values = (C @ X).reshape(H, K).T + D * first[None, :]
     values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
     return HarmonicResponse(omega, harmonics, values, valid, rho)
 

@@ -11,7 +11,11 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
-import typer
+import matplotlib
+
+matplotlib.use("Agg")  # the CLI only writes files; never needs a screen
+
+import typer  # noqa: E402
 
 app = typer.Typer(
     name="cloc",
@@ -20,6 +24,11 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+
+@app.callback()
+def _root() -> None:
+    """cloc: DF/HOSIDF analysis, tuning, stability and simulation of reset controllers."""
 
 
 def _register_commands() -> None:

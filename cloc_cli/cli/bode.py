@@ -1,0 +1,110 @@
+"""``cloc bode``: DF/HOSIDF Bode data, loop summary and figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from ..artifacts import ArtifactSet
+from ..bode import (
+    BODE_COLUMNS,
+    SUMMARY_COLUMNS,
+    bode_data,
+    cloc_blocks,
+    complex_order_comparison,
+    default_grid,
+    long_rows,
+    slug,
+)
+from ..df import check_frequencies
+from ..errors import SpecError
+from ..spec import load_controller, load_plant
+from ._common import DEFAULT_OUT, handle_errors, print_table, warn
+
+
+def parse_harmonics(text: str) -> tuple[int, ...]:
+    """``"1,3,5"`` -> ``(1, 3, 5)``; raises SpecError naming ``--harmonics``."""
+    try:
+        values = tuple(int(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise SpecError(f"expected comma-separated positive integers; found {text!r}",
+                        key_path="--harmonics") from None
+    if not values or any(v < 1 for v in values):
+        raise SpecError(f"expected comma-separated positive integers; found {text!r}",
+                        key_path="--harmonics")
+    return tuple(dict.fromkeys(values))
+
+
+def bode(
+    specs: list[Path] = typer.Argument(..., help="Controller spec files (YAML)."),
+    plant: Path | None = typer.Option(None, "--plant", help="Plant spec (overrides the specs' own)."),
+    harmonics: str = typer.Option("1,3,5", "--harmonics", help="Harmonic orders, e.g. 1,3,5."),
+    freq: list[float] = typer.Option(None, "--freq", help="Evaluate exactly at this frequency "
+                                     "(Hz); repeatable. Replaces the grid in the CSVs."),
+    fmin: float = typer.Option(1.0, "--fmin", help="Grid start (Hz)."),
+    fmax: float = typer.Option(1.0e4, "--fmax", help="Grid end (Hz)."),
+    points: int = typer.Option(600, "--points", help="Grid points (log spaced)."),
+    out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder."),
+) -> None:
+    """DF/HOSIDF of controllers (and open loops with a plant): CSVs, summary and figures."""
+    # validate everything before computing or writing anything
+    orders = parse_harmonics(harmonics)
+    grid = default_grid(fmin, fmax, points)
+    if freq:
+        try:
+            omega = 2 * np.pi * check_frequencies(freq, "--freq")
+        except SpecError as err:
+            raise err.located(prefix="--freq") from None
+    else:
+        omega = grid
+    the_plant = load_plant(plant) if plant is not None else None
+    controllers = [load_controller(p, plant=the_plant) for p in specs]
+    names = [slug(c.name) for c in controllers]
+    dupes = {n for n in names if names.count(n) > 1}
+    if dupes:
+        raise SpecError(f"expected distinct spec names; found {sorted(dupes)} more than once",
+                        key_path="name")
+
+    from ..plotting import plot_complex_order, plot_hosidf, plot_open_loops, plot_third_harmonic
+
+    results = [bode_data(c, omega, orders, the_plant) for c in controllers]
+    plots = [bode_data(c, grid, tuple(sorted(set(orders) | {1, 3})), the_plant)
+             for c in controllers] if freq else \
+        [r if 3 in orders else bode_data(c, grid, tuple(sorted(set(orders) | {1, 3})), the_plant)
+         for r, c in zip(results, controllers, strict=True)]
+    for r in results:
+        if r.base_linear_stable is False:
+            warn(f"{r.name}: the base linear closed loop is unstable (max Re eig = "
+                 f"{-r.base_linear_margin:+.4g} rad/s); DF results say nothing about stability, "
+                 "see `cloc stability`")
+        n_bad = int((~r.controller.valid).sum())
+        if n_bad:
+            warn(f"{r.name}: DF assumptions fail at {n_bad} of {r.controller.omega.size} "
+                 "frequencies (no unique attracting periodic response); those rows are empty")
+
+    with ArtifactSet(out, "bode") as art:
+        for r, name in zip(results, names, strict=True):
+            art.write_csv(f"{name}.csv", BODE_COLUMNS, long_rows(r))
+        art.write_csv("summary.csv", SUMMARY_COLUMNS, [r.summary_row() for r in results])
+        for p, name in zip(plots, names, strict=True):
+            art.write_png(f"{name}.png", plot_hosidf(p.controller, title=f"{p.name}: DF and HOSIDF"))
+        if any(p.open_loop is not None for p in plots):
+            art.write_png("open_loop.png", plot_open_loops(plots))
+            art.write_png("third_harmonic.png", plot_third_harmonic(plots))
+        for c, name in zip(controllers, names, strict=True):
+            for i, block in enumerate(cloc_blocks(c)):
+                cmp = complex_order_comparison(block, grid, name=c.name)
+                suffix = "" if i == 0 else f"_{i}"
+                art.write_png(f"complex_order_{name}{suffix}.png", plot_complex_order(cmp))
+
+    cols = ("name", "kp", "crossover_hz", "phase_margin_deg", "gain_margin_db",
+            "gain_slope_db_per_dec", "phase_slope_deg_per_dec", "third_harmonic_ratio_db")
+    print_table("cloc bode: DF loop summary (kp in command units per metre)", cols,
+                [[r.summary_row()[k] for k in cols] for r in results])
+    typer.echo(f"wrote {len(art.written)} files to {art.root}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("bode")(handle_errors(bode))
