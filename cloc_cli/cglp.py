@@ -4,8 +4,9 @@ A generalised reset lag keeps the high-frequency slope of its linear base but it
 larger by a factor ``M(gamma)``; the CgLp's lead ``L(s)`` at ``w_r`` cancels the lag's gain above
 the corner only if ``(w_r / w_ralpha)^order = M(gamma)`` (REFERENCE.md, "Decisions").
 
-* GFORE (order 1): closed form ``M = sqrt(1 + theta^2)``, ``theta = 4 (1 - gamma) / (pi (1 + gamma))``
-  (the DF of ``1/s`` with reset ``gamma`` is ``(1 + j theta) / (j w)``).
+* GFORE (order 1): closed form ``M = sqrt(1 + theta^2)``,
+  ``theta = 4 (1 - gamma) / (pi (1 + gamma))``
+  (DF of ``1/s`` with reset ``gamma``: ``(1 + j theta) / (j w)``).
 * GSORE (order 2): ``M(gamma) = |DF of 1/s^2 with A_R = gamma I| * w^2``, which is independent of
   ``w`` (the double integrator is scale invariant) and of the damping (the high-frequency limit of a
   SORE is the double integrator). Evaluated with the same DF formulas as everything else and

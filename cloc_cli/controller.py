@@ -77,7 +77,7 @@ class Controller:
             return float(self.kp)
         plant = plant or self.plant
         if plant is None or self.crossover is None:
-            raise SpecError("kp: 'auto' needs crossover_hz and a plant (give --plant or "
+            raise SpecError("expected crossover_hz and a plant for kp: auto (give --plant or "
                             "'plant:' in the spec); found "
                             + ("no plant" if plant is None else "no crossover_hz"),
                             file=self.source, key_path="controller.kp")

@@ -163,7 +163,7 @@ def load_plant(path: str | Path) -> Plant:
         return plant_from_tf(p.num, p.den, name=name, output_unit=p.output_unit,
                              description=spec.description, source=str(path))
     except SpecError as err:
-        raise err.located(file=str(path), prefix="plant") from None
+        raise err.located(file=str(path), prefix="plant.num/den") from None
 
 
 def load_controller(path: str | Path, plant: Plant | None = None) -> Controller:

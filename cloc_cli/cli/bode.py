@@ -39,7 +39,8 @@ def parse_harmonics(text: str) -> tuple[int, ...]:
 
 def bode(
     specs: list[Path] = typer.Argument(..., help="Controller spec files (YAML)."),
-    plant: Path | None = typer.Option(None, "--plant", help="Plant spec (overrides the specs' own)."),
+    plant: Path | None = typer.Option(None, "--plant",
+                                      help="Plant spec (overrides the specs' own)."),
     harmonics: str = typer.Option("1,3,5", "--harmonics", help="Harmonic orders, e.g. 1,3,5."),
     freq: list[float] = typer.Option(None, "--freq", help="Evaluate exactly at this frequency "
                                      "(Hz); repeatable. Replaces the grid in the CSVs."),
@@ -70,10 +71,12 @@ def bode(
     from ..plotting import plot_complex_order, plot_hosidf, plot_open_loops, plot_third_harmonic
 
     results = [bode_data(c, omega, orders, the_plant) for c in controllers]
-    plots = [bode_data(c, grid, tuple(sorted(set(orders) | {1, 3})), the_plant)
-             for c in controllers] if freq else \
-        [r if 3 in orders else bode_data(c, grid, tuple(sorted(set(orders) | {1, 3})), the_plant)
-         for r, c in zip(results, controllers, strict=True)]
+    # figures always come from the grid, with harmonics 1 and 3 (Fig. 9) whatever was asked
+    plot_orders = tuple(sorted(set(orders) | {1, 3}))
+    if not freq and plot_orders == orders:
+        plots = results
+    else:
+        plots = [bode_data(c, grid, plot_orders, the_plant) for c in controllers]
     for r in results:
         if r.base_linear_stable is False:
             warn(f"{r.name}: the base linear closed loop is unstable (max Re eig = "
@@ -89,7 +92,8 @@ def bode(
             art.write_csv(f"{name}.csv", BODE_COLUMNS, long_rows(r))
         art.write_csv("summary.csv", SUMMARY_COLUMNS, [r.summary_row() for r in results])
         for p, name in zip(plots, names, strict=True):
-            art.write_png(f"{name}.png", plot_hosidf(p.controller, title=f"{p.name}: DF and HOSIDF"))
+            fig = plot_hosidf(p.controller, title=f"{p.name}: DF and HOSIDF")
+            art.write_png(f"{name}.png", fig)
         if any(p.open_loop is not None for p in plots):
             art.write_png("open_loop.png", plot_open_loops(plots))
             art.write_png("third_harmonic.png", plot_third_harmonic(plots))

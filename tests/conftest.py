@@ -1,0 +1,26 @@
+"""Shared fixtures: project paths and a CLI runner."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+PAPER_SPECS = [CONFIGS / "controllers" / f"{n}.yaml"
+               for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")]
+PLANT = CONFIGS / "plant" / "spyder.yaml"
+
+
+@pytest.fixture
+def runner() -> CliRunner:
+    return CliRunner()
+
+
+@pytest.fixture
+def cli_app():
+    from cloc_cli.cli import app
+
+    return app
