@@ -16,8 +16,8 @@ from .analysis import LoopSummary, loop_summary, open_loop, summary_grid
 from .blocks import CLOC
 from .closedloop import close_loop
 from .controller import Controller
-from .df import HarmonicResponse, check_frequencies, describing_function
 from .crone import complex_order_response
+from .df import HarmonicResponse, check_frequencies, describing_function
 from .errors import AnalysisError, SpecError
 from .plant import Plant
 from .system import ResetSystem

@@ -40,7 +40,8 @@ def _finish(ax_mag, ax_ph, title):
     for a in (ax_mag, ax_ph):
         a.set_xscale("log")
         a.grid(True, which="both", alpha=0.3)
-    ax_mag.legend(loc="best", fontsize="small")
+    if ax_mag.get_legend_handles_labels()[0]:
+        ax_mag.legend(loc="best", fontsize="small")
     if title:
         ax_mag.set_title(title)
 
@@ -117,7 +118,11 @@ def plot_third_harmonic(data: list[BodeData], ax=None,
     ax.set_xlabel("Frequency [Hz]")
     ax.set_ylabel("|L3| / |L1| [dB]")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize="small")
+    else:
+        ax.text(0.5, 0.5, "no reset controller: no third harmonic", ha="center",
+                transform=ax.transAxes)
     ax.set_title(title)
     return fig
 
