@@ -7,7 +7,12 @@ import pytest
 
 from cloc_cli import cglp
 from cloc_cli.blocks import CgLp
-from cloc_cli.crone import band_from_centre, complex_order_response, crone_poles_zeros, target_slopes
+from cloc_cli.crone import (
+    band_from_centre,
+    complex_order_response,
+    crone_poles_zeros,
+    target_slopes,
+)
 from cloc_cli.df import describing_function
 from cloc_cli.errors import SpecError
 
