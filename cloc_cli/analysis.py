@@ -12,7 +12,7 @@ import scipy.optimize
 
 from .df import HarmonicResponse, check_frequencies, describing_function
 from .errors import AnalysisError
-from .plant import Plant
+from .plant import Plant, as_plant
 from .system import ResetSystem
 
 #: Dense internal grid used for summaries whatever the user asks to evaluate (Hz).
@@ -31,6 +31,7 @@ def open_loop(system: ResetSystem, plant: Plant, omega, harmonics=(1,)) -> Harmo
     For a measured FRF, harmonics whose frequency ``n w`` lies outside the measured range are NaN
     and the point is flagged in ``valid`` only for the first harmonic.
     """
+    plant = as_plant(plant)
     ctrl = describing_function(system, omega, harmonics)
     nw = np.multiply.outer(ctrl.omega, ctrl.harmonics)
     return ctrl.times(plant.frequency_response(nw, outside="nan"))
@@ -45,6 +46,7 @@ def kp_for_crossover(shape: ResetSystem, plant: Plant, omega_c: float) -> float:
 
     Exact: the reset instants do not depend on the output gain, so the DF scales with ``K_p``.
     """
+    plant = as_plant(plant)
     value = _df1(shape, omega_c) * complex(plant.frequency_response(np.array([omega_c]))[0])
     if not np.isfinite(value) or value == 0:
         raise AnalysisError(f"cannot solve K_p at {omega_c / 2 / np.pi:.6g} Hz: the unit-gain open "
@@ -62,6 +64,7 @@ def crossover_frequency(system: ResetSystem, plant: Plant, omega=None) -> float 
 
     Located on ``omega`` (default: :func:`summary_grid`) and refined by Brent's method.
     """
+    plant = as_plant(plant)
     omega = summary_grid() if omega is None else check_frequencies(omega)
     omega = _within(plant, omega)
     mag_db = 20 * np.log10(np.abs(open_loop(system, plant, omega).harmonic(1)))
@@ -93,6 +96,7 @@ def _phase_deg_unwrapped(values: np.ndarray) -> np.ndarray:
 def gain_margin(system: ResetSystem, plant: Plant, omega=None):
     """DF gain margin: ``(gain_margin_db, omega_180)`` at the highest frequency where the
     unwrapped open-loop phase crosses -180 deg (mod 360), or ``(None, None)`` if it never does."""
+    plant = as_plant(plant)
     omega = summary_grid() if omega is None else check_frequencies(omega)
     omega = _within(plant, omega)
     L1 = open_loop(system, plant, omega).harmonic(1)
@@ -158,6 +162,7 @@ def loop_summary(name: str, system: ResetSystem, plant: Plant | None, kp: float)
 
     Without a plant only ``kp`` is defined.
     """
+    plant = as_plant(plant)
     if plant is None:
         return LoopSummary(name, kp, None, None, None, None, None, None, None)
     wc = crossover_frequency(system, plant)

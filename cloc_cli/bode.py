@@ -19,7 +19,7 @@ from .controller import Controller
 from .crone import complex_order_response
 from .df import HarmonicResponse, check_frequencies, describing_function
 from .errors import AnalysisError, SpecError
-from .plant import Plant
+from .plant import Plant, as_plant
 from .system import ResetSystem
 
 BODE_COLUMNS = ("freq_hz", "harmonic", "loop", "mag_db", "phase_deg", "re", "im", "df_valid")
@@ -92,7 +92,7 @@ def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant |
         Overrides the controller's own plant for ``kp="auto"`` and the open loop.
     """
     omega = check_frequencies(omega)
-    plant = plant or controller.plant
+    plant = as_plant(plant) or controller.plant
     kp = controller.gain(plant)
     system = controller.shape().scaled(kp)
     ctrl = describing_function(system, omega, harmonics)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import AnalysisError, SpecError
-from .plant import Plant
-from .system import ResetSystem
+from .plant import Plant, as_plant
+from .system import ResetSystem, from_linear
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,12 @@ class ClosedLoop:
 
 
 def close_loop(plant: Plant, controller: ResetSystem) -> ClosedLoop:
-    """Assemble the unity-feedback loop of ``plant`` (a model) and ``controller``."""
+    """Assemble the unity-feedback loop of ``plant`` (a model) and ``controller``.
+
+    ``plant`` may be a :class:`Plant` or a python-control system; ``controller`` a
+    :class:`ResetSystem` or a python-control system (then linear)."""
+    plant = as_plant(plant)
+    controller = from_linear(controller)
     if plant.system is None:
         raise AnalysisError(f"plant {plant.name!r} is a measured FRF; the closed loop needs a "
                             "model")

@@ -15,7 +15,7 @@ import numpy as np
 
 from .blocks import CompileContext
 from .errors import SpecError
-from .plant import Plant
+from .plant import Plant, as_plant
 from .system import ResetSystem, from_linear, series
 
 
@@ -47,6 +47,7 @@ class Controller:
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self):
+        self.plant = as_plant(self.plant)
         if isinstance(self.kp, str) and self.kp != "auto":
             raise SpecError(f"expected a number or 'auto'; found {self.kp!r}", key_path="kp")
         if not self.blocks:
@@ -75,7 +76,7 @@ class Controller:
         """``K_p`` (solving ``"auto"`` against ``plant`` or the controller's own plant)."""
         if self.kp != "auto":
             return float(self.kp)
-        plant = plant or self.plant
+        plant = as_plant(plant) or self.plant
         if plant is None or self.crossover is None:
             raise SpecError("expected crossover_hz and a plant for kp: auto (give --plant or "
                             "'plant:' in the spec); found "

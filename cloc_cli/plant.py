@@ -83,6 +83,14 @@ class Plant:
         return np.exp(logmag + 1j * phase)
 
 
+def as_plant(obj) -> Plant | None:
+    """Accept a :class:`Plant` or a python-control ``TransferFunction``/``StateSpace`` (output
+    taken as SI) wherever a plant is expected; ``None`` passes through."""
+    if obj is None or isinstance(obj, Plant):
+        return obj
+    return plant_from_linear(obj)
+
+
 def plant_from_linear(sys, name: str = "plant", output_scale: float = 1.0) -> Plant:
     """Plant from a python-control ``TransferFunction``/``StateSpace`` (output already SI unless
     ``output_scale`` is given)."""

@@ -104,3 +104,37 @@ def test_describing_function_of_linear_controller_has_no_harmonics():
     ctrl = load_controller(PAPER_SPECS[0])
     r = describing_function(ctrl.compile(), 2 * np.pi * np.array([10.0, 150.0]), (1, 3, 5))
     assert np.all(r.values[:, 1:] == 0)
+
+
+def test_python_control_plant_accepted_everywhere():
+    """A python-control plant (SI output) gives the same analysis as the YAML plant."""
+    from cloc_cli import close_loop, loop_summary, open_loop
+
+    yaml_plant = load_plant(PLANT)
+    tf_plant = control.tf([1.429e8 * 1e-6], [175.9, 7738, 1.361e6])
+    ctrl = load_controller(PAPER_SPECS[1])
+    system = ctrl.compile()
+    w = 2 * np.pi * np.array([20.0, 150.0, 900.0])
+    np.testing.assert_allclose(open_loop(system, tf_plant, w, (1, 3)).values,
+                               open_loop(system, yaml_plant, w, (1, 3)).values, rtol=1e-10)
+    assert ctrl.gain(tf_plant) == pytest.approx(ctrl.gain(), rel=1e-10)
+    a = loop_summary("x", system, tf_plant, 1.0).phase_margin_deg
+    b = loop_summary("x", system, yaml_plant, 1.0).phase_margin_deg
+    assert a == pytest.approx(b, abs=1e-8)
+    eig_a = np.sort_complex(close_loop(tf_plant, system).eigenvalues())
+    eig_b = np.sort_complex(close_loop(yaml_plant, system).eigenvalues())
+    np.testing.assert_allclose(eig_a, eig_b, rtol=1e-8)
+
+
+def test_invalid_df_rows_are_flagged_in_the_csv(tmp_path, runner, cli_app):
+    """An unstable reset mode that reset cannot tame: rows flagged df_valid = 0, no numbers."""
+    spec = tmp_path / "bad_mode.yaml"
+    spec.write_text("name: bad_mode\ncontroller:\n  blocks:\n    - type: reset_state_space\n"
+                    "      A: [[50.0]]\n      B: [1]\n      C: [1]\n      a_rho: [0.9]\n")
+    result = runner.invoke(cli_app, ["bode", str(spec), "--freq", "0.1", "--freq", "5000",
+                                     "--harmonics", "1", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    assert "DF assumptions fail at 1 of 2" in result.output
+    lines = (tmp_path / "o" / "bode" / "bad_mode.csv").read_text().splitlines()
+    assert lines[1] == "0.1,1,controller,,,,,0"
+    assert lines[2].endswith(",1") and ",," not in lines[2]
