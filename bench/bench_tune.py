@@ -1,0 +1,123 @@
+"""Benchmarks of ``cloc tune`` (issue 3), all measured in the same run on the CLOC-1 problem
+(Table I filter, order -0.5 + 0.9475j over two decades, N = 3, M = 21 band frequencies).
+
+(a) the full ``delta = 0.01`` grid (201^3 = 8.1 M combinations) on 2 workers: wall time vs the
+    60 s target, and combinations x frequencies per second;
+(b) batched evaluation (numba kernel over a chunk) vs a naive loop of one core
+    ``describing_function`` call per combination: throughput ratio, target >= 100x;
+(c) 2 workers vs 1 (best of 3 alternating runs each): speed-up, target >= 1.7x;
+(d) coarse-to-fine (``delta = 0.1`` grid + L-BFGS-B refinement from its 5 best points) vs the
+    full ``delta = 0.01`` optimum: objective within 1 % with >= 100x fewer DF evaluations.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cloc_cli import tune
+from cloc_cli.df import describing_function
+from cloc_cli.tune import ClocProblem
+
+
+def cloc1() -> ClocProblem:
+    band = (11.2415, 1124.29)  # REFERENCE.md
+    return ClocProblem(name="cloc1", description="", alpha=-0.5, beta=0.9475, band_hz=band,
+                       poles_hz=np.array([16.5, 76.6, 355.5]),
+                       zeros_hz=np.array([35.55, 165.0, 766.0]),
+                       nonreset_hz=np.full(3, 10 * band[1]))
+
+
+_BATCH: dict = {}
+
+
+def _burn(_: int) -> int:
+    tune.evaluate(_BATCH["model"], _BATCH["gammas"])
+    return 0
+
+
+def bare_parallel_speedup(model, tasks: int = 16) -> float:
+    """Speed-up of 2 bare processes over 1 on identical kernel calls: what the machine can
+    give right now (other jobs share these 2 cores)."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    _BATCH.update(model=model, gammas=np.random.default_rng(1).uniform(-1, 1, (60000, 3)))
+    times = []
+    for workers in (1, 2):
+        with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as ex:
+            list(ex.map(_burn, range(workers)))  # warm up
+            t0 = time.perf_counter()
+            list(ex.map(_burn, range(tasks)))
+            times.append(time.perf_counter() - t0)
+    return times[0] / times[1]
+
+
+def main() -> list[str]:
+    prob = cloc1()
+    model = tune.build_model(prob, 21)
+    M = model.points
+    tune.evaluate(model, np.zeros((1, 3)))  # compile the kernel outside the timings
+    lines = []
+
+    # (b) batched vs naive one-DF-call-per-combination
+    rng = np.random.default_rng(0)
+    naive_g = rng.uniform(-1, 1, size=(100, 3))
+    t0 = time.perf_counter()
+    for g in naive_g:
+        describing_function(prob.system(g), model.omega)
+    naive_rate = naive_g.shape[0] / (time.perf_counter() - t0)
+    batch_g = rng.uniform(-1, 1, size=(tune.CHUNK_SIZE * 4, 3))
+    t0 = time.perf_counter()
+    tune.evaluate(model, batch_g)
+    batch_rate = batch_g.shape[0] / (time.perf_counter() - t0)
+    ratio_b = batch_rate / naive_rate
+    lines.append(f"(b) batched {batch_rate:,.0f} comb/s vs naive DF loop {naive_rate:,.0f} "
+                 f"comb/s: {ratio_b:,.0f}x (target >= 100x)")
+
+    # (a) the full delta = 0.01 grid on 2 workers
+    t0 = time.perf_counter()
+    full2 = tune.sweep(model, 0.01, top=5, workers=2)
+    t2 = time.perf_counter() - t0
+    rate = full2.evaluations / t2
+    lines.append(f"(a) delta = 0.01, N = 3: {full2.combinations:,} combinations x {M} freq in "
+                 f"{t2:.1f} s on 2 workers ({rate:,.0f} comb x freq / s); target <= 60 s: "
+                 f"{60 / t2:.1f}x margin")
+
+    # (c) 2 workers vs 1 on a 134^3 grid (2.4 M combinations), alternating runs, best of 3
+    # each (other jobs share this machine: the minimum is the least disturbed run)
+    times = {1: [], 2: []}
+    for _ in range(3):
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            res = tune.sweep(model, 0.015, top=5, workers=workers)
+            times[workers].append(time.perf_counter() - t0)
+            if workers == 1:
+                ref_obj = res.objective
+            else:
+                assert np.array_equal(ref_obj, res.objective)
+    t1c, t2c = min(times[1]), min(times[2])
+    bare = bare_parallel_speedup(model)
+    lines.append(f"(c) 2 workers {t2c:.2f} s vs 1 worker {t1c:.2f} s (best of 3, "
+                 f"{res.combinations:,} comb): {t1c / t2c:.2f}x (target >= 1.7x); bare 2-vs-1 "
+                 f"process speed-up of the machine right now: {bare:.2f}x")
+
+    # (d) coarse-to-fine vs full grid optimum
+    coarse = tune.sweep(model, 0.1, top=5, workers=1)
+    ref = tune.refine(model, coarse.gammas)
+    best = min(p.objective for p in ref.points)
+    evals = coarse.evaluations + ref.evaluations
+    rel = (best - full2.objective[0]) / full2.objective[0]
+    lines.append(f"(d) coarse-to-fine J = {best:.6g} vs full-grid J = {full2.objective[0]:.6g} "
+                 f"({100 * rel:+.3f} %, target within 1 %) with {evals:,} vs "
+                 f"{full2.evaluations:,} DF evaluations: {full2.evaluations / evals:,.0f}x fewer "
+                 "(target >= 100x)")
+    assert ratio_b >= 100, "batched evaluation below 100x"
+    assert rel <= 0.01 and full2.evaluations / evals >= 100, "coarse-to-fine target missed"
+    return lines
+
+
+if __name__ == "__main__":
+    for line in main():
+        print(line)

@@ -1,0 +1,30 @@
+# CLOC-PI 2, tuned variant: identical to cloc_pi_2.yaml except a_rho.
+# Provenance: `cloc tune configs/tuning/cloc_pi_2.yaml --step 0.01` (201^3 grid, 21 band
+# frequencies, L-BFGS-B refinement from the 5 best grid points); a_rho = the best refined point
+# copied from results/tune/cloc_pi_2/best.csv. Objective J (docs/tune.md, normalised RMS slope
+# deviation over the band) = 0.326442; Table I's a_rho gives 0.419984 on the same objective.
+#
+# CLOC-PI 2: complex-order filter of order -0.5 + 1.137j over 1.5 decades centred on w_c, N = 3.
+# Table I: w_p,m = [27.0, 85.4, 270.0] Hz, w_z,m = [48.0, 151.8, 480.3] Hz,
+#          A_rho = diag(0.29, -0.26, 0.3), w_i = 15 Hz.
+# Derived: band [20.2437, 640.39] Hz reproduces these lists by the CRONE formula with alpha = -0.5
+#          (REFERENCE.md); non-reset poles w~_p,m = 10 f_h = 6403.9 Hz (REFERENCE.md default).
+# Defaults: low-pass 1500 Hz (10 w_c); K_p for 150 Hz crossover.
+name: CLOC-PI 2 (tuned)
+description: CLOC-PI 2, order -0.5 + 1.137j, 1.5 decades (Table I filter, tuned A_rho)
+plant: ../plant/spyder.yaml
+controller:
+  kp: auto
+  crossover_hz: 150
+  blocks:
+    - type: cloc
+      poles_hz: [27.0, 85.4, 270.0]     # Table I
+      zeros_hz: [48.0, 151.8, 480.3]    # Table I
+      a_rho: [-0.10811244243520397, 0.1630269065705213, -0.21117676543575595]  # tuned (see header)
+      alpha: -0.5                       # paper, Section IV
+      beta: 1.137                       # paper, Section IV
+      band_hz: [20.2437, 640.39]        # derived (REFERENCE.md), sets w~_p = 10 f_h
+    - type: pi
+      f_i_hz: 15                        # Table I caption
+    - type: lowpass1
+      f_hz: 1500                        # default 10 w_c (REFERENCE.md)
