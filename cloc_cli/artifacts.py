@@ -19,6 +19,16 @@ from pathlib import Path
 import numpy as np
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# mkstemp creates 0600 files; artifacts get the usual 0666 & ~umask like any other file
+_FILE_MODE = 0o666 & ~_umask()
+
+
 def format_value(value) -> str:
     """CSV cell text: full-precision floats, empty for None/NaN, ints and strings as they are."""
     if value is None:
@@ -78,6 +88,7 @@ class ArtifactSet:
         fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, _FILE_MODE)
         self._staged.append((Path(tmp), dest))
         return dest
 
@@ -129,5 +140,6 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
+    os.chmod(tmp, _FILE_MODE)
     os.replace(tmp, path)
     return path
