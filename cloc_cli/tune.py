@@ -617,7 +617,8 @@ def grid_values(step: float) -> np.ndarray:
     """``-1 : step : 1`` (MATLAB range semantics), shape (G,)."""
     step = check_step(step)
     count = int(math.floor(2.0 / step + 1e-9)) + 1
-    return np.minimum(-1.0 + step * np.arange(count), 1.0)
+    # rounded so that e.g. -1 + 45 * 0.02 is written as -0.1, not -0.09999999999999998
+    return np.minimum(np.round(-1.0 + step * np.arange(count), 12), 1.0)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,76 @@
+"""Benchmarks of the sampled-data loop (`cloc simulate`, `cloc table2`).
+
+Ratios are measured in the same run: the numba kernel against the plain per-step numpy loop
+(:func:`cloc_cli.simulate.simulate_reference`) on the CLOC-PI 2 loop, the kernel's throughput
+against real time at 10 kHz, and `cloc table2` end to end.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _best_of(fn, repeat: int) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main() -> list[str]:
+    from cloc_cli.simulate import LoopOptions, discretise_loop, simulate, simulate_reference
+    from cloc_cli.spec import load_controller
+    from cloc_cli.trajectory import scan_reference, solve_bounds
+
+    ctrl = load_controller(ROOT / "configs" / "controllers" / "cloc_pi_2.yaml")
+    system = ctrl.compile()
+    # CLOC-PI 2 diverges when sampled at 10 kHz (docs/simulate.md); the throughput is measured
+    # on the same loop (same state dimension, same kernel) sampled at 1 MHz, where it is stable.
+    Ts = 1e-6
+    loop = discretise_loop(ctrl.plant, system, Ts)
+    traj = scan_reference(100e-6, solve_bounds(100e-6, 0.093), cycles=8, lead_in=0.01,
+                          dwell=0.02)
+    n_fast = int(traj.duration / Ts)
+    r = traj.evaluate(np.arange(n_fast) * Ts, order=0)[0]
+    noise = np.random.default_rng(0).uniform(-1e-8, 1e-8, n_fast)
+    opts = LoopOptions(quantum=1e-7)
+    simulate(loop, r[:1000], None, noise[:1000], opts)  # compile / load the cache
+    res = simulate(loop, r, None, noise, opts)
+    assert not res.diverged, "benchmark loop diverged"
+    t_fast = _best_of(lambda: simulate(loop, r, None, noise, opts), 3)
+    n_slow = 20000
+    t_slow = _best_of(lambda: simulate_reference(loop, r[:n_slow], None, noise[:n_slow], opts), 1)
+    fast_rate = n_fast / t_fast
+    slow_rate = n_slow / t_slow
+    lines = [
+        f"simulate: CLOC-PI 2 loop ({system.n_states} + {loop.c_p.size} states), numba kernel "
+        f"{fast_rate / 1e6:.2f} M steps/s vs plain numpy step {slow_rate / 1e3:.1f} k steps/s: "
+        f"ratio {fast_rate / slow_rate:.0f}x (target >= 100x)",
+        f"simulate: kernel = {fast_rate / 1e4:.0f}x real time at 10 kHz "
+        f"(target >= 1000x, i.e. 10 M steps/s)",
+    ]
+    with tempfile.TemporaryDirectory() as tmp:
+        cloc = Path(sys.executable).with_name("cloc")
+        cmd = [str(cloc)] if cloc.exists() else [sys.executable, "-m", "cloc_cli.cli"]
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd + ["table2", "--out", tmp], capture_output=True, text=True,
+                              cwd=ROOT, check=False)
+        wall = time.perf_counter() - t0
+    status = "ok" if proc.returncode == 0 else f"FAILED (exit {proc.returncode})"
+    lines.append(f"simulate: `cloc table2` end to end {wall:.1f} s wall, {status} "
+                 f"(target <= 30 s)")
+    return lines
+
+
+if __name__ == "__main__":
+    print("\n".join(main()))

@@ -1,0 +1,107 @@
+"""`cloc simulate` / `cloc table2` end to end: contents, determinism, divergence reporting."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+
+from .conftest import CONFIGS, PAPER_SPECS
+
+PID = str(CONFIGS / "controllers" / "pid.yaml")
+
+
+def _rows(path):
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_same_seed_byte_identical_other_seed_different(tmp_path, runner, cli_app):
+    outs = {}
+    for tag, seed in (("a", "3"), ("b", "3"), ("c", "4")):
+        res = runner.invoke(cli_app, ["simulate", PID, "--reference", "steady", "--duration",
+                                      "0.05", "--seed", seed, "--out", str(tmp_path / tag)])
+        assert res.exit_code == 0, res.output
+        outs[tag] = (tmp_path / tag / "simulate" / "steady" / "PID.csv").read_bytes()
+    assert outs["a"] == outs["b"]
+    assert outs["a"] != outs["c"]
+    rows = _rows(tmp_path / "a" / "simulate" / "steady" / "PID.csv")
+    assert list(rows[0]) == ["t", "r", "y", "y_measured", "e", "u", "reset"]
+    assert len(rows) == 500
+    y = np.array([float(r["y"]) for r in rows])
+    ym = np.array([float(r["y_measured"]) for r in rows])
+    e = np.array([float(r["e"]) for r in rows])
+    # e is taken on the quantised true position (100 nm counts), without the noise
+    np.testing.assert_allclose(e / 1e-7, np.round(e / 1e-7), atol=1e-6)
+    np.testing.assert_allclose(-e, 1e-7 * np.floor(y / 1e-7 + 0.5), atol=1e-15)
+    assert 0.5e-6 < np.std(ym + e) < 1.5e-6  # uniform [-2, 2] um noise: std 1.155 um
+
+
+def test_unstable_loop_reported_not_written(tmp_path, runner, cli_app):
+    spec = tmp_path / "hot_pid.yaml"
+    spec.write_text(
+        f"name: hot PID\nplant: {CONFIGS / 'plant' / 'spyder.yaml'}\n"
+        "controller:\n  kp: 4.0e+6\n  blocks:\n    - {type: pi, f_i_hz: 15}\n"
+        "    - {type: lead_lag, f_d_hz: 16.43, f_t_hz: 1369.3}\n"
+        "    - {type: lowpass1, f_hz: 1500}\n")
+    res = runner.invoke(cli_app, ["simulate", str(spec), PID, "--reference", "step",
+                                  "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "hot PID: diverged at t = " in res.output
+    folder = tmp_path / "simulate" / "step"
+    assert not (folder / "hot_PID.csv").exists()
+    assert (folder / "PID.csv").exists()
+    text = (folder / "metrics.csv").read_text()
+    assert "nan" not in text.lower() and "inf" not in text.lower()
+    rows = {r["name"]: r for r in _rows(folder / "metrics.csv")}
+    assert rows["hot_PID"]["status"] == "diverged"
+    assert 0 < float(rows["hot_PID"]["diverged_at_s"]) < 0.08
+    assert rows["hot_PID"]["rms_error_nm"] == ""
+    assert rows["PID"]["status"] == "ok"
+    assert (folder / "step_responses.png").stat().st_size > 1000
+
+
+def test_simulate_warns_on_unstable_base_linear_loop(tmp_path, runner, cli_app):
+    spec = str(CONFIGS / "controllers" / "cglp_pi.yaml")
+    res = runner.invoke(cli_app, ["simulate", spec, "--reference", "3", "--duration", "0.05",
+                                  "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "warning: CgLp-PI (GSORE): the base linear closed loop is unstable" in res.output
+
+
+def test_bad_reference_and_duration_are_errors(tmp_path, runner, cli_app):
+    res = runner.invoke(cli_app, ["simulate", PID, "--reference", "7", "--out", str(tmp_path)])
+    assert res.exit_code == 2
+    assert "expected a reference one of" in res.output
+    res = runner.invoke(cli_app, ["simulate", PID, "--reference", "3", "--duration", "-1",
+                                  "--out", str(tmp_path)])
+    assert res.exit_code == 2
+    assert "--duration: expected a positive duration" in res.output
+    assert not (tmp_path / "simulate").exists()
+
+
+def test_table2_end_to_end(tmp_path, runner, cli_app):
+    res = runner.invoke(cli_app, ["table2", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    folder = tmp_path / "table2"
+    rows = _rows(folder / "table2.csv")
+    assert list(rows[0]) == ["controller", "ref1_rms_nm", "ref1_max_nm", "ref2_rms_nm",
+                             "ref2_max_nm", "ref3_rms_nm", "ref3_max_nm", "steady_max_nm"]
+    assert [r["controller"] for r in rows] == ["PID", "CgLp-PID (GFORE)", "CgLp-PI (GSORE)",
+                                               "CLOC-PI 1", "CLOC-PI 2"]
+    pid = rows[0]
+    # the PID loop is linear and stable: its errors exist; with 100 nm quantisation and the
+    # model-inverse feedforward the RMS is of the order of the quantisation error (29 nm)
+    assert 5 < float(pid["ref1_rms_nm"]) < 1000
+    assert float(pid["steady_max_nm"]) >= 100
+    cmp = _rows(folder / "table2_vs_paper.csv")
+    assert float(cmp[0]["paper_ref1_rms_nm"]) == 154.97  # Table II of the paper
+    assert float(cmp[4]["paper_steady_max_nm"]) == 1300
+    taus = {r["column"]: r for r in _rows(folder / "kendall_tau.csv")}
+    assert taus["ref1_max_nm"]["kendall_tau"] == ""  # the paper's column is all 500: undefined
+    for name in ("table2.csv", "table2_vs_paper.csv", "kendall_tau.csv", "metrics.csv"):
+        text = (folder / name).read_text().lower()
+        assert "nan" not in text and "inf" not in text
+    assert (folder / "table2.png").stat().st_size > 1000
+    assert "Kendall tau" in res.output
+    assert len(PAPER_SPECS) == 5
