@@ -26,6 +26,15 @@ paper: $(STAMP)
 	$(CLOC) bode configs/examples/clegg.yaml configs/examples/cglp_fore.yaml \
 	    configs/examples/cloc_n2.yaml configs/examples/cascade3.yaml --harmonics 1,3,5,7,9,11 \
 	    --out $(OUT)/examples
+	$(CLOC) tune configs/tuning/cloc_pi_1.yaml --step 0.01 --out $(OUT)
+	$(CLOC) tune configs/tuning/cloc_pi_2.yaml --step 0.01 --out $(OUT)
+	$(CLOC) tune configs/tuning/cglp_pi_gsore.yaml --out $(OUT)
+	$(CLOC) tune configs/tuning/cglp_fore_lead.yaml --out $(OUT)
+	$(CLOC) bode configs/controllers/cloc_pi_1_tuned.yaml configs/controllers/cloc_pi_2_tuned.yaml \
+	    --plant configs/plant/spyder.yaml --out $(OUT)/tuned
+	$(CLOC) table2 --out $(OUT)
+	$(CLOC) table2 --experiment configs/experiments/spyder_1mhz.yaml --out $(OUT)/oversampled
+	for ref in step 1 2 3 steady; do $(CLOC) simulate --reference $$ref --out $(OUT) || exit 1; done
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
