@@ -297,6 +297,8 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
 def _result(loop, r, y, ym, e, u, reset, k_div: int) -> SimulationResult:
     K = r.size if k_div < 0 else k_div + 1
     t = np.arange(K) * loop.sample_time
+    if not np.any(loop.a_r != 1.0):
+        reset = np.zeros_like(reset)  # a controller without reset states never resets
     return SimulationResult(t, r[:K].copy(), y[:K], ym[:K], e[:K], u[:K], reset[:K],
                             None if k_div < 0 else k_div)
 
