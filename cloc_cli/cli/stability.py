@@ -1,0 +1,116 @@
+"""``cloc stability``: H_beta, frequency-domain, reset-interval and simulation evidence, with a
+plain-words verdict per loop."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import typer
+
+from ..closedloop import close_loop
+from ..errors import SpecError
+from ..spec import load_controller, load_plant
+from ._common import DEFAULT_OUT, handle_errors, print_table, progress_bar
+
+DEFAULT_SPECS = [Path("configs/controllers") / f"{n}.yaml"
+                 for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")]
+
+COLUMNS = ["name", "n_states", "n_reset", "base_linear_stable", "base_margin",
+           "max_real_eig", "hbeta_feasible", "hbeta_margin", "hbeta_margin_freq",
+           "hbeta_freq_feasible", "lmi_freq_agree", "lmi_freq_margins_agree",
+           "certificate_verified", "certified_decay_rate", "other_method", "other_method_result",
+           "simulated_decay_rate", "simulated_decay_rate_median", "max_amplification",
+           "n_simulations", "reset_interval_min", "reset_interval_max", "seed", "verdict"]
+
+
+def safe_name(name: str) -> str:
+    """File-name-safe version of a loop name."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_") or "loop"
+
+
+def _row(report, seed: int) -> dict:
+    hb, fc, sim = report.hbeta, report.frequency, report.simulation
+    lo, hi = sim.reset_interval_range
+    return {
+        "name": report.name, "n_states": report.n_states, "n_reset": report.n_reset,
+        "base_linear_stable": report.base_linear_stable, "base_margin": report.base_margin,
+        "max_real_eig": float(report.eigenvalues.real.max()),
+        "hbeta_feasible": hb.feasible if hb else None,
+        "hbeta_margin": hb.margin if hb else None,
+        "hbeta_margin_freq": fc.margin if fc else None,
+        "hbeta_freq_feasible": ("undecided" if fc.feasible is None else fc.feasible)
+        if fc else None,
+        "lmi_freq_agree": report.agree, "lmi_freq_margins_agree": report.margins_agree,
+        "certificate_verified": (hb.check.passed if hb and hb.check else None),
+        "certified_decay_rate": hb.sigma_certificate if hb and hb.feasible else None,
+        "other_method": report.other_method(),
+        "other_method_result": report.other_method_result(),
+        "simulated_decay_rate": sim.worst_decay_rate,
+        "simulated_decay_rate_median": sim.median_decay_rate,
+        "max_amplification": sim.max_amplification,
+        "n_simulations": int(sim.decay_rates.size),
+        "reset_interval_min": lo, "reset_interval_max": hi, "seed": seed,
+        "verdict": report.verdict,
+    }
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("stability")
+    @handle_errors
+    def stability(
+        specs: list[Path] = typer.Argument(None, help="Controller specs (default: the five "
+                                           "paper controllers)."),
+        plant: Path = typer.Option(None, "--plant", help="Plant spec (overrides the specs' "
+                                   "own plant)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the random initial states and "
+                                 "disturbance pulses."),
+        samples: int = typer.Option(128, "--samples", help="Simulations per loop (half random "
+                                    "initial states, half disturbance pulses)."),
+        out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder."),
+    ) -> None:
+        """Stability verdict per loop: eigenvalues, H_beta (LMI + frequency domain, verified
+        certificate), a reset-interval condition and simulations. Writes
+        OUT/stability/summary.csv and one PNG per loop."""
+        from ..artifacts import ArtifactSet
+        from ..stability import analyse_stability
+        from ..stability_plot import plot_stability
+
+        if samples < 2:
+            raise SpecError(f"expected --samples >= 2; found {samples}", key_path="--samples")
+        if seed < 0:
+            raise SpecError(f"expected --seed >= 0; found {seed}", key_path="--seed")
+        paths = list(specs) if specs else DEFAULT_SPECS
+        the_plant = load_plant(plant) if plant is not None else None
+        controllers = [load_controller(p, plant=the_plant) for p in paths]
+        loops = []
+        for path, ctrl in zip(paths, controllers, strict=True):
+            p = the_plant or ctrl.plant
+            if p is None:
+                raise SpecError("expected a plant (give --plant or 'plant:' in the spec); "
+                                "found none", file=str(path), key_path="plant")
+            loops.append((ctrl.name, close_loop(p, ctrl.compile(p))))
+        names = [safe_name(n) for n, _ in loops]
+        if len(set(names)) != len(names):
+            raise SpecError(f"expected distinct controller names; found {names}")
+        reports = []
+        with progress_bar() as bar:
+            task = bar.add_task("stability", total=len(loops))
+            for name, cl in loops:
+                reports.append(analyse_stability(cl, name=name, seed=seed, samples=samples))
+                bar.advance(task)
+        rows = [_row(r, seed) for r in reports]
+        with ArtifactSet(out, "stability") as art:
+            art.write_csv("summary.csv", COLUMNS, rows)
+            for r, fname in zip(reports, names, strict=True):
+                art.write_png(f"{fname}.png", plot_stability(r))
+        print_table("stability", ["loop", "base margin (rad/s)", "H_beta margin LMI / freq",
+                                  "other method", "worst decay (1/s)", "verdict"],
+                    [[r.name, r.base_margin,
+                      "-" if r.hbeta is None else
+                      f"{r.hbeta.margin:.4g} / {r.frequency.margin:.4g}",
+                      r.other_method_result(), r.simulation.worst_decay_rate, r.verdict]
+                     for r in reports])
+        for r in reports:
+            typer.echo(f"{r.name}: {r.verdict}")
+        typer.echo(f"wrote {Path(out) / 'stability' / 'summary.csv'}")
