@@ -12,6 +12,7 @@ import csv
 import io
 import math
 import os
+import re
 import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -27,6 +28,11 @@ def _umask() -> int:
 
 # mkstemp creates 0600 files; artifacts get the usual 0666 & ~umask like any other file
 _FILE_MODE = 0o666 & ~_umask()
+
+
+def safe_name(name: str, default: str = "spec") -> str:
+    """File-name-safe version of a name: ``"CgLp-PID (GFORE)"`` -> ``"CgLp-PID_GFORE"``."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name.strip()).strip("_") or default
 
 
 def format_value(value) -> str:

@@ -7,12 +7,12 @@
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from .analysis import LoopSummary, loop_summary, open_loop, summary_grid
+from .artifacts import safe_name as slug
 from .blocks import CLOC
 from .closedloop import close_loop
 from .controller import Controller
@@ -27,12 +27,6 @@ SUMMARY_COLUMNS = ("name", "kp", "crossover_hz", "phase_margin_deg", "gain_margi
                    "gain_margin_freq_hz", "gain_slope_db_per_dec", "phase_slope_deg_per_dec",
                    "third_harmonic_ratio_db", "base_linear_stable", "base_linear_margin_rad_s",
                    "plant")
-
-
-def slug(name: str) -> str:
-    """File-name-safe version of a spec name: ``"CgLp-PID (GFORE)"`` -> ``"CgLp-PID_GFORE"``."""
-    s = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_")
-    return s or "spec"
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,6 @@ plain numpy (:func:`simulate_reference` loops it; tests compare the two).
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal
@@ -47,13 +46,13 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 import scipy.stats
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from .blocks import Finite, PositiveFloat
 from .closedloop import close_loop
 from .errors import AnalysisError, SpecError
 from .plant import Plant
-from .spec import _validate, load_yaml
+from .spec import StrictModel, load_yaml, validate
 from .system import ResetSystem
 from .trajectory import (
     Bounds,
@@ -66,12 +65,6 @@ from .trajectory import (
 
 # --------------------------------------------------------------------------------------------
 # discrete-time loop
-
-
-def slug(name: str) -> str:
-    """File-name-safe version of a name: ``"CgLp-PID (GFORE)"`` -> ``"CgLp-PID_GFORE"``."""
-    s = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_")
-    return s or "spec"
 
 
 def zoh(A: np.ndarray, B: np.ndarray, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
@@ -433,11 +426,7 @@ def exact_feedforward(plant: Plant, derivatives: np.ndarray) -> np.ndarray:
 # specs: references and experiments
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
-
-
-class ScanSpec(_Strict):
+class ScanSpec(StrictModel):
     type: Literal["scan"]
     distance_um: PositiveFloat
     scan_time_ms: PositiveFloat
@@ -455,14 +444,14 @@ class ScanSpec(_Strict):
         return self
 
 
-class StepSpec(_Strict):
+class StepSpec(StrictModel):
     type: Literal["step"]
     amplitude_um: Finite
     at_ms: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
     description: str = ""
 
 
-class ConstantSpec(_Strict):
+class ConstantSpec(StrictModel):
     type: Literal["constant"]
     value_um: Finite = 0.0
     description: str = ""
@@ -471,18 +460,18 @@ class ConstantSpec(_Strict):
 ReferenceSpec = Annotated[ScanSpec | StepSpec | ConstantSpec, Field(discriminator="type")]
 
 
-class ReferencesFile(_Strict):
+class ReferencesFile(StrictModel):
     references: dict[str, ReferenceSpec] = Field(min_length=1)
 
 
-class NoiseSpec(_Strict):
+class NoiseSpec(StrictModel):
     distribution: Literal["uniform", "gaussian"] = "uniform"
     amplitude_um: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0
     sample_rate_hz: PositiveFloat | None = Field(
         default=None, description="rate of new draws (held between); default: the loop's")
 
 
-class SaturationSpec(_Strict):
+class SaturationSpec(StrictModel):
     min: Finite
     max: Finite
 
@@ -493,24 +482,24 @@ class SaturationSpec(_Strict):
         return self
 
 
-class FeedforwardSpec(_Strict):
+class FeedforwardSpec(StrictModel):
     type: Literal["none", "filtered_inverse", "exact_inverse"] = "filtered_inverse"
     poles_hz: list[PositiveFloat] = Field(default=[1500.0, 1500.0, 1500.0])
 
 
-class DivergenceSpec(_Strict):
+class DivergenceSpec(StrictModel):
     max_error_um: PositiveFloat = 1000.0
     max_command: PositiveFloat = 1e6
     max_state: PositiveFloat = 1e12
 
 
-class RunSpec(_Strict):
+class RunSpec(StrictModel):
     duration_s: PositiveFloat | None = None
     feedforward: bool = True
     sensor_noise: bool = False
 
 
-class ExperimentFile(_Strict):
+class ExperimentFile(StrictModel):
     name: str | None = None
     description: str = ""
     references: str = Field(description="references YAML, relative to this file")
@@ -566,12 +555,12 @@ class Experiment:
 def load_experiment(path: str | Path) -> Experiment:
     """Load an experiment spec and the references file it names."""
     path = Path(path)
-    spec = _validate(ExperimentFile, load_yaml(path), str(path))
+    spec = validate(ExperimentFile, load_yaml(path), str(path))
     ref_path = path.parent / spec.references
     if not ref_path.exists():
         raise SpecError(f"expected an existing references file; found no {ref_path}",
                         file=str(path), key_path="references")
-    refs = _validate(ReferencesFile, load_yaml(ref_path), str(ref_path)).references
+    refs = validate(ReferencesFile, load_yaml(ref_path), str(ref_path)).references
     for key, run in spec.runs.items():
         if key not in refs:
             raise SpecError(f"expected a reference defined in {ref_path} (one of "

@@ -98,24 +98,26 @@ def _translate(err: ValidationError, file: str | None) -> SpecError:
     return SpecError(f"expected {text}; found {_short(found)}", file=file, key_path=_key_path(loc))
 
 
-class _Strict(BaseModel):
+class StrictModel(BaseModel):
+    """Base of every spec section: unknown keys and loose types are errors."""
+
     model_config = ConfigDict(extra="forbid", strict=True)
 
 
-class ControllerSection(_Strict):
+class ControllerSection(StrictModel):
     kp: Finite | Literal["auto"] = 1.0
     crossover_hz: PositiveFloat | None = None
     blocks: list[Block] = Field(min_length=1)
 
 
-class ControllerFile(_Strict):
+class ControllerFile(StrictModel):
     name: str | None = None
     description: str = ""
     plant: str | None = Field(default=None, description="Plant spec file, relative to this file")
     controller: ControllerSection
 
 
-class TFPlantSection(_Strict):
+class TFPlantSection(StrictModel):
     type: Literal["transfer_function"]
     num: list[Finite] = Field(min_length=1)
     den: list[Finite] = Field(min_length=1)
@@ -123,7 +125,7 @@ class TFPlantSection(_Strict):
     input_unit: str = "command"
 
 
-class FRFPlantSection(_Strict):
+class FRFPlantSection(StrictModel):
     type: Literal["frf"]
     file: str
     output_unit: Literal["m", "mm", "um", "nm"] = "m"
@@ -133,13 +135,14 @@ class FRFPlantSection(_Strict):
 PLANT_TYPES = ("transfer_function", "frf")
 
 
-class PlantFile(_Strict):
+class PlantFile(StrictModel):
     name: str | None = None
     description: str = ""
     plant: Annotated[TFPlantSection | FRFPlantSection, Field(discriminator="type")]
 
 
-def _validate(model, data, file):
+def validate(model, data, file):
+    """``model.model_validate(data)`` with errors as :class:`SpecError` naming ``file``."""
     try:
         return model.model_validate(data)
     except ValidationError as err:
@@ -149,7 +152,7 @@ def _validate(model, data, file):
 def load_plant(path: str | Path) -> Plant:
     """Load a plant spec (``plant: {type: transfer_function | frf, ...}``)."""
     path = Path(path)
-    spec = _validate(PlantFile, load_yaml(path), str(path))
+    spec = validate(PlantFile, load_yaml(path), str(path))
     name = spec.name or path.stem
     p = spec.plant
     if p.type == "frf":
@@ -169,7 +172,7 @@ def load_plant(path: str | Path) -> Plant:
 def load_controller(path: str | Path, plant: Plant | None = None) -> Controller:
     """Load a controller spec; ``plant`` overrides the spec's own ``plant:`` entry."""
     path = Path(path)
-    spec = _validate(ControllerFile, load_yaml(path), str(path))
+    spec = validate(ControllerFile, load_yaml(path), str(path))
     own_plant = plant
     if own_plant is None and spec.plant is not None:
         plant_path = path.parent / spec.plant
@@ -185,4 +188,5 @@ def load_controller(path: str | Path, plant: Plant | None = None) -> Controller:
     return ctrl
 
 
-__all__ = ["load_yaml", "load_plant", "load_controller", "OUTPUT_UNITS"]
+__all__ = ["load_yaml", "load_plant", "load_controller", "validate", "StrictModel",
+           "OUTPUT_UNITS"]

@@ -46,7 +46,6 @@ import io
 import json
 import math
 import os
-import re
 import shutil
 import tempfile
 import time
@@ -60,14 +59,15 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 import yaml
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from . import cglp as cglp_lib
+from .artifacts import safe_name
 from .blocks import CLOC, CgLp, Finite, PositiveFloat
 from .crone import band_from_centre, complex_order_response, crone_poles_zeros, target_slopes
 from .df import describing_function
 from .errors import SpecError
-from .spec import ControllerFile, _validate, load_yaml
+from .spec import ControllerFile, StrictModel, load_yaml, validate
 from .system import ResetSystem
 from .tune_kernel import filter_response_batch, slope_objective_batch
 
@@ -88,11 +88,7 @@ _CHECKPOINT_VERSION = 1
 # ----------------------------------------------------------------------------- spec
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
-
-
-class ClocTuneSpec(_Strict):
+class ClocTuneSpec(StrictModel):
     """Tuning spec of a CLOC filter (``kind: cloc``); see docs/tune.md."""
 
     kind: Literal["cloc"]
@@ -118,7 +114,7 @@ class ClocTuneSpec(_Strict):
     top: int | None = None
 
 
-class CglpTuneSpec(_Strict):
+class CglpTuneSpec(StrictModel):
     """Design spec of a CgLp (``kind: cglp``); exactly one of ``f_ralpha_hz``, ``gamma`` or
     ``phase_lead_deg`` (with ``at_hz``)."""
 
@@ -136,7 +132,7 @@ class CglpTuneSpec(_Strict):
     damping: PositiveFloat = 1.0
 
 
-class _TuneFile(_Strict):
+class _TuneFile(StrictModel):
     spec: Annotated[ClocTuneSpec | CglpTuneSpec, Field(discriminator="kind")]
 
 
@@ -225,11 +221,6 @@ class CglpProblem:
         return "phase_lead"
 
 
-def slug(name: str) -> str:
-    """Folder-safe version of a name."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name.strip()).strip("_") or "tune"
-
-
 def check_step(step, key_path: str = "step", file: str | None = None) -> float:
     """Validate the grid step ``delta`` in (0, 2]."""
     if not isinstance(step, int | float) or not math.isfinite(step) or not 0 < step <= 2:
@@ -290,11 +281,11 @@ def load_tuning_spec(path: str | Path) -> ClocProblem | CglpProblem:
     path = Path(path)
     file = str(path)
     data = load_yaml(path)
-    spec = _validate(_TuneFile, {"spec": data}, file).spec if "kind" in data else None
+    spec = validate(_TuneFile, {"spec": data}, file).spec if "kind" in data else None
     if spec is None:
         raise SpecError("expected this key (cloc or cglp); found it missing", file=file,
                         key_path="kind")
-    name = slug(spec.name or path.stem)
+    name = safe_name(spec.name or path.stem, "tune")
     if isinstance(spec, CglpTuneSpec):
         return _cglp_problem(spec, name, file)
     return _cloc_problem(spec, name, path)
@@ -345,7 +336,7 @@ def _cloc_problem(spec: ClocTuneSpec, name: str, path: Path) -> ClocProblem:
         if not ctrl_path.exists():
             raise SpecError(f"expected an existing controller spec; found no {ctrl_path}",
                             file=file, key_path="controller")
-        ctrl = _validate(ControllerFile, load_yaml(ctrl_path), str(ctrl_path))
+        ctrl = validate(ControllerFile, load_yaml(ctrl_path), str(ctrl_path))
         blocks = ctrl.controller.blocks
         cloc_idx = [i for i, b in enumerate(blocks) if b.type == "cloc"]
         if spec.block is None:

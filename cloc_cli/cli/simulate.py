@@ -9,6 +9,7 @@ import numpy as np
 import typer
 
 from ..artifacts import ArtifactSet
+from ..artifacts import safe_name as slug
 from ..errors import SpecError
 from ..simulate import (
     METRIC_COLUMNS,
@@ -20,7 +21,6 @@ from ..simulate import (
     feedforward_signal,
     load_experiment,
     run_controller,
-    slug,
     table2,
 )
 from ..spec import load_controller, load_plant

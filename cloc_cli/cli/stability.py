@@ -3,11 +3,11 @@ plain-words verdict per loop."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import typer
 
+from ..artifacts import safe_name
 from ..closedloop import close_loop
 from ..errors import SpecError
 from ..spec import load_controller, load_plant
@@ -22,11 +22,6 @@ COLUMNS = ["name", "n_states", "n_reset", "base_linear_stable", "base_margin",
            "certificate_verified", "certified_decay_rate", "other_method", "other_method_result",
            "simulated_decay_rate", "simulated_decay_rate_median", "max_amplification",
            "n_simulations", "reset_interval_min", "reset_interval_max", "seed", "verdict"]
-
-
-def safe_name(name: str) -> str:
-    """File-name-safe version of a loop name."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_") or "loop"
 
 
 def _row(report, seed: int) -> dict:
