@@ -108,7 +108,7 @@ def reset_relevant_states(system: ResetSystem) -> np.ndarray:
             return relevant
 
 
-def _expm_batched(A: np.ndarray, tau: np.ndarray):
+def expm_grid(A: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """``expm(tau_k A)`` for all ``tau_k``: shape (K, n, n).
 
     One eigendecomposition when ``A`` is well diagonalisable, batched scipy ``expm`` otherwise
@@ -163,7 +163,7 @@ def periodic_validity(system: ResetSystem, omega):
     i1 = np.flatnonzero(reset_relevant_states(system))
     if i1.size == 0:
         return np.ones(omega.size, dtype=bool), np.zeros(omega.size)
-    E = _expm_batched(system.A[np.ix_(i1, i1)], np.pi / omega)
+    E = expm_grid(system.A[np.ix_(i1, i1)], np.pi / omega)
     return _validity_from_expm(system.a_r[i1], E)
 
 
@@ -236,7 +236,7 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     valid, rho = np.ones(K, dtype=bool), np.zeros(K)
     if i1.size:
         A11 = A[np.ix_(i1, i1)]
-        E = _expm_batched(A11, np.pi / omega)
+        E = expm_grid(A11, np.pi / omega)
         if i_val.size:
             pos = np.searchsorted(i1, i_val)
             valid, rho = _validity_from_expm(system.a_r[i_val],

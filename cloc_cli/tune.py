@@ -65,8 +65,8 @@ from . import cglp as cglp_lib
 from .artifacts import safe_name
 from .blocks import CLOC, CgLp, Finite, PositiveFloat
 from .crone import band_from_centre, complex_order_response, crone_poles_zeros, target_slopes
-from .df import describing_function
-from .errors import SpecError
+from .df import describing_function, expm_grid, reset_relevant_states
+from .errors import AnalysisError, SpecError
 from .spec import ControllerFile, StrictModel, load_yaml, validate
 from .system import ResetSystem
 from .tune_kernel import filter_response_batch, slope_objective_batch
@@ -470,50 +470,47 @@ class SlopeModel:
         return self.omega.size
 
 
-def reset_chain(poles_rad: np.ndarray) -> ResetSystem:
-    """Series chain of lags ``prod 1/(1 + s/w_p,m)`` (state ``m`` = output of lag ``m``), no
-    reset."""
-    n = poles_rad.size
-    A = np.diag(-poles_rad) + np.diag(poles_rad[1:], k=-1)
-    B = np.zeros(n)
-    B[0] = poles_rad[0]
-    C = np.zeros(n)
-    C[-1] = 1.0
-    return ResetSystem(A, B, C, 0.0, np.ones(n))
-
-
-def linear_part_response(problem: ClocProblem, omega) -> np.ndarray:
-    """FRF of ``C_nr = prod (1 + s/w_z,m)/(1 + s/w~_p,m)``, shape like ``omega`` (rad/s)."""
-    s = 1j * np.asarray(omega, float)[..., None]
-    wz = TWO_PI * problem.zeros_hz
-    wp = TWO_PI * problem.nonreset_hz
-    return np.prod((1 + s / wz) / (1 + s / wp), axis=-1)
-
-
 def build_model(problem: ClocProblem, points: int | None = None) -> SlopeModel:
     """Precompute the ``A_rho``-independent part of the filter DF at ``points`` band
-    frequencies (default: the problem's)."""
+    frequencies (default: the problem's).
+
+    Works on the compiled CLOC filter (:meth:`ClocProblem.system`, the core model): its reset
+    states ``x1`` (the series lags) and the linear rest ``x2`` (downstream, never reset). The DF
+    is ``G = c(w)^T X1 + d(w)`` with ``c^T = C1 + C2 (jwI - A22)^-1 A21`` and
+    ``d = D + C2 (jwI - A22)^-1 B2``; with ``r^T = c^T (jwI - A11)^-1`` and the Guo formula this is
+    ``G = P + Q . g`` where only ``g = (I + A_rho E)^-1 A_rho u`` depends on ``A_rho``.
+    """
     M = check_points(problem.points if points is None else points)
     f_l, f_h = problem.objective_band_hz
     omega = TWO_PI * np.logspace(math.log10(f_l), math.log10(f_h), M)
-    chain = reset_chain(TWO_PI * problem.poles_hz)
-    A, B, C = chain.A, chain.B, chain.C
+    system = problem.system(np.zeros(problem.n))  # structure only: every lag reset
+    i1 = np.flatnonzero(system.reset_mask)
+    i2 = np.flatnonzero(~system.reset_mask)
+    if not np.array_equal(reset_relevant_states(system), system.reset_mask):
+        raise AnalysisError("the fast tuning model needs the reset lags first in the chain")
+    A, B, C = system.A[np.ix_(i1, i1)], system.B[i1], system.C[i1]
+    if np.any(np.triu(A, 1)):
+        raise AnalysisError("the fast tuning model needs lower-triangular reset dynamics")
     n = A.shape[0]
     eye = np.eye(n)
-    E = scipy.linalg.expm((np.pi / omega).reshape(-1, 1, 1) * A)
-    E = np.tril(E)  # exact: A is lower triangular
+    jw = (1j * omega).reshape(-1, 1, 1)
+    # downstream linear part seen from the reset states: c(w) (M, n) and d(w) (M,)
+    A22 = system.A[np.ix_(i2, i2)]
+    h = np.linalg.solve(np.swapaxes(jw * np.eye(i2.size) - A22, 1, 2),
+                        np.broadcast_to(system.C[i2].astype(complex).reshape(-1, 1),
+                                        (M, i2.size, 1)))[..., 0]
+    c_eff = C + h @ system.A[np.ix_(i2, i1)]
+    d_eff = system.D + h @ system.B[i2]
+    E = np.tril(expm_grid(A, np.pi / omega))  # exact: A is lower triangular
     lam = omega.reshape(-1, 1, 1) ** 2 * eye + A @ A
     lb = np.linalg.solve(lam, np.broadcast_to(B.reshape(n, 1), (M, n, 1)))[..., 0]
     Delta = eye + E
     u = np.einsum("mij,mj->mi", Delta, lb)
-    res = (1j * omega).reshape(-1, 1, 1) * eye - A
-    r = np.linalg.solve(np.swapaxes(res, 1, 2),
-                        np.broadcast_to(C.astype(complex).reshape(n, 1), (M, n, 1)))[..., 0]
+    r = np.linalg.solve(np.swapaxes(jw * eye - A, 1, 2), c_eff[..., None])[..., 0]
     c1 = np.einsum("mi,mij->mj", r, Delta)
     kf = 2 * omega**2 / np.pi
-    cnr = linear_part_response(problem, omega)
-    P = cnr * (r @ B + 1j * kf * np.einsum("mi,mi->m", c1, lb))
-    Q = -1j * (kf * cnr)[:, None] * c1
+    P = r @ B + d_eff + 1j * kf * np.einsum("mi,mi->m", c1, lb)
+    Q = -1j * kf[:, None] * c1
     gain, phase = problem.target_slopes
     return SlopeModel(omega=omega, E=np.ascontiguousarray(E), u=np.ascontiguousarray(u),
                       P=P, Q=np.ascontiguousarray(Q),
