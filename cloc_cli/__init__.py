@@ -16,7 +16,9 @@ from .analysis import (
     kp_for_crossover,
     local_slopes,
     loop_summary,
+    lower_gain_margin,
     open_loop,
+    phase_crossings,
 )
 from .closedloop import ClosedLoop, close_loop
 from .controller import Controller
@@ -33,7 +35,8 @@ __all__ = [
     "AnalysisError", "ClocError", "ClosedLoop", "Controller", "HarmonicResponse", "LoopSummary",
     "Plant", "ResetSystem", "SpecError", "close_loop", "complex_order_response",
     "crone_poles_zeros", "crossover_frequency", "describing_function", "from_linear",
-    "gain_margin", "kp_for_crossover", "load_controller", "load_plant", "local_slopes",
+    "gain_margin", "kp_for_crossover", "lower_gain_margin", "phase_crossings", "load_controller",
+    "load_plant", "local_slopes",
     "loop_summary", "open_loop", "plant_from_linear", "plant_from_tf", "read_frf_csv", "series",
     "target_slopes",
 ]

@@ -93,38 +93,69 @@ def _phase_deg_unwrapped(values: np.ndarray) -> np.ndarray:
     return np.degrees(np.unwrap(np.angle(values), axis=0))
 
 
-def gain_margin(system: ResetSystem, plant: Plant, omega=None):
-    """DF gain margin: ``(gain_margin_db, omega_180)`` at the highest frequency where the
-    unwrapped open-loop phase crosses -180 deg (mod 360), or ``(None, None)`` if it never does."""
+def phase_crossings(system: ResetSystem, plant: Plant, omega=None):
+    """All frequencies (rad/s) where the DF open-loop phase crosses -180 deg (mod 360), refined
+    by Brent's method, with ``|L_1|`` there.
+
+    Returns
+    -------
+    omega_180 : ndarray, shape (C,)
+    magnitude : ndarray, shape (C,)
+    """
     plant = as_plant(plant)
     omega = summary_grid() if omega is None else check_frequencies(omega)
     omega = _within(plant, omega)
     L1 = open_loop(system, plant, omega).harmonic(1)
     ok = np.isfinite(L1)
-    if ok.sum() < 2:
-        return None, None
     w, L1 = omega[ok], L1[ok]
+    if w.size < 2:
+        return np.zeros(0), np.zeros(0)
     ph = _phase_deg_unwrapped(L1)
     # distance to the nearest odd multiple of 180 deg, with sign changes at crossings
     d = np.mod(ph + 180.0, 360.0)
     d = np.where(d > 180, d - 360, d)
     idx = np.flatnonzero((np.sign(d[:-1]) != np.sign(d[1:])) & (np.abs(d[:-1] - d[1:]) < 180))
-    if idx.size == 0:
-        return None, None
-    k = idx[-1]
-    ref = ph[k] - d[k]  # the odd multiple of 180 being crossed
+    out_w, out_mag = [], []
+    for k in idx:
+        ref = ph[k] - d[k]  # the odd multiple of 180 being crossed
 
-    def f(x):
-        val = _df1(system, x) * plant.frequency_response(np.array([x]))[0]
-        angle = np.degrees(np.angle(val))
-        return np.mod(angle - ref + 180.0, 360.0) - 180.0
+        def f(x, ref=ref):
+            val = _df1(system, x) * plant.frequency_response(np.array([x]))[0]
+            return np.mod(np.degrees(np.angle(val)) - ref + 180.0, 360.0) - 180.0
 
-    try:
-        w180 = _refine_root(f, w[k], w[k + 1])
-    except ValueError:
-        w180 = float(w[k])
-    mag = abs(_df1(system, w180) * plant.frequency_response(np.array([w180]))[0])
-    return float(-20 * np.log10(mag)), w180
+        try:
+            w180 = _refine_root(f, w[k], w[k + 1])
+        except ValueError:
+            w180 = float(w[k])
+        out_w.append(w180)
+        out_mag.append(abs(_df1(system, w180) * plant.frequency_response(np.array([w180]))[0]))
+    return np.array(out_w), np.array(out_mag)
+
+
+def _margins(w: np.ndarray, mag: np.ndarray):
+    """``(gm_db, w_gm, lower_gm_db, w_lower)`` from the -180 deg crossings (None where absent)."""
+    gm = w_gm = lgm = w_lgm = None
+    below, above = mag < 1, mag > 1
+    if below.any():
+        k = np.flatnonzero(below)[np.argmax(mag[below])]
+        gm, w_gm = float(-20 * np.log10(mag[k])), float(w[k])
+    if above.any():
+        k = np.flatnonzero(above)[np.argmin(mag[above])]
+        lgm, w_lgm = float(-20 * np.log10(mag[k])), float(w[k])
+    return gm, w_gm, lgm, w_lgm
+
+
+def gain_margin(system: ResetSystem, plant: Plant, omega=None):
+    """DF gain margin ``(gain_margin_db, omega_180)``: the smallest gain *increase* that brings a
+    -180 deg crossing with ``|L_1| < 1`` to 0 dB, or ``(None, None)`` if there is none."""
+    return _margins(*phase_crossings(system, plant, omega))[:2]
+
+
+def lower_gain_margin(system: ResetSystem, plant: Plant, omega=None):
+    """Gain-*reduction* margin of a conditionally stable loop: ``(margin_db, omega_180)`` at the
+    -180 deg crossing with ``|L_1| > 1`` closest to 0 dB (the margin is negative: reducing the gain
+    by that much brings it to 0 dB), or ``(None, None)``."""
+    return _margins(*phase_crossings(system, plant, omega))[2:]
 
 
 def local_slopes(system: ResetSystem, omega: float, step_decades: float = 1e-3):
@@ -149,6 +180,8 @@ class LoopSummary:
     phase_margin_deg: float | None
     gain_margin_db: float | None
     gain_margin_freq_hz: float | None
+    lower_gain_margin_db: float | None
+    lower_gain_margin_freq_hz: float | None
     gain_slope_db_per_dec: float | None
     phase_slope_deg_per_dec: float | None
     third_harmonic_ratio_db: float | None
@@ -164,16 +197,17 @@ def loop_summary(name: str, system: ResetSystem, plant: Plant | None, kp: float)
     """
     plant = as_plant(plant)
     if plant is None:
-        return LoopSummary(name, kp, None, None, None, None, None, None, None)
+        return LoopSummary(name, kp, *([None] * 9))
     wc = crossover_frequency(system, plant)
     if wc is None:
-        return LoopSummary(name, kp, None, None, None, None, None, None, None)
+        return LoopSummary(name, kp, *([None] * 9))
     L = open_loop(system, plant, [wc], harmonics=(1, 3))
     L1, L3 = L.values[0]
     pm = float(np.mod(np.degrees(np.angle(L1)) + 180.0, 360.0))
     pm = pm - 360.0 if pm > 180.0 else pm
-    gm_db, w180 = gain_margin(system, plant)
+    gm_db, w180, lgm_db, lw180 = _margins(*phase_crossings(system, plant))
     gs, ps = local_slopes(system, wc)
     ratio = float(20 * np.log10(abs(L3) / abs(L1))) if np.isfinite(L3) and abs(L3) > 0 else None
     return LoopSummary(name, kp, wc / (2 * np.pi), pm, gm_db,
-                       None if w180 is None else w180 / (2 * np.pi), gs, ps, ratio)
+                       None if w180 is None else w180 / (2 * np.pi), lgm_db,
+                       None if lw180 is None else lw180 / (2 * np.pi), gs, ps, ratio)

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import SpecError
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -48,7 +50,7 @@ def format_value(value) -> str:
         if math.isnan(v):
             return ""
         if math.isinf(v):
-            raise ValueError("refusing to write inf to a CSV")
+            return ""  # never write inf: undefined cells are empty, like NaN
         return repr(v)
     return str(value)
 
@@ -83,18 +85,33 @@ class ArtifactSet:
     def __init__(self, out_dir: str | Path, command: str):
         self.root = Path(out_dir) / command
         self._staged: list[tuple[Path, Path]] = []
+        self._created: list[Path] = []
         self.written: list[Path] = []
 
     def path(self, relpath: str | Path) -> Path:
         return self.root / relpath
 
+    def _mkdirs(self, folder: Path) -> None:
+        missing = []
+        probe = folder
+        while not probe.exists() and probe != probe.parent:
+            missing.append(probe)
+            probe = probe.parent
+        folder.mkdir(parents=True, exist_ok=True)
+        self._created.extend(reversed(missing))
+
     def _stage(self, relpath: str | Path, data: bytes) -> Path:
         dest = self.path(relpath)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, _FILE_MODE)
+        try:
+            self._mkdirs(dest.parent)
+            fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.chmod(tmp, _FILE_MODE)
+        except OSError as err:
+            self.discard()
+            raise SpecError(f"expected a writable output folder; found {err.strerror or err} "
+                            f"at {dest.parent}", key_path="--out") from None
         self._staged.append((Path(tmp), dest))
         return dest
 
@@ -118,16 +135,35 @@ class ArtifactSet:
         return self._stage(relpath, buf.getvalue())
 
     def commit(self) -> list[Path]:
-        for tmp, dest in self._staged:
-            os.replace(tmp, dest)
-            self.written.append(dest)
+        """Rename every staged file into place (all destinations are checked first)."""
+        for _, dest in self._staged:
+            if dest.is_dir():
+                self.discard()
+                raise SpecError(f"expected to write the file {dest}; found a folder there",
+                                key_path="--out")
+        try:
+            for tmp, dest in self._staged:
+                os.replace(tmp, dest)
+                self.written.append(dest)
+        except OSError as err:
+            self.discard()
+            raise SpecError(f"expected a writable output folder; found {err}",
+                            key_path="--out") from None
         self._staged.clear()
+        self._created.clear()
         return self.written
 
     def discard(self) -> None:
+        """Delete the staged files and the folders this set created for them."""
         for tmp, _ in self._staged:
             tmp.unlink(missing_ok=True)
         self._staged.clear()
+        for folder in reversed(self._created):
+            try:
+                folder.rmdir()  # only if empty
+            except OSError:
+                pass
+        self._created.clear()
 
     def __enter__(self) -> ArtifactSet:
         return self
@@ -137,6 +173,29 @@ class ArtifactSet:
             self.commit()
         else:
             self.discard()
+
+
+def check_output_dir(out_dir: str | Path, command: str | None = None) -> Path:
+    """Check before any work that ``out_dir[/command]`` is, or can be made, a writable folder.
+
+    Raises
+    ------
+    SpecError
+        Naming ``--out``, when a path component is a file or the nearest existing folder is not
+        writable.
+    """
+    root = Path(out_dir) if command is None else Path(out_dir) / command
+    probe = root
+    while not probe.exists():
+        if probe == probe.parent:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise SpecError(f"expected a folder; found a file {probe}", key_path="--out")
+    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+        raise SpecError(f"expected a writable folder; found {probe} not writable",
+                        key_path="--out")
+    return root
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

@@ -24,7 +24,8 @@ from .system import ResetSystem
 
 BODE_COLUMNS = ("freq_hz", "harmonic", "loop", "mag_db", "phase_deg", "re", "im", "df_valid")
 SUMMARY_COLUMNS = ("name", "kp", "crossover_hz", "phase_margin_deg", "gain_margin_db",
-                   "gain_margin_freq_hz", "gain_slope_db_per_dec", "phase_slope_deg_per_dec",
+                   "gain_margin_freq_hz", "lower_gain_margin_db", "lower_gain_margin_freq_hz",
+                   "gain_slope_db_per_dec", "phase_slope_deg_per_dec",
                    "third_harmonic_ratio_db", "base_linear_stable", "base_linear_margin_rad_s",
                    "plant")
 
@@ -49,6 +50,10 @@ class BodeData:
     base_linear_margin : float or None
         ``-max Re eig`` of the base linear closed loop (rad/s); None without a plant model.
     plant_name : str or None
+    phase_branch : dict
+        ``loop -> (omega_dense (Kd,), phase_deg (Kd, H))``: the phase unwrapped along the dense
+        summary grid from its first point (0.1 Hz) in (-180, 180]. Reported phases take the
+        branch of this curve, so they do not depend on which frequencies were asked for.
     """
 
     name: str
@@ -59,6 +64,7 @@ class BodeData:
     summary: LoopSummary
     base_linear_margin: float | None
     plant_name: str | None
+    phase_branch: dict
 
     @property
     def base_linear_stable(self) -> bool | None:
@@ -91,28 +97,53 @@ def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant |
     system = controller.shape().scaled(kp)
     ctrl = describing_function(system, omega, harmonics)
     ol = open_loop(system, plant, omega, harmonics) if plant is not None else None
+    dense = summary_grid()
+    branch = {"controller": (dense, _unwrapped_deg(
+        describing_function(system, dense, harmonics).values))}
+    if plant is not None:
+        lo, hi = plant.omega_range
+        dense_p = dense[(dense >= lo) & (dense * max(harmonics) <= hi)]
+        if dense_p.size >= 2:
+            branch["open_loop"] = (dense_p, _unwrapped_deg(
+                open_loop(system, plant, dense_p, harmonics).values))
     summary = loop_summary(controller.name, system, plant, kp)
     margin = None
     if plant is not None and plant.is_model:
         margin = close_loop(plant, system).stability_margin()
     return BodeData(controller.name, kp, system, ctrl, ol, summary, margin,
-                    None if plant is None else plant.name)
+                    None if plant is None else plant.name, branch)
 
 
-def _phase_deg(values: np.ndarray) -> np.ndarray:
-    """Unwrapped phase (deg) along frequency, ignoring undefined points."""
+def _unwrapped_deg(values: np.ndarray) -> np.ndarray:
+    """Phase (deg) unwrapped along axis 0 over the defined (finite, non-zero) points, first
+    defined point in (-180, 180]; NaN elsewhere. ``values`` shape (K, H)."""
     out = np.full(values.shape, np.nan)
-    ok = np.isfinite(values) & (values != 0)
-    if ok.any():
-        out[ok] = np.degrees(np.unwrap(np.angle(values[ok])))
+    for j in range(values.shape[1]):
+        v = values[:, j]
+        ok = np.isfinite(v) & (v != 0)
+        if ok.any():
+            out[ok, j] = np.degrees(np.unwrap(np.angle(v[ok])))
     return out
+
+
+def _phase_on_branch(values: np.ndarray, omega: np.ndarray, branch) -> np.ndarray:
+    """Phase (deg) of ``values`` (K,) at ``omega`` (K,) on the branch of a reference curve
+    ``(omega_ref, phase_ref)``: ``angle + 360 k`` with ``k`` nearest to the reference."""
+    wrapped = np.degrees(np.angle(values))
+    omega_ref, phase_ref = branch
+    ok = np.isfinite(phase_ref)
+    if ok.sum() < 2:
+        return wrapped
+    ref = np.interp(np.log(omega), np.log(omega_ref[ok]), phase_ref[ok])
+    return wrapped + 360.0 * np.round((ref - wrapped) / 360.0)
 
 
 def long_rows(data: BodeData):
     """Rows ``(freq_hz, harmonic, loop, mag_db, phase_deg, re, im, df_valid)``.
 
     Frequencies ascending within each (loop, harmonic); ``mag_db``/``phase_deg`` are empty
-    (None) where the value is zero (even harmonics, linear controllers) or undefined.
+    (None) where the value is zero (even harmonics, linear controllers) or undefined. The phase
+    branch comes from the dense grid (see :attr:`BodeData.phase_branch`).
     """
     loops = [("controller", data.controller)]
     if data.open_loop is not None:
@@ -125,7 +156,12 @@ def long_rows(data: BodeData):
             vals = resp.values[order, j]
             with np.errstate(divide="ignore"):
                 mag = np.where(np.abs(vals) > 0, 20 * np.log10(np.abs(vals)), np.nan)
-            phase = _phase_deg(vals)
+            if loop_name in data.phase_branch:
+                omega_ref, phases_ref = data.phase_branch[loop_name]
+                phase = _phase_on_branch(vals, resp.omega[order], (omega_ref, phases_ref[:, j]))
+            else:  # no reference curve (e.g. an FRF plant not covering the dense grid)
+                phase = _unwrapped_deg(vals[:, None])[:, 0]
+            phase = np.where(np.isfinite(vals) & (vals != 0), phase, np.nan)
             for k in range(freq.size):
                 v = vals[k]
                 finite = bool(np.isfinite(v))

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import AnalysisError, SpecError
+from .errors import SpecError
 from .plant import Plant, as_plant
 from .system import ResetSystem, from_linear
 
@@ -105,8 +105,8 @@ def close_loop(plant: Plant, controller: ResetSystem) -> ClosedLoop:
     plant = as_plant(plant)
     controller = from_linear(controller)
     if plant.system is None:
-        raise AnalysisError(f"plant {plant.name!r} is a measured FRF; the closed loop needs a "
-                            "model")
+        raise SpecError(f"expected a plant model (transfer function) for the closed loop; found "
+                        f"the measured FRF {plant.name!r}", file=plant.source, key_path="plant")
     p = plant.system
     if p.D != 0:
         raise SpecError("expected a strictly proper plant for the closed loop; found a "

@@ -83,7 +83,7 @@ def check_frequencies(omega, what: str = "frequency") -> np.ndarray:
         raise SpecError(f"expected at least one {what}; found none")
     bad = ~np.isfinite(omega) | (omega <= 0)
     if np.any(bad):
-        raise SpecError(f"expected positive finite {what} values; found {omega[bad][0]!r}")
+        raise SpecError(f"expected positive finite {what} values; found {float(omega[bad][0])!r}")
     return omega
 
 
@@ -252,6 +252,7 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
         drive[:, np.repeat(first, K)] += B[i2][:, None]
         X[i2] = _resolvent_apply(A[np.ix_(i2, i2)], drive, s)
     values = (C @ X).reshape(H, K).T + D * first[None, :]
+    valid = valid & np.all(np.isfinite(values), axis=1)  # e.g. w so small that w^2 underflows
     values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
     return HarmonicResponse(omega, harmonics, values, valid, rho)
 

@@ -118,6 +118,8 @@ def read_frf_csv(path: str | Path, name: str | None = None, output_unit: str = "
     except OSError as err:
         raise SpecError(f"expected a readable CSV file; found {err.strerror or err}",
                         file=str(path)) from None
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise SpecError(f"expected a UTF-8 text CSV file; found {err}", file=str(path)) from None
     if not rows:
         raise SpecError("expected a header and at least two rows; found none", file=str(path))
     cols = set(rows[0].keys())

@@ -12,16 +12,27 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-from .blocks import BLOCK_TYPES, Block, Finite, PositiveFloat
+from .blocks import Block, Finite, PositiveFloat
 from .controller import Controller
 from .errors import SpecError
 from .plant import OUTPUT_UNITS, Plant, plant_from_tf, read_frf_csv
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads ``1.429e8`` (no dot / no sign in the exponent) as a float."""
+    """SafeLoader that also reads ``1.429e8`` (no dot / no sign in the exponent) as a float and
+    refuses duplicate keys (plain YAML loaders silently keep the last one)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
@@ -55,21 +66,35 @@ def load_yaml(path: str | Path) -> Any:
     return data
 
 
-def _key_path(loc: tuple) -> str:
+_MISSING = object()
+
+
+def _key_path(loc: tuple, data: Any) -> str:
+    """Dotted key path of a pydantic error location, following the user's own data.
+
+    Parts of ``loc`` that are not keys of the data (discriminator tags, validator names such as
+    ``function-after[...]``) are pydantic's, not the user's, and are dropped; the last part is
+    kept even when absent (a missing key).
+    """
     out = ""
-    prev_int = False
-    for part in loc:
+    cur = data
+    for i, part in enumerate(loc):
+        last = i == len(loc) - 1
         if isinstance(part, int):
-            out += f"[{part}]"
-            prev_int = True
+            if isinstance(cur, list) and 0 <= part < len(cur):
+                out += f"[{part}]"
+                cur = cur[part]
+                continue
+            if last:
+                out += f"[{part}]"
             continue
-        if prev_int and part in BLOCK_TYPES + PLANT_TYPES:
-            prev_int = False
-            continue  # discriminator tag inserted by pydantic
-        if isinstance(part, str) and part.startswith(("list[", "function-", "float", "int")):
-            continue
+        if isinstance(cur, dict) and part in cur:
+            cur = cur[part]
+        elif not last:
+            continue  # inserted by pydantic
+        else:
+            cur = _MISSING
         out += f".{part}" if out else str(part)
-        prev_int = False
     return out
 
 
@@ -78,24 +103,36 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _translate(err: ValidationError, file: str | None) -> SpecError:
+def _translate(err: ValidationError, file: str | None, data: Any) -> SpecError:
     first = err.errors(include_url=False)[0]
     kind, msg, loc = first["type"], first["msg"], tuple(first["loc"])
     found = first.get("input")
+    ctx = first.get("ctx", {}) or {}
+
+    def where(extra: tuple = ()) -> str:
+        return _key_path(loc + extra, data)
+
     if kind == "extra_forbidden":
-        return SpecError(f"unknown key {loc[-1]!r}", file=file, key_path=_key_path(loc))
+        return SpecError(f"unknown key {loc[-1]!r}", file=file, key_path=where())
     if kind == "missing":
-        return SpecError("expected this key; found it missing", file=file, key_path=_key_path(loc))
+        return SpecError("expected this key; found it missing", file=file, key_path=where())
     if kind in ("union_tag_invalid", "union_tag_not_found"):
-        tags = first.get("ctx", {}).get("expected_tags", "")
-        return SpecError(f"expected type one of {tags}; found {_short(found)}", file=file,
-                         key_path=_key_path(loc + ("type",)))
+        tag = str(ctx.get("discriminator", "'type'")).strip("'")
+        tags = ctx.get("expected_tags", "")
+        value = found.get(tag) if isinstance(found, dict) else found
+        return SpecError(f"expected {tag} one of {tags}; found {_short(value)}", file=file,
+                         key_path=where((tag,)))
     if kind == "value_error":
         text = msg.removeprefix("Value error, ")
-        return SpecError(text, file=file, key_path=_key_path(loc))
-    text = re.sub(r"^Input should be ", "", msg)
-    text = re.sub(r"^Input should have ", "", text)
-    return SpecError(f"expected {text}; found {_short(found)}", file=file, key_path=_key_path(loc))
+        return SpecError(text, file=file, key_path=where())
+    if kind == "too_short":
+        return SpecError(f"expected at least {ctx.get('min_length')} item(s); found "
+                         f"{ctx.get('actual_length')}", file=file, key_path=where())
+    if kind == "too_long":
+        return SpecError(f"expected at most {ctx.get('max_length')} item(s); found "
+                         f"{ctx.get('actual_length')}", file=file, key_path=where())
+    text = re.sub(r"^Input should (be|have) ", "", msg)
+    return SpecError(f"expected {text}; found {_short(found)}", file=file, key_path=where())
 
 
 class StrictModel(BaseModel):
@@ -132,7 +169,6 @@ class FRFPlantSection(StrictModel):
     input_unit: str = "command"
 
 
-PLANT_TYPES = ("transfer_function", "frf")
 
 
 class PlantFile(StrictModel):
@@ -142,11 +178,14 @@ class PlantFile(StrictModel):
 
 
 def validate(model, data, file):
-    """``model.model_validate(data)`` with errors as :class:`SpecError` naming ``file``."""
+    """Validate ``data`` against a pydantic model (or any type, e.g. a discriminated union);
+    errors become a :class:`SpecError` naming ``file`` and the user's key path."""
     try:
-        return model.model_validate(data)
+        if isinstance(model, type) and issubclass(model, BaseModel):
+            return model.model_validate(data)
+        return TypeAdapter(model).validate_python(data, strict=True)
     except ValidationError as err:
-        raise _translate(err, file) from None
+        raise _translate(err, file, data) from None
 
 
 def load_plant(path: str | Path) -> Plant:

@@ -132,8 +132,7 @@ class CglpTuneSpec(StrictModel):
     damping: PositiveFloat = 1.0
 
 
-class _TuneFile(StrictModel):
-    spec: Annotated[ClocTuneSpec | CglpTuneSpec, Field(discriminator="kind")]
+TuneSpec = Annotated[ClocTuneSpec | CglpTuneSpec, Field(discriminator="kind")]
 
 
 @dataclass(frozen=True)
@@ -281,7 +280,7 @@ def load_tuning_spec(path: str | Path) -> ClocProblem | CglpProblem:
     path = Path(path)
     file = str(path)
     data = load_yaml(path)
-    spec = validate(_TuneFile, {"spec": data}, file).spec if "kind" in data else None
+    spec = validate(TuneSpec, data, file) if "kind" in data else None
     if spec is None:
         raise SpecError("expected this key (cloc or cglp); found it missing", file=file,
                         key_path="kind")
@@ -798,19 +797,30 @@ def _iter_pool(chunks, model, plan, top, keep, workers):
             raise
 
 
-def _iter_dask(chunks, model, plan, top, keep, scheduler):
-    from distributed import Client, as_completed
+def connect_scheduler(address: str, timeout_s: float = 10.0):
+    """A dask.distributed ``Client`` for ``address``; an unreachable scheduler is a
+    :class:`SpecError` naming ``--scheduler`` (raised before any checkpoint is written)."""
+    from distributed import Client
 
-    with Client(scheduler, set_as_default=False) as client:
-        model_f = client.scatter(model, broadcast=True)
-        plan_f = client.scatter(plan, broadcast=True)
-        futures = [client.submit(run_chunk, model_f, plan_f, c, top, keep, pure=False)
-                   for c in chunks]
-        try:
-            for fut in as_completed(futures, loop=client.loop):
-                yield fut.result()
-        finally:
-            client.cancel(futures)
+    try:
+        return Client(address, set_as_default=False, timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError, ValueError) as err:
+        raise SpecError(f"expected a reachable dask scheduler; found {address!r} ({err})",
+                        key_path="--scheduler") from None
+
+
+def _iter_dask(chunks, model, plan, top, keep, client):
+    from distributed import as_completed
+
+    model_f = client.scatter(model, broadcast=True)
+    plan_f = client.scatter(plan, broadcast=True)
+    futures = [client.submit(run_chunk, model_f, plan_f, c, top, keep, pure=False)
+               for c in chunks]
+    try:
+        for fut in as_completed(futures, loop=client.loop):
+            yield fut.result()
+    finally:
+        client.cancel(futures)
 
 
 def sweep(model: SlopeModel, step: float, top: int = DEFAULT_TOP, workers: int = 1,
@@ -849,6 +859,16 @@ def sweep(model: SlopeModel, step: float, top: int = DEFAULT_TOP, workers: int =
         raise SpecError(f"expected workers >= 1; found {workers!r}", key_path="--workers")
     plan = SweepPlan(model.n, values, chunk_size)
     keep = plan.total <= LANDSCAPE_LIMIT if keep_landscape is None else bool(keep_landscape)
+    client = connect_scheduler(scheduler) if scheduler is not None else None
+    try:
+        return _sweep(model, plan, top, keep, workers, client, checkpoint_dir, progress)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _sweep(model, plan, top, keep, workers, client, checkpoint_dir, progress) -> SweepResult:
+    values = plan.values
     done: dict[int, ChunkResult] = {}
     ckpt = None
     if checkpoint_dir is not None:
@@ -859,8 +879,8 @@ def sweep(model: SlopeModel, step: float, top: int = DEFAULT_TOP, workers: int =
     if progress:
         progress(len(done), plan.n_chunks)
     if todo:
-        if scheduler is not None:
-            results = _iter_dask(todo, model, plan, top, keep, scheduler)
+        if client is not None:
+            results = _iter_dask(todo, model, plan, top, keep, client)
         elif workers > 1 and len(todo) > 1:
             evaluate(model, np.zeros((1, model.n)))  # compile once before forking
             results = _iter_pool(todo, model, plan, top, keep, min(workers, len(todo)))

@@ -83,3 +83,21 @@ def test_gain_margin_none_when_phase_never_reaches_minus_180():
 
     plant = plant_from_tf([1.0], [1.0, 1.0])  # phase in (-180, -90): no -180 crossing
     assert gain_margin(integrator, plant) == (None, None)
+
+
+def test_conditionally_stable_loop_margins_equal_python_control():
+    """Both -180 deg crossings of a conditionally stable linear loop, against python-control's
+    ``stability_margins(returnall=True)``: the lower (gain-reduction) and upper margins."""
+    from cloc_cli import from_linear, lower_gain_margin
+
+    s = control.tf("s")
+    ctrl = 20 * (s + 1) ** 2 / (s * (s / 100 + 1) ** 2)
+    plant = control.tf([1], [1, 0, 0])
+    gms, _, _, wpcs, _, _ = control.stability_margins(ctrl * plant, returnall=True)
+    ref = sorted(zip(20 * np.log10(gms), wpcs, strict=True))  # [(lower, w), (upper, w)]
+    system = from_linear(ctrl)
+    gm, w_gm = gain_margin(system, plant)
+    lgm, w_lgm = lower_gain_margin(system, plant)
+    assert lgm == pytest.approx(ref[0][0], abs=1e-6) and w_lgm == pytest.approx(ref[0][1], rel=1e-6)
+    assert gm == pytest.approx(ref[1][0], abs=1e-6) and w_gm == pytest.approx(ref[1][1], rel=1e-6)
+    assert lgm < 0 < gm

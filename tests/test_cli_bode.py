@@ -92,3 +92,19 @@ def test_outputs_are_deterministic(tmp_path, runner, cli_app):
     for name in ("cloc-n2-example.csv", "summary.csv"):
         assert (tmp_path / "a" / "bode" / name).read_bytes() == \
             (tmp_path / "b" / "bode" / name).read_bytes()
+
+
+def test_phase_branch_does_not_depend_on_requested_frequencies(tmp_path, runner, cli_app):
+    """The PID open loop is at about -238 deg near 5 kHz on the unwrapped curve; asking for that
+    frequency alone must give the same branch, not the wrapped +122 deg."""
+    spec = str(PAPER_SPECS[0])
+    grid = runner.invoke(cli_app, ["bode", spec, "--harmonics", "1", "--out", str(tmp_path / "g")])
+    assert grid.exit_code == 0
+    rows = [r for r in _rows(tmp_path / "g" / "bode" / "PID.csv") if r["loop"] == "open_loop"]
+    row = min(rows, key=lambda r: abs(float(r["freq_hz"]) - 5000.0))
+    single = runner.invoke(cli_app, ["bode", spec, "--harmonics", "1", "--freq", row["freq_hz"],
+                                     "--out", str(tmp_path / "s")])
+    assert single.exit_code == 0
+    one = [r for r in _rows(tmp_path / "s" / "bode" / "PID.csv") if r["loop"] == "open_loop"]
+    assert float(one[0]["phase_deg"]) == pytest.approx(float(row["phase_deg"]), abs=1e-9)
+    assert float(row["phase_deg"]) < -180.0

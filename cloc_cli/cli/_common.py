@@ -28,6 +28,14 @@ err_console = Console(stderr=True)
 
 DEFAULT_OUT = Path("results")
 
+# the repository's configs/ (the package is installed in editable mode by `make`); falls back to
+# ./configs when the package runs from elsewhere
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+if not CONFIGS.is_dir():
+    CONFIGS = Path("configs")
+PAPER_SPECS = tuple(CONFIGS / "controllers" / f"{n}.yaml"
+                    for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2"))
+
 
 def handle_errors(func: Callable) -> Callable:
     """Turn library errors into ``error: <message>`` on stderr and exit code 2."""

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..artifacts import ArtifactSet
+from ..artifacts import ArtifactSet, check_output_dir
 from ..bode import (
     BODE_COLUMNS,
     SUMMARY_COLUMNS,
@@ -51,11 +51,14 @@ def bode(
 ) -> None:
     """DF/HOSIDF of controllers (and open loops with a plant): CSVs, summary and figures."""
     # validate everything before computing or writing anything
+    check_output_dir(out, "bode")
+    if points > 1_000_000:
+        raise SpecError(f"expected at most 1000000 points; found {points}", key_path="--points")
     orders = parse_harmonics(harmonics)
     grid = default_grid(fmin, fmax, points)
     if freq:
         try:
-            omega = 2 * np.pi * check_frequencies(freq, "--freq")
+            omega = 2 * np.pi * check_frequencies(freq)
         except SpecError as err:
             raise err.located(prefix="--freq") from None
     else:

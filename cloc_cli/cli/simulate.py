@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..artifacts import ArtifactSet
+from ..artifacts import ArtifactSet, check_output_dir
 from ..artifacts import safe_name as slug
 from ..errors import SpecError
 from ..simulate import (
@@ -24,14 +24,10 @@ from ..simulate import (
     table2,
 )
 from ..spec import load_controller, load_plant
-from ._common import DEFAULT_OUT, handle_errors, print_table, warn
+from ._common import CONFIGS, DEFAULT_OUT, PAPER_SPECS, handle_errors, print_table, warn
 
-_CONFIGS = Path(__file__).resolve().parents[2] / "configs"
-if not _CONFIGS.is_dir():  # installed without the repository
-    _CONFIGS = Path("configs")
-DEFAULT_EXPERIMENT = _CONFIGS / "experiments" / "spyder.yaml"
-PAPER_SPECS = tuple(_CONFIGS / "controllers" / f"{n}.yaml"
-                    for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2"))
+DEFAULT_EXPERIMENT = CONFIGS / "experiments" / "spyder.yaml"
+MAX_SAMPLES = 5e7  # ~2 GB of time series; longer runs are a typo, not an experiment
 
 
 def _load(specs, plant_path):
@@ -84,11 +80,15 @@ def simulate_cmd(
     out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder."),
 ) -> None:
     """Closed-loop simulation at the sampling rate: time series, metrics and figures."""
+    check_output_dir(out, "simulate")
     if seed is not None and seed < 0:
         raise SpecError(f"expected a non-negative seed; found {seed}", key_path="--seed")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise SpecError(f"expected a positive duration; found {duration}", key_path="--duration")
     exp = load_experiment(experiment)
+    if duration is not None and duration / exp.sample_time > MAX_SAMPLES:
+        raise SpecError(f"expected at most {MAX_SAMPLES:.0e} samples; found {duration} s at "
+                        f"{1 / exp.sample_time:g} Hz", key_path="--duration")
     ref = build_reference(exp, reference, duration)
     controllers = _load(specs or PAPER_SPECS, plant)
 
@@ -136,6 +136,7 @@ def table2_cmd(
     out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder."),
 ) -> None:
     """Table II: the five paper controllers on references 1, 2, 3 and steady state."""
+    check_output_dir(out, "table2")
     if seed is not None and seed < 0:
         raise SpecError(f"expected a non-negative seed; found {seed}", key_path="--seed")
     exp = load_experiment(experiment)

@@ -7,14 +7,11 @@ from pathlib import Path
 
 import typer
 
-from ..artifacts import safe_name
+from ..artifacts import check_output_dir, safe_name
 from ..closedloop import close_loop
 from ..errors import SpecError
 from ..spec import load_controller, load_plant
-from ._common import DEFAULT_OUT, handle_errors, print_table, progress_bar
-
-DEFAULT_SPECS = [Path("configs/controllers") / f"{n}.yaml"
-                 for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")]
+from ._common import DEFAULT_OUT, PAPER_SPECS, handle_errors, print_table, progress_bar
 
 COLUMNS = ["name", "n_states", "n_reset", "base_linear_stable", "base_margin",
            "max_real_eig", "hbeta_feasible", "hbeta_margin", "hbeta_margin_freq",
@@ -71,11 +68,13 @@ def register(app: typer.Typer) -> None:
         from ..stability import analyse_stability
         from ..stability_plot import plot_stability
 
-        if samples < 2:
-            raise SpecError(f"expected --samples >= 2; found {samples}", key_path="--samples")
+        check_output_dir(out, "stability")
+        if not 2 <= samples <= 100_000:
+            raise SpecError(f"expected 2 <= samples <= 100000; found {samples}",
+                            key_path="--samples")
         if seed < 0:
             raise SpecError(f"expected --seed >= 0; found {seed}", key_path="--seed")
-        paths = list(specs) if specs else DEFAULT_SPECS
+        paths = list(specs) if specs else list(PAPER_SPECS)
         the_plant = load_plant(plant) if plant is not None else None
         controllers = [load_controller(p, plant=the_plant) for p in paths]
         loops = []
@@ -87,7 +86,8 @@ def register(app: typer.Typer) -> None:
             loops.append((ctrl.name, close_loop(p, ctrl.compile(p))))
         names = [safe_name(n) for n, _ in loops]
         if len(set(names)) != len(names):
-            raise SpecError(f"expected distinct controller names; found {names}")
+            raise SpecError(f"expected distinct controller names; found {names}",
+                            key_path="name")
         reports = []
         with progress_bar() as bar:
             task = bar.add_task("stability", total=len(loops))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from ..artifacts import ArtifactSet
+from ..artifacts import ArtifactSet, check_output_dir
 from ..errors import SpecError
 from ..tune import (
     CGLP_COLUMNS,
@@ -60,6 +60,7 @@ def tune(
     out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder (writes DIR/tune/NAME/)."),
 ) -> None:
     """Tune a CLOC filter's A_rho to a complex-order target (or design a CgLp)."""
+    check_output_dir(out, "tune")
     problem = load_tuning_spec(spec)
     if isinstance(problem, CglpProblem):
         _cglp(problem, out)
