@@ -857,7 +857,8 @@ def kendall_tau(a: np.ndarray, b: np.ndarray) -> float:
     ok = np.isfinite(a) & np.isfinite(b)
     if ok.sum() < 2 or np.ptp(a[ok]) == 0 or np.ptp(b[ok]) == 0:
         return float("nan")
-    return float(scipy.stats.kendalltau(a[ok], b[ok]).statistic)
+    # rounded: tau is a ratio of small integers; 12 digits keep -0.5 from printing as -0.49999...
+    return round(float(scipy.stats.kendalltau(a[ok], b[ok]).statistic), 12)
 
 
 def table2(controllers: list[tuple[str, str, ResetSystem, Plant]], experiment: Experiment,

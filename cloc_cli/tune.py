@@ -1178,16 +1178,20 @@ def landscape_arrays(result: TuneResult) -> dict[str, np.ndarray]:
     return out
 
 
-def tuned_controller(problem: ClocProblem, a_rho, header: str = "") -> str:
+def tuned_controller(problem: ClocProblem, a_rho, header: str = "",
+                     folder: str | Path | None = None) -> str:
     """``tuned.yaml``: a controller spec (loadable by ``cloc bode``/``simulate``) with the tuned
     ``a_rho``. A referenced controller file is copied with its CLOC block's ``a_rho`` replaced
-    and its ``plant:`` made absolute (so it resolves from the output folder)."""
+    and its ``plant:`` rewritten relative to ``folder`` (where ``tuned.yaml`` is written), or
+    absolute when no folder is given, so it resolves from there."""
     a_rho = [float(v) for v in a_rho]
     if problem.controller_path is not None:
         data = copy.deepcopy(load_yaml(problem.controller_path))
         data["controller"]["blocks"][problem.block]["a_rho"] = a_rho
         if data.get("plant") is not None:
-            data["plant"] = str((problem.controller_path.parent / data["plant"]).resolve())
+            plant = (problem.controller_path.parent / data["plant"]).resolve()
+            data["plant"] = (os.path.relpath(plant, Path(folder).resolve())
+                             if folder is not None else str(plant))
         data["name"] = f"{data.get('name') or problem.controller_path.stem} (tuned)"
     else:
         block: dict = {"type": "cloc"}

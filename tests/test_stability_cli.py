@@ -64,7 +64,7 @@ def test_cli_rejects_bad_input_before_writing(tmp_path):
     res = runner.invoke(app, ["stability", str(spec), "--plant", str(plant), "--samples", "1",
                               "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
-    assert "expected --samples >= 2; found 1" in res.output
+    assert "--samples: expected 2 <= samples <= 100000; found 1" in res.output
     res = runner.invoke(app, ["stability", str(tmp_path / "missing.yaml"), "--out",
                               str(tmp_path / "o")])
     assert res.exit_code == 2 and "expected an existing file" in res.output
@@ -76,7 +76,8 @@ def test_paper_loops_verdicts(tmp_path, monkeypatch):
     # PID is linear and stable; the four reset loops are not certified (H_beta fails: CgLp-PID
     # by margin, the others because the base linear loop is unstable) but every simulation
     # decays. Source: this project's analysis (docs/stability.md); the paper states no verdicts.
-    monkeypatch.chdir(ROOT)
+    # Run from elsewhere: the default specs must not depend on the working directory.
+    monkeypatch.chdir(tmp_path)
     res = CliRunner().invoke(app, ["stability", "--samples", "32", "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     rows = {r["name"]: r for r in csv.DictReader(

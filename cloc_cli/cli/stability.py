@@ -42,7 +42,9 @@ def _row(report, seed: int) -> dict:
         "simulated_decay_rate_median": sim.median_decay_rate,
         "max_amplification": sim.max_amplification,
         "n_simulations": int(sim.decay_rates.size),
-        "reset_interval_min": lo, "reset_interval_max": hi, "seed": seed,
+        # a loop without reset states has no reset intervals (zero crossings do nothing)
+        "reset_interval_min": lo if report.n_reset else None,
+        "reset_interval_max": hi if report.n_reset else None, "seed": seed,
         "verdict": report.verdict,
     }
 

@@ -106,7 +106,7 @@ def tune(
         art.write_csv(f"{base}/summary.csv", SUMMARY_COLUMNS, summary_rows(result))
         art.write_bytes(f"{base}/landscape.npz", npz_bytes(landscape_arrays(result)))
         art.write_text(f"{base}/tuned.yaml", tuned_controller(problem, result.tuned_a_rho,
-                                                              header))
+                                                              header, folder=folder))
         art.write_png(f"{base}/df_vs_target.png",
                       plot_df_vs_target(df_comparison(result), title=f"{problem.name}: tuned "
                                         "CLOC filter DF vs complex-order target"))
