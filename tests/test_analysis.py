@@ -70,7 +70,7 @@ def test_local_slopes_of_known_systems():
     assert ps == pytest.approx(-np.degrees(np.log(10) / 2), abs=1e-3)
 
 
-def test_cloc_slopes_at_crossover_are_those_of_its_target():
+def test_cloc_slopes_at_crossover_have_the_complex_order_signs():
     """CLOC-PI controllers: negative gain slope with positive phase slope at crossover."""
     ctrl = load_controller(PAPER_SPECS[3])
     d = bode_data(ctrl, 2 * np.pi * np.array([150.0]), (1, 3))
@@ -101,3 +101,36 @@ def test_conditionally_stable_loop_margins_equal_python_control():
     assert lgm == pytest.approx(ref[0][0], abs=1e-6) and w_lgm == pytest.approx(ref[0][1], rel=1e-6)
     assert gm == pytest.approx(ref[1][0], abs=1e-6) and w_gm == pytest.approx(ref[1][1], rel=1e-6)
     assert lgm < 0 < gm
+
+
+# Regression pins of the README's DF summary (this implementation on the Spyder model; the PID row
+# is independently checked against python-control above, the CLOC rows against the exact
+# time-domain simulation in test_df.py). A change here means the published table must change.
+README_SUMMARY = {  # name: (kp per metre, PM deg, gain slope dB/dec, phase slope deg/dec)
+    "PID": (1.1885e5, 68.77, 19.13, 0.00),
+    "CgLp-PID (GFORE)": (5.4918e5, 57.53, 13.70, 15.88),
+    "CgLp-PI (GSORE)": (1.3705e6, 52.64, 0.51, 65.19),
+    "CLOC-PI 1": (5.7215e6, 69.82, -10.27, 120.41),
+    "CLOC-PI 2": (4.8067e6, 63.53, -11.41, 121.87),
+}
+
+
+@pytest.mark.parametrize("spec", PAPER_SPECS, ids=lambda p: p.stem)
+def test_readme_summary_table(spec):
+    ctrl = load_controller(spec)
+    s = loop_summary(ctrl.name, ctrl.compile(), ctrl.plant, ctrl.gain())
+    kp, pm, gs, ps = README_SUMMARY[ctrl.name]
+    assert s.kp == pytest.approx(kp, rel=1e-4)
+    assert s.phase_margin_deg == pytest.approx(pm, abs=0.005)
+    assert s.gain_slope_db_per_dec == pytest.approx(gs, abs=0.005)
+    assert s.phase_slope_deg_per_dec == pytest.approx(ps, abs=0.005)
+
+
+def test_cloc_1_meets_its_target_slopes_at_crossover():
+    """Table I's CLOC-PI 1 realises the paper's target -10 dB/dec, 125 deg/dec (order
+    -0.5 + 0.9475j) at the 150 Hz crossover within 0.5 dB/dec and 5 deg/dec (PI and low-pass
+    included); CLOC-PI 2 falls short of its 150 deg/dec (docs/tune.md)."""
+    ctrl = load_controller(PAPER_SPECS[3])
+    s = loop_summary(ctrl.name, ctrl.compile(), ctrl.plant, ctrl.gain())
+    assert s.gain_slope_db_per_dec == pytest.approx(-10.0, abs=0.5)
+    assert s.phase_slope_deg_per_dec == pytest.approx(125.0, abs=5.0)

@@ -118,10 +118,12 @@ def test_two_reset_states_lmi_and_cutting_plane_agree():
     hb = hbeta_lmi(loop)
     fc = frequency_check(loop)
     assert (hb.margin > 0) == (fc.feasible is True)
-    if hb.feasible:
-        assert hb.check.passed
-        # the cutting-plane optimum must itself be SPR on the dense grid
-        assert verify_certificate(loop, hb.P, hb.beta, hb.P_rho).spr_min > 0
+    # this loop is certified (base loop stable, both resets help): the certificate must exist,
+    # pass the independent check, and the two margins coincide (minimal H_beta realisation)
+    assert hb.feasible and fc.feasible is True
+    assert hb.check.passed
+    assert verify_certificate(loop, hb.P, hb.beta, hb.P_rho).spr_min > 0
+    assert hb.margin == pytest.approx(fc.margin, rel=1e-3)
 
 
 def test_partial_reset_condition_is_enforced():
