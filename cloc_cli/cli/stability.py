@@ -63,9 +63,11 @@ def register(app: typer.Typer) -> None:
                                     "initial states, half disturbance pulses)."),
         out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder."),
     ) -> None:
-        """Stability verdict per loop: eigenvalues, H_beta (LMI + frequency domain, verified
-        certificate), a reset-interval condition and simulations. Writes
-        OUT/stability/summary.csv and one PNG per loop."""
+        """Stability verdict per loop: eigenvalues, H_beta, reset intervals, simulations.
+
+        H_beta by LMI and in the frequency domain (certificates verified), a reset-interval
+        condition and seeded simulations. Writes OUT/stability/summary.csv and a PNG per loop.
+        """
         from ..artifacts import ArtifactSet
         from ..stability import analyse_stability
         from ..stability_plot import plot_stability
