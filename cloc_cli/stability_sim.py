@@ -35,6 +35,22 @@ _MAX_STEPS = 400_000
 
 
 @numba.njit(cache=True)
+def _taylor_flow(taylor, x, tau, out):  # pragma: no cover - compiled
+    """``out = sum_p tau^p taylor[p] @ x``: the flow over a fraction ``tau`` of a step."""
+    m = x.size
+    for i in range(m):
+        out[i] = 0.0
+    tp = 1.0
+    for p in range(taylor.shape[0]):
+        for i in range(m):
+            acc = 0.0
+            for j in range(m):
+                acc += taylor[p, i, j] * x[j]
+            out[i] += tp * acc
+        tp *= tau
+
+
+@numba.njit(cache=True)
 def _simulate_kernel(phi, taylor, ce_taylor, ce, a_r, z0, pulse_end, n_steps, rec_every,
                      n_state):
     """Simulate all runs; return log-norm records and reset-interval statistics.
@@ -115,29 +131,10 @@ def _simulate_kernel(phi, taylor, ce_taylor, ce, a_r, z0, pulse_end, n_steps, re
                     if hi - lo < 1e-15:
                         break
                 # state at the crossing, reset, then the rest of the step
-                for i in range(m):
-                    xs[i] = 0.0
-                tp = 1.0
-                for p in range(K + 1):
-                    for i in range(m):
-                        acc = 0.0
-                        for j in range(m):
-                            acc += taylor[p, i, j] * x[j]
-                        xs[i] += tp * acc
-                    tp *= tau
+                _taylor_flow(taylor, x, tau, xs)
                 for i in range(m):
                     xs[i] *= a_r[i]
-                rest = 1.0 - tau
-                for i in range(m):
-                    xn[i] = 0.0
-                tp = 1.0
-                for p in range(K + 1):
-                    for i in range(m):
-                        acc = 0.0
-                        for j in range(m):
-                            acc += taylor[p, i, j] * xs[j]
-                        xn[i] += tp * acc
-                    tp *= rest
+                _taylor_flow(taylor, xs, 1.0 - tau, xn)
                 t_reset = k - 1 + tau
                 if last_reset >= 0.0:
                     gap = t_reset - last_reset

@@ -37,6 +37,36 @@ PAPER_SPECS = tuple(CONFIGS / "controllers" / f"{n}.yaml"
                     for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2"))
 
 
+def load_specs(specs, plant_path=None, need_plant: bool = False):
+    """Load controller specs (and an optional overriding plant spec) for a command.
+
+    Returns
+    -------
+    controllers : list of (file_name, Controller, Plant or None)
+        ``file_name`` is the spec name made file-safe; names must be distinct. The plant is the
+        ``--plant`` one or the spec's own; with ``need_plant`` a missing plant is an error.
+    """
+    from ..artifacts import safe_name
+    from ..errors import SpecError
+    from ..spec import load_controller, load_plant
+
+    plant = load_plant(plant_path) if plant_path is not None else None
+    controllers = [load_controller(p, plant=plant) for p in specs]
+    names = [safe_name(c.name) for c in controllers]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise SpecError(f"expected distinct spec names; found {dupes} more than once",
+                        key_path="name")
+    out = []
+    for c, name in zip(controllers, names, strict=True):
+        the_plant = plant or c.plant
+        if need_plant and the_plant is None:
+            raise SpecError("expected a plant (give --plant or 'plant:' in the spec); found none",
+                            file=c.source, key_path="plant")
+        out.append((name, c, the_plant))
+    return out
+
+
 def handle_errors(func: Callable) -> Callable:
     """Turn library errors into ``error: <message>`` on stderr and exit code 2."""
 

@@ -16,12 +16,10 @@ from ..bode import (
     complex_order_comparison,
     default_grid,
     long_rows,
-    slug,
 )
 from ..df import check_frequencies
 from ..errors import SpecError
-from ..spec import load_controller, load_plant
-from ._common import DEFAULT_OUT, handle_errors, print_table, warn
+from ._common import DEFAULT_OUT, handle_errors, load_specs, print_table, warn
 
 
 def parse_harmonics(text: str) -> tuple[int, ...]:
@@ -63,13 +61,10 @@ def bode(
             raise err.located(prefix="--freq") from None
     else:
         omega = grid
-    the_plant = load_plant(plant) if plant is not None else None
-    controllers = [load_controller(p, plant=the_plant) for p in specs]
-    names = [slug(c.name) for c in controllers]
-    dupes = {n for n in names if names.count(n) > 1}
-    if dupes:
-        raise SpecError(f"expected distinct spec names; found {sorted(dupes)} more than once",
-                        key_path="name")
+    loaded = load_specs(specs, plant)
+    the_plant = loaded[0][2] if plant is not None else None
+    names = [name for name, _, _ in loaded]
+    controllers = [c for _, c, _ in loaded]
 
     from ..plotting import plot_complex_order, plot_hosidf, plot_open_loops, plot_third_harmonic
 

@@ -23,31 +23,27 @@ from ..simulate import (
     run_controller,
     table2,
 )
-from ..spec import load_controller, load_plant
-from ._common import CONFIGS, DEFAULT_OUT, PAPER_SPECS, handle_errors, print_table, warn
+from ._common import (
+    CONFIGS,
+    DEFAULT_OUT,
+    PAPER_SPECS,
+    handle_errors,
+    load_specs,
+    print_table,
+    warn,
+)
 
 DEFAULT_EXPERIMENT = CONFIGS / "experiments" / "spyder.yaml"
 MAX_SAMPLES = 5e7  # ~2 GB of time series; longer runs are a typo, not an experiment
 
 
 def _load(specs, plant_path):
-    plant = load_plant(plant_path) if plant_path is not None else None
-    controllers = [load_controller(p, plant=plant) for p in specs]
-    names = [slug(c.name) for c in controllers]
-    dupes = {n for n in names if names.count(n) > 1}
-    if dupes:
-        raise SpecError(f"expected distinct spec names; found {sorted(dupes)} more than once",
-                        key_path="name")
     out = []
-    for c, name in zip(controllers, names, strict=True):
-        the_plant = plant or c.plant
-        if the_plant is None:
-            raise SpecError("expected a plant (give --plant or 'plant:' in the spec); found none",
-                            file=c.source, key_path="plant")
-        if the_plant.system is None:
+    for name, c, plant in load_specs(specs, plant_path, need_plant=True):
+        if plant.system is None:
             raise SpecError("expected a model plant for simulation; found a measured FRF",
                             file=c.source, key_path="plant")
-        out.append((name, c.name, c.compile(the_plant), the_plant))
+        out.append((name, c.name, c.compile(plant), plant))
     return out
 
 

@@ -7,11 +7,17 @@ from pathlib import Path
 
 import typer
 
-from ..artifacts import check_output_dir, safe_name
+from ..artifacts import check_output_dir
 from ..closedloop import close_loop
 from ..errors import SpecError
-from ..spec import load_controller, load_plant
-from ._common import DEFAULT_OUT, PAPER_SPECS, handle_errors, print_table, progress_bar
+from ._common import (
+    DEFAULT_OUT,
+    PAPER_SPECS,
+    handle_errors,
+    load_specs,
+    print_table,
+    progress_bar,
+)
 
 COLUMNS = ["name", "n_states", "n_reset", "base_linear_stable", "base_margin",
            "max_real_eig", "hbeta_feasible", "hbeta_margin", "hbeta_margin_freq",
@@ -79,19 +85,9 @@ def register(app: typer.Typer) -> None:
         if seed < 0:
             raise SpecError(f"expected --seed >= 0; found {seed}", key_path="--seed")
         paths = list(specs) if specs else list(PAPER_SPECS)
-        the_plant = load_plant(plant) if plant is not None else None
-        controllers = [load_controller(p, plant=the_plant) for p in paths]
-        loops = []
-        for path, ctrl in zip(paths, controllers, strict=True):
-            p = the_plant or ctrl.plant
-            if p is None:
-                raise SpecError("expected a plant (give --plant or 'plant:' in the spec); "
-                                "found none", file=str(path), key_path="plant")
-            loops.append((ctrl.name, close_loop(p, ctrl.compile(p))))
-        names = [safe_name(n) for n, _ in loops]
-        if len(set(names)) != len(names):
-            raise SpecError(f"expected distinct controller names; found {names}",
-                            key_path="name")
+        loaded = load_specs(paths, plant, need_plant=True)
+        loops = [(c.name, close_loop(p, c.compile(p))) for _, c, p in loaded]
+        names = [name for name, _, _ in loaded]
         reports = []
         with progress_bar() as bar:
             task = bar.add_task("stability", total=len(loops))
