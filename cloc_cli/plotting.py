@@ -148,3 +148,19 @@ def plot_complex_order(cmp: ComplexOrderComparison, ax=None):
             a.axvspan(cmp.band_hz[0], cmp.band_hz[1], color="0.9", zorder=0)
     _finish(ax_mag, ax_ph, f"{cmp.name}: complex-order filter vs target (Fig. 1/4)")
     return fig
+
+
+def plot_plant(plant, omega, ax=None, title: str | None = None):
+    """Bode plot of a plant (model or measured FRF) on ``omega`` (rad/s), like the paper's
+    Fig. 6; magnitude in dB of m per command unit (SI)."""
+    fig, ax_mag, ax_ph = _bode_axes(ax)
+    lo, hi = plant.omega_range
+    omega = omega[(omega >= lo) & (omega <= hi)]
+    mag, phase = _mag_phase(plant.frequency_response(omega))
+    f = omega / (2 * np.pi)
+    label = f"{plant.name} ({'model' if plant.is_model else 'measured FRF'})"
+    ax_mag.plot(f, mag, label=label)
+    ax_ph.plot(f, phase, label=label)
+    _finish(ax_mag, ax_ph, title or f"Plant {plant.name} (Fig. 6)")
+    ax_mag.set_ylabel("Magnitude [dB, m/unit]")
+    return fig

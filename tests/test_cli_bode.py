@@ -70,7 +70,7 @@ def test_paper_controllers_summary_and_open_loop(tmp_path, runner, cli_app):
         g_c = complex(float(c["re"]), float(c["im"]))
         assert g_ol == pytest.approx(g_c * p, rel=1e-12)
     for name in ("open_loop.png", "third_harmonic.png", "complex_order_CLOC-PI_1.png",
-                 "complex_order_CLOC-PI_2.png", "PID.png"):
+                 "complex_order_CLOC-PI_2.png", "PID.png", "plant_spyder.png"):
         assert (out / name).stat().st_size > 10_000
 
 

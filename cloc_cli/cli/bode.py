@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..artifacts import ArtifactSet, check_output_dir
+from ..artifacts import ArtifactSet, check_output_dir, safe_name
 from ..bode import (
     BODE_COLUMNS,
     SUMMARY_COLUMNS,
@@ -66,7 +66,13 @@ def bode(
     names = [name for name, _, _ in loaded]
     controllers = [c for _, c, _ in loaded]
 
-    from ..plotting import plot_complex_order, plot_hosidf, plot_open_loops, plot_third_harmonic
+    from ..plotting import (
+        plot_complex_order,
+        plot_hosidf,
+        plot_open_loops,
+        plot_plant,
+        plot_third_harmonic,
+    )
 
     results = [bode_data(c, omega, orders, the_plant) for c in controllers]
     # figures always come from the grid, with harmonics 1 and 3 (Fig. 9) whatever was asked
@@ -92,6 +98,11 @@ def bode(
         for p, name in zip(plots, names, strict=True):
             fig = plot_hosidf(p.controller, title=f"{p.name}: DF and HOSIDF")
             art.write_png(f"{name}.png", fig)
+        plants = {c.plant.name: c.plant for _, c, _ in loaded if c.plant is not None}
+        if the_plant is not None:
+            plants = {the_plant.name: the_plant}
+        for name, p in plants.items():
+            art.write_png(f"plant_{safe_name(name)}.png", plot_plant(p, grid))
         if any(p.open_loop is not None for p in plots):
             art.write_png("open_loop.png", plot_open_loops(plots))
             art.write_png("third_harmonic.png", plot_third_harmonic(plots))
