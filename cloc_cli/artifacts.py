@@ -198,13 +198,14 @@ def check_output_dir(out_dir: str | Path, command: str | None = None) -> Path:
     return root
 
 
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write one file atomically (temp file in the same folder, then rename)."""
+def write_atomic(path: str | Path, data: bytes) -> Path:
+    """Write one file atomically (temp file in the same folder, then rename); used for files
+    that must survive an interrupted run intact, such as tuning checkpoints."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data)
     os.chmod(tmp, _FILE_MODE)
     os.replace(tmp, path)
     return path

@@ -47,7 +47,6 @@ import json
 import math
 import os
 import shutil
-import tempfile
 import time
 import zipfile
 from collections.abc import Callable
@@ -62,7 +61,7 @@ import yaml
 from pydantic import Field
 
 from . import cglp as cglp_lib
-from .artifacts import safe_name
+from .artifacts import safe_name, write_atomic
 from .blocks import CLOC, CgLp, Finite, PositiveFloat
 from .crone import band_from_centre, complex_order_response, crone_poles_zeros, target_slopes
 from .df import describing_function, expm_grid, reset_relevant_states
@@ -685,10 +684,7 @@ def _save_chunk(directory: Path, res: ChunkResult) -> None:
         arrays["landscape"] = res.landscape
     buf = io.BytesIO()
     np.savez(buf, **arrays)
-    fd, tmp = tempfile.mkstemp(prefix=".chunk.", suffix=".tmp", dir=directory)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(buf.getvalue())
-    os.replace(tmp, directory / f"chunk_{res.chunk:08d}.npz")
+    write_atomic(directory / f"chunk_{res.chunk:08d}.npz", buf.getvalue())
 
 
 def _load_chunk(path: Path, chunk: int) -> ChunkResult | None:
@@ -725,10 +721,7 @@ def _open_checkpoints(directory: Path, key: str, plan: SweepPlan) -> dict[int, C
     if not same:
         for p in directory.glob("chunk_*.npz"):
             p.unlink()
-        fd, tmp = tempfile.mkstemp(prefix=".manifest.", suffix=".tmp", dir=directory)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(json.dumps({"key": key, "chunks": plan.n_chunks}))
-        os.replace(tmp, manifest)
+        write_atomic(manifest, json.dumps({"key": key, "chunks": plan.n_chunks}).encode())
         return done
     for p in sorted(directory.glob("chunk_*.npz")):
         try:
