@@ -34,6 +34,7 @@ paper: $(STAMP)
 	    --plant configs/plant/spyder.yaml --out $(OUT)/tuned
 	$(CLOC) table2 --out $(OUT)
 	$(CLOC) table2 --experiment configs/experiments/spyder_1mhz.yaml --out $(OUT)/oversampled
+	$(CLOC) table2 --experiment configs/experiments/spyder_zoh.yaml --out $(OUT)/zoh
 	$(CLOC) stability configs/controllers/pid.yaml configs/controllers/cglp_pid.yaml \
 	    configs/controllers/cglp_pi.yaml configs/controllers/cloc_pi_1.yaml \
 	    configs/controllers/cloc_pi_2.yaml --plant configs/plant/spyder.yaml --seed 0 --out $(OUT)

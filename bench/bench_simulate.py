@@ -34,11 +34,10 @@ def main() -> list[str]:
 
     ctrl = load_controller(ROOT / "configs" / "controllers" / "cloc_pi_2.yaml")
     system = ctrl.compile()
-    # CLOC-PI 2 diverges when sampled at 10 kHz (docs/simulate.md); the throughput is measured
-    # on the same loop (same state dimension, same kernel) sampled at 1 MHz, where it is stable.
-    Ts = 1e-6
+    # the CLOC-PI 2 loop at 10 kHz (Tustin controller) on ~1.8 M samples of reference 3 scans
+    Ts = 1e-4
     loop = discretise_loop(ctrl.plant, system, Ts)
-    traj = scan_reference(100e-6, solve_bounds(100e-6, 0.093), cycles=8, lead_in=0.01,
+    traj = scan_reference(100e-6, solve_bounds(100e-6, 0.093), cycles=800, lead_in=0.01,
                           dwell=0.02)
     n_fast = int(traj.duration / Ts)
     r = traj.evaluate(np.arange(n_fast) * Ts, order=0)[0]
@@ -49,7 +48,8 @@ def main() -> list[str]:
     assert not res.diverged, "benchmark loop diverged"
     t_fast = _best_of(lambda: simulate(loop, r, None, noise, opts), 3)
     n_slow = 20000
-    t_slow = _best_of(lambda: simulate_reference(loop, r[:n_slow], None, noise[:n_slow], opts), 1)
+    t_slow = _best_of(lambda: simulate_reference(loop, r[:n_slow], None, noise[:n_slow], opts,
+                                                 ordered=False), 1)
     fast_rate = n_fast / t_fast
     slow_rate = n_slow / t_slow
     lines = [

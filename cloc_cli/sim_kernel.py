@@ -4,8 +4,9 @@ One call runs the whole record. Per sample ``k`` (sample time ``T``):
 
 1. true position ``y = C_p x_p``; encoder ``y_q = q floor(y / q + 1/2)`` (``q = 0``: no
    quantisation); measured ``y_m = y_q + n[k]``;
-2. controller error ``e = r[k] - y_m``; reset ``x_c <- A_R x_c`` when ``e = 0`` or ``e`` has the
-   opposite sign of the previous sample's error;
+2. controller error ``e = r[k] - y_m``; reset ``x_c <- R x_c + r_e e`` (``A_R`` in the
+   discretisation's coordinates) when ``e = 0`` or ``e`` has the opposite sign of the previous
+   sample's error;
 3. command ``u = C_c x_c + D_c e + u_ff[k]``, optionally clipped to ``[u_min, u_max]``;
 4. divergence check on ``|r[k] - y_q|`` and the feedback command (then, after the update, on
    the Euclidean norm of the state);
@@ -25,8 +26,8 @@ from numba import njit
 
 
 @njit(cache=True)
-def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, a_r, r, u_ff, noise, q, delay,
-             saturate, u_min, u_max, max_error, max_command, max_state,
+def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, reset_t, reset_e, r, u_ff, noise, q,
+             delay, saturate, u_min, u_max, max_error, max_command, max_state,
              y_out, ym_out, e_out, u_out, reset_out):  # pragma: no cover - compiled
     """Simulate ``K = r.size`` samples; write outputs in place.
 
@@ -36,8 +37,9 @@ def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, a_r, r, u_ff, noise, q, 
         Exact ZOH discretisation of the plant (position in m).
     phi_c : (n_c, n_c), gam_c : (n_c,), c_c : (n_c,), d_c : float
         ZOH discretisation of the controller's base linear system.
-    a_r : (n_c,)
-        Reset diagonal of the controller states.
+    reset_t : (n_c, n_c); reset_e : (n_c,)
+        The reset ``x_c <- R x_c + reset_e e`` with ``reset_t = R.T`` (C-contiguous); ``R`` is
+        ``diag(A_R)`` for a ZOH controller (see :func:`cloc_cli.simulate.discretise_loop`).
     r, u_ff, noise : (K,)
         Reference (m), feedforward command, additive sensor noise (m).
     q : float
@@ -78,7 +80,13 @@ def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, a_r, r, u_ff, noise, q, 
         reset = e == 0.0 or e * e_prev < 0.0
         if reset:
             for i in range(n_c):
-                xc[i] *= a_r[i]
+                xc_new[i] = reset_e[i] * e
+            for j in range(n_c):
+                xj = xc[j]
+                for i in range(n_c):
+                    xc_new[i] += reset_t[j, i] * xj
+            for i in range(n_c):
+                xc[i] = xc_new[i]
         u_fb = d_c * e
         for i in range(n_c):
             u_fb += c_c[i] * xc[i]

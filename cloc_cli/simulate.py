@@ -105,11 +105,16 @@ class DiscreteLoop:
     phi_c : (n_c, n_c); gam_c, c_c : (n_c,); d_c : float
         Controller base linear system ``x_c+ = Phi_c x_c + Gamma_c e``, ``u = c_c x_c + d_c e``.
     a_r : (n_c,)
-        Reset diagonal (1 on states that are not reset).
+        Reset diagonal of the continuous controller (1 on states that are not reset).
     delay : int
         Computation delay in samples (0 or 1).
     controller : ResetSystem
         The continuous controller this was built from.
+    reset_matrix : (n_c, n_c); reset_e : (n_c,)
+        The reset on the discrete states, ``x_c <- reset_matrix x_c + reset_e e``: the
+        continuous reset ``A_R`` expressed in the discretisation's coordinates (ZOH:
+        ``diag(a_r)``, 0; Tustin: see :func:`discretise_loop`).
+    method : "zoh" | "tustin"
     """
 
     sample_time: float
@@ -123,6 +128,15 @@ class DiscreteLoop:
     a_r: np.ndarray
     delay: int
     controller: ResetSystem
+    reset_matrix: np.ndarray | None = None
+    reset_e: np.ndarray | None = None
+    method: str = "zoh"
+
+    def __post_init__(self):
+        if self.reset_matrix is None:
+            object.__setattr__(self, "reset_matrix", np.diag(self.a_r))
+        if self.reset_e is None:
+            object.__setattr__(self, "reset_e", np.zeros(self.a_r.size))
 
     def base_linear_matrix(self) -> np.ndarray:
         """Closed-loop matrix of the base linear loop (no reset, no quantisation, no noise).
@@ -150,9 +164,46 @@ class DiscreteLoop:
         return float(np.max(np.abs(np.linalg.eigvals(self.base_linear_matrix()))))
 
 
+DISCRETISATIONS = ("tustin", "zoh")
+
+
+def tustin(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, sample_time: float):
+    """Bilinear (Tustin) discretisation without pre-warping.
+
+    With ``M = (I - A T/2)^-1``: ``Phi = M (I + A T/2)``, ``Gamma = M B T``, ``C_d = C M``,
+    ``D_d = D + C M B T/2``. The continuous-equivalent state is
+    ``x = M (x_d + (T/2) B e)`` (then ``u = C x + D e`` exactly).
+
+    Returns
+    -------
+    Phi (n, n), Gamma (n,), C_d (n,), D_d float, M (n, n)
+    """
+    n = A.shape[0]
+    if n == 0:
+        return np.zeros((0, 0)), np.zeros(0), np.zeros(0), float(D), np.zeros((0, 0))
+    eye = np.eye(n)
+    M = np.linalg.inv(eye - A * (sample_time / 2))
+    phi = M @ (eye + A * (sample_time / 2))
+    gam = M @ B * sample_time
+    c_d = C @ M
+    d_d = float(D + C @ M @ B * (sample_time / 2))
+    return phi, gam, c_d, d_d, M
+
+
 def discretise_loop(plant: Plant, controller: ResetSystem, sample_time: float,
-                    delay: int = 0) -> DiscreteLoop:
-    """ZOH discretisation of ``plant`` (a strictly proper model) and ``controller``.
+                    delay: int = 0, method: str = "tustin") -> DiscreteLoop:
+    """Plant exactly under ZOH; controller by ``method`` (``"tustin"`` or ``"zoh"``).
+
+    * ``"zoh"``: ``x_c[k+1] = expm(A T) x_c[k] + Gamma e[k]``, ``u[k] = C x_c[k] + D e[k]``: exact
+      for a controller fed by the *held* error, and its states are the continuous ones, so the
+      reset is ``diag(a_r)``. For a strictly proper controller ``u[k]`` does not see ``e[k]``: the
+      loop carries about one sample of delay (hold of ``e`` and hold of ``u``), 5.4 deg at 150 Hz
+      and 10 kHz.
+    * ``"tustin"`` (default, the usual digital implementation of a designed ``C(s)``): the
+      command reacts to ``e[k]`` in the same sample (feed-through ``D_d``), leaving only the DAC's
+      half-sample hold. Its states are not the continuous ones; the reset is applied to the
+      continuous-equivalent state ``x = M (x_d + (T/2) B e)`` (:func:`tustin`):
+      ``x_d <- M^-1 A_R M x_d + (M^-1 A_R M - I)(T/2) B e``.
 
     Parameters
     ----------
@@ -164,6 +215,8 @@ def discretise_loop(plant: Plant, controller: ResetSystem, sample_time: float,
         Sample time (s).
     delay : int
         Computation delay: 0 or 1 samples.
+    method : {"tustin", "zoh"}
+        Controller discretisation.
     """
     if plant.system is None:
         raise AnalysisError(f"plant {plant.name!r} is a measured FRF; simulation needs a model")
@@ -171,14 +224,27 @@ def discretise_loop(plant: Plant, controller: ResetSystem, sample_time: float,
         raise SpecError(f"expected a positive sample time; found {sample_time!r}")
     if delay not in (0, 1):
         raise SpecError(f"expected a computation delay of 0 or 1 samples; found {delay!r}")
+    if method not in DISCRETISATIONS:
+        raise SpecError(f"expected a controller discretisation in {DISCRETISATIONS}; found "
+                        f"{method!r}", key_path="controller_discretisation")
     p = plant.system
     if p.D != 0:
         raise SpecError(f"expected a strictly proper plant; found a feed-through D = {p.D}")
     phi_p, gam_p = zoh(p.A, p.B, sample_time)
-    phi_c, gam_c = zoh(controller.A, controller.B, sample_time)
-    return DiscreteLoop(float(sample_time), phi_p, gam_p, p.C.copy(), phi_c, gam_c,
-                        controller.C.copy(), float(controller.D), controller.a_r.copy(),
-                        int(delay), controller)
+    c = controller
+    if method == "zoh":
+        phi_c, gam_c = zoh(c.A, c.B, sample_time)
+        return DiscreteLoop(float(sample_time), phi_p, gam_p, p.C.copy(), phi_c, gam_c,
+                            c.C.copy(), float(c.D), c.a_r.copy(), int(delay), c,
+                            method="zoh")
+    phi_c, gam_c, c_d, d_d, M = tustin(c.A, c.B, c.C, c.D, sample_time)
+    if c.n_states:
+        reset = np.linalg.solve(M, c.a_r[:, None] * M)
+        reset_e = (reset - np.eye(c.n_states)) @ c.B * (sample_time / 2)
+    else:
+        reset, reset_e = np.zeros((0, 0)), np.zeros(0)
+    return DiscreteLoop(float(sample_time), phi_p, gam_p, p.C.copy(), phi_c, gam_c, c_d, d_d,
+                        c.a_r.copy(), int(delay), c, reset, reset_e, "tustin")
 
 
 @dataclass(frozen=True)
@@ -280,7 +346,8 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     reset = np.zeros(K, dtype=np.uint8)
     sat = options.saturation
     k_div = run_loop(loop.phi_p, loop.gam_p, loop.c_p, loop.phi_c, loop.gam_c, loop.c_c,
-                     loop.d_c, loop.a_r, r, u_ff, noise, float(options.quantum), loop.delay,
+                     loop.d_c, np.ascontiguousarray(loop.reset_matrix.T), loop.reset_e, r, u_ff,
+                     noise, float(options.quantum), loop.delay,
                      sat is not None, sat[0] if sat else 0.0, sat[1] if sat else 0.0,
                      float(options.max_error), float(options.max_command),
                      float(options.max_state), y, ym, e, u, reset)
@@ -306,9 +373,24 @@ class StepState:
     e_prev: float = 0.0
 
 
+def _columns(M: np.ndarray, x: np.ndarray, start: np.ndarray, ordered: bool) -> np.ndarray:
+    """``start + M @ x``; with ``ordered`` summed column by column in the kernel's order, so the
+    two paths round alike (a loop with an unstable base amplifies any difference in summation
+    order); otherwise one BLAS product."""
+    if not ordered:
+        return start + M @ x
+    acc = start.copy()
+    for j in range(x.size):
+        acc += M[:, j] * x[j]
+    return acc
+
+
 def reference_step(loop: DiscreteLoop, options: LoopOptions, state: StepState, r_k: float,
-                   u_ff_k: float, noise_k: float) -> tuple[tuple, bool]:
+                   u_ff_k: float, noise_k: float, ordered: bool = True) -> tuple[tuple, bool]:
     """One sample of the loop in plain numpy (the specification of the numba kernel).
+
+    ``ordered`` sums the products in the kernel's order (bit-for-bit comparisons); ``False``
+    uses plain matrix products (the straightforward numpy loop of the benchmark).
 
     Updates ``state`` in place and returns ``((y, y_measured, e, u, reset), diverged)`` for
     this sample (see :mod:`cloc_cli.sim_kernel` for the order of operations).
@@ -320,25 +402,31 @@ def reference_step(loop: DiscreteLoop, options: LoopOptions, state: StepState, r
     e_ctrl = r_k - ym
     reset = e_ctrl == 0.0 or e_ctrl * state.e_prev < 0.0
     if reset:
-        state.xc = loop.a_r * state.xc
-    u_fb = float(loop.c_c @ state.xc) + loop.d_c * e_ctrl
+        state.xc = _columns(loop.reset_matrix, state.xc, loop.reset_e * e_ctrl, ordered)
+    if ordered:
+        u_fb = loop.d_c * e_ctrl
+        for i in range(state.xc.size):
+            u_fb += loop.c_c[i] * state.xc[i]
+    else:
+        u_fb = float(loop.c_c @ state.xc) + loop.d_c * e_ctrl
     u = u_fb + u_ff_k
     if options.saturation is not None:
         u = min(max(u, options.saturation[0]), options.saturation[1])
     out = (y, ym, r_k - yq, u, reset)
     if not (abs(r_k - yq) <= options.max_error and abs(u_fb) <= options.max_command):
         return out, True
-    state.xc = loop.phi_c @ state.xc + loop.gam_c * e_ctrl
+    state.xc = _columns(loop.phi_c, state.xc, loop.gam_c * e_ctrl, ordered)
     u_applied = u if loop.delay == 0 else state.u_prev
     state.u_prev = u
-    state.xp = loop.phi_p @ state.xp + loop.gam_p * u_applied
+    state.xp = _columns(loop.phi_p, state.xp, loop.gam_p * u_applied, ordered)
     state.e_prev = e_ctrl
     norm_sq = float(state.xc @ state.xc + state.xp @ state.xp)
     return out, not norm_sq <= options.max_state**2
 
 
 def simulate_reference(loop: DiscreteLoop, r, u_ff=None, noise=None,
-                       options: LoopOptions = LoopOptions()) -> SimulationResult:
+                       options: LoopOptions = LoopOptions(), ordered: bool = True
+                       ) -> SimulationResult:
     """:func:`simulate` as a Python loop over :func:`reference_step` (slow; tests, benchmarks)."""
     r, u_ff, noise = _check_signals(r, u_ff, noise)
     K = r.size
@@ -347,7 +435,8 @@ def simulate_reference(loop: DiscreteLoop, r, u_ff=None, noise=None,
     state = StepState(np.zeros(loop.c_p.size), np.zeros(loop.c_c.size))
     k_div = -1
     for k in range(K):
-        (y, ym, e, u, res), bad = reference_step(loop, options, state, r[k], u_ff[k], noise[k])
+        (y, ym, e, u, res), bad = reference_step(loop, options, state, r[k], u_ff[k], noise[k],
+                                                 ordered)
         cols[k] = (y, ym, e, u)
         reset[k] = res
         if bad:
@@ -507,6 +596,7 @@ class ExperimentFile(StrictModel):
     encoder_resolution_nm: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 100.0
     sensor_noise: NoiseSpec = NoiseSpec()
     computation_delay_samples: Literal[0, 1] = 0
+    controller_discretisation: Literal["tustin", "zoh"] = "tustin"
     saturation: SaturationSpec | None = None
     feedforward: FeedforwardSpec = FeedforwardSpec()
     seed: Annotated[int, Field(ge=0)] = 0
@@ -533,6 +623,10 @@ class Experiment:
     references : dict of str to reference spec
     runs : dict of str to RunSpec
         Per-reference settings (missing entries take ``RunSpec()`` defaults).
+    noise_hold : int
+        Samples each noise draw is held (noise drawn at a lower rate than the loop).
+    discretisation : "tustin" | "zoh"
+        Controller discretisation (:func:`discretise_loop`).
     """
 
     name: str
@@ -546,6 +640,7 @@ class Experiment:
     references: dict
     runs: dict
     noise_hold: int = 1
+    discretisation: str = "tustin"
     source: str | None = field(default=None, compare=False)
 
     def run_spec(self, reference: str) -> RunSpec:
@@ -590,7 +685,8 @@ def load_experiment(path: str | Path) -> Experiment:
     return Experiment(spec.name or path.stem, 1.0 / spec.sample_rate_hz, options,
                       spec.sensor_noise.distribution, spec.sensor_noise.amplitude_um * 1e-6,
                       spec.computation_delay_samples, spec.feedforward, spec.seed, dict(refs),
-                      dict(spec.runs), noise_hold=hold, source=str(path))
+                      dict(spec.runs), noise_hold=hold,
+                      discretisation=spec.controller_discretisation, source=str(path))
 
 
 @dataclass(frozen=True)
@@ -776,7 +872,8 @@ def run_controller(name: str, controller: ResetSystem, plant: Plant, experiment:
         Precomputed :func:`feedforward_signal` (computed when omitted).
     """
     seed = experiment.seed if seed is None else int(seed)
-    loop = discretise_loop(plant, controller, experiment.sample_time, experiment.delay)
+    loop = discretise_loop(plant, controller, experiment.sample_time, experiment.delay,
+                           experiment.discretisation)
     if u_ff is None:
         u_ff = feedforward_signal(plant, experiment, ref)
     K = ref.t.size

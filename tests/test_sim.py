@@ -35,10 +35,11 @@ def paper():
     return {n: load_controller(CONFIGS / "controllers" / f"{n}.yaml") for n in names}
 
 
-def _python_control_response(plant, system, delay, t, r, u_ff):
-    """y of the same base linear loop by python-control (ZOH c2d, feedback, forced_response)."""
+def _python_control_response(plant, system, delay, t, r, u_ff, method="zoh"):
+    """y of the same base linear loop by python-control (plant ZOH, controller ``method`` c2d,
+    feedback, forced_response)."""
     Pd = control.c2d(plant.linear(), T, "zoh")
-    Cd = control.c2d(system.base_linear(), T, "zoh")
+    Cd = control.c2d(system.base_linear(), T, method)
     if delay:
         Pd = Pd * control.tf([1], [1, 0], T)
     y_r = control.forced_response(control.feedback(Pd * Cd, 1), t, r).outputs
@@ -46,10 +47,12 @@ def _python_control_response(plant, system, delay, t, r, u_ff):
     return np.ravel(y_r) + np.ravel(y_ff)
 
 
+@pytest.mark.parametrize("method", ["tustin", "zoh"])
 @pytest.mark.parametrize("name", ["pid", "cglp_pi", "cloc_pi_2"])
 @pytest.mark.parametrize("delay", [0, 1])
-def test_linear_loop_equals_python_control(paper, name, delay):
-    """With A_R = I (no quantisation, no noise) the kernel is python-control's discrete loop."""
+def test_linear_loop_equals_python_control(paper, name, delay, method):
+    """With A_R = I (no quantisation, no noise) the kernel is python-control's discrete loop,
+    for both controller discretisations."""
     ctrl = paper[name]
     system = ctrl.compile().with_a_r(np.ones(ctrl.compile().n_states))
     if name == "cloc_pi_2":  # base linear loop unstable: a short run keeps numbers moderate
@@ -60,11 +63,11 @@ def test_linear_loop_equals_python_control(paper, name, delay):
     rng = np.random.default_rng(1)
     r = 1e-6 * np.sin(2 * np.pi * 40 * t) + 2e-6 * (t > 0.01)
     u_ff = 1e-3 * rng.standard_normal(n)
-    loop = discretise_loop(ctrl.plant, system, T, delay)
+    loop = discretise_loop(ctrl.plant, system, T, delay, method)
     res = simulate(loop, r, u_ff, options=LoopOptions(quantum=0.0, max_state=1e300,
                                                       max_error=1e300, max_command=1e300))
     assert not res.diverged
-    expected = _python_control_response(ctrl.plant, system, delay, t, r, u_ff)
+    expected = _python_control_response(ctrl.plant, system, delay, t, r, u_ff, method)
     scale = np.max(np.abs(expected))
     assert np.max(np.abs(res.y - expected)) <= 1e-9 * scale
     np.testing.assert_allclose(res.e, r - res.y, rtol=0, atol=1e-18)
@@ -184,3 +187,19 @@ def test_experiment_spec_errors(tmp_path):
     exp = load_experiment(EXPERIMENT)
     with pytest.raises(SpecError, match="expected a reference one of"):
         build_reference(exp, "4")
+
+
+@pytest.mark.parametrize("name", ["cloc_pi_1", "cloc_pi_2"])
+def test_cloc_loops_need_the_same_sample_command(paper, name):
+    """docs/simulate.md finding: at 10 kHz the CLOC-PI loops (unstable base linear loops) run with
+    a Tustin controller, whose command reacts to e[k] in the same sample, and diverge with the ZOH
+    equivalent, whose strictly proper controller adds about one sample of delay. A 1 um step, no
+    quantisation: divergence means |e| beyond the experiment bound (1 mm)."""
+    ctrl = paper[name]
+    n = 3000
+    r = 1e-6 * (np.arange(n) >= 50)
+    opts = LoopOptions(quantum=0.0)
+    ok = simulate(discretise_loop(ctrl.plant, ctrl.compile(), T, 0, "tustin"), r, options=opts)
+    bad = simulate(discretise_loop(ctrl.plant, ctrl.compile(), T, 0, "zoh"), r, options=opts)
+    assert not ok.diverged and np.max(np.abs(ok.e[-500:])) < 1e-8
+    assert bad.diverged and bad.t[-1] < 0.05

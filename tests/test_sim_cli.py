@@ -89,21 +89,17 @@ def test_table2_end_to_end(tmp_path, runner, cli_app):
                              "ref2_max_nm", "ref3_rms_nm", "ref3_max_nm", "steady_max_nm"]
     assert [r["controller"] for r in rows] == ["PID", "CgLp-PID (GFORE)", "CgLp-PI (GSORE)",
                                                "CLOC-PI 1", "CLOC-PI 2"]
-    pid = rows[0]
-    # the PID loop is linear and stable. With 100 nm quantisation and the model-inverse
-    # feedforward the error is the quantisation error shaped by the loop: the RMS of a uniform
-    # 100 nm quantiser is 100/sqrt(12) = 28.9 nm, and the max is about one count (100 nm)
-    for r in rows[:3]:
+    # With 100 nm quantisation and the model-inverse feedforward the error is the quantisation
+    # error shaped by the loop: the RMS of a uniform 100 nm quantiser is 100/sqrt(12) = 28.9 nm and
+    # the max about one count (100 nm); reset loops add their harmonics (up to ~2x).
+    for r in rows:
         assert 15 < float(r["ref1_rms_nm"]) < 60, r
         assert 50 < float(r["ref1_max_nm"]) < 200, r
-    # steady state: +-2 um uniform sensor noise through the loop; at least a count, at most
-    # a few noise amplitudes
-    assert 100 <= float(pid["steady_max_nm"]) <= 6000
-    # the CLOC-PI loops diverge at 10 kHz (docs/simulate.md): empty cells, status in metrics
-    for r in rows[3:]:
-        assert all(r[c] == "" for c in list(r)[1:]), r
+        assert 15 < float(r["ref3_rms_nm"]) < 120, r
+        # steady state: +-2 um uniform sensor noise through the loop
+        assert 100 <= float(r["steady_max_nm"]) <= 6000, r
     metrics = _rows(folder / "metrics.csv")
-    assert {m["status"] for m in metrics if m["name"].startswith("CLOC")} == {"diverged"}
+    assert {m["status"] for m in metrics} == {"ok"}  # Tustin controller: every loop runs
     cmp = _rows(folder / "table2_vs_paper.csv")
     assert float(cmp[0]["paper_ref1_rms_nm"]) == 154.97  # Table II of the paper
     assert float(cmp[4]["paper_steady_max_nm"]) == 1300

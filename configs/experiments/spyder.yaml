@@ -8,6 +8,8 @@ encoder_resolution_nm: 100       # paper: Mercury M2000 encoder, 100 nm (0 disab
 sensor_noise:                    # added to the encoder signal in runs with sensor_noise: true
   distribution: uniform          # project reading of "white noise of amplitude 2 um":
   amplitude_um: 2.0              #   uniform in [-2, 2] um (gaussian: std = amplitude)
+controller_discretisation: tustin # the usual digital controller; zoh: exact for a held error but
+                                 #   u[k] cannot see e[k] (about one sample of loop delay)
 computation_delay_samples: 0     # FPGA computes within the sample; 1 = one-sample delay
 saturation: null                 # or {min: -10, max: 10} (command units); paper gives none
 feedforward:

@@ -9,6 +9,8 @@ sensor_noise:                    # added to the encoder signal in runs with sens
   distribution: uniform          # project reading of "white noise of amplitude 2 um":
   amplitude_um: 2.0              #   uniform in [-2, 2] um, drawn at 10 kHz and held
   sample_rate_hz: 10000
+controller_discretisation: tustin # the usual digital controller; zoh: exact for a held error but
+                                 #   u[k] cannot see e[k] (about one sample of loop delay)
 computation_delay_samples: 0     # FPGA computes within the sample; 1 = one-sample delay
 saturation: null                 # or {min: -10, max: 10} (command units); paper gives none
 feedforward:
