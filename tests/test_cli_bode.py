@@ -54,7 +54,7 @@ def test_paper_controllers_summary_and_open_loop(tmp_path, runner, cli_app):
     assert summary["PID"]["third_harmonic_ratio_db"] == ""  # linear: no third harmonic
     assert float(summary["CLOC-PI 1"]["third_harmonic_ratio_db"]) < 0
     # the table is printed
-    assert "CLOC-PI 2" in result.output and "phase_margin" in result.output
+    assert "CLOC-PI 2" in result.output and "PM [deg]" in result.output
     # the base linear loops of the CLOC-PI controllers are unstable: warned about
     assert "CLOC-PI 1: the base linear closed loop is unstable" in result.output
     rows = _rows(out / "CLOC-PI_1.csv")

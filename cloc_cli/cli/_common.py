@@ -9,6 +9,7 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -97,11 +98,11 @@ def fmt(value, digits: int = 6) -> str:
 
 def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence]) -> None:
     """Print a table to stdout (plain when stdout is not a terminal)."""
-    table = Table(title=title, show_lines=False)
+    table = Table(title=escape(title), show_lines=False)
     for col in columns:
-        table.add_column(col, overflow="fold")
+        table.add_column(escape(col), overflow="fold")
     for row in rows:
-        table.add_row(*[fmt(v) for v in row])
+        table.add_row(*[escape(fmt(v)) for v in row])
     Console(width=max(120, console.width or 120), file=sys.stdout).print(table)
 
 

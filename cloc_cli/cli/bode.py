@@ -112,9 +112,12 @@ def bode(
                 suffix = "" if i == 0 else f"_{i}"
                 art.write_png(f"complex_order_{name}{suffix}.png", plot_complex_order(cmp))
 
-    cols = ("name", "kp", "crossover_hz", "phase_margin_deg", "gain_margin_db",
-            "gain_slope_db_per_dec", "phase_slope_deg_per_dec", "third_harmonic_ratio_db")
-    print_table("cloc bode: DF loop summary (kp in command units per metre)", cols,
+    # summary.csv column -> short table header
+    cols = {"name": "name", "kp": "K_p [1/m]", "crossover_hz": "f_c [Hz]",
+            "phase_margin_deg": "PM [deg]", "gain_margin_db": "GM [dB]",
+            "lower_gain_margin_db": "lower GM [dB]", "gain_slope_db_per_dec": "slope [dB/dec]",
+            "phase_slope_deg_per_dec": "slope [deg/dec]", "third_harmonic_ratio_db": "L3/L1 [dB]"}
+    print_table("cloc bode: DF loop summary (columns of summary.csv)", list(cols.values()),
                 [[r.summary_row()[k] for k in cols] for r in results])
     typer.echo(f"wrote {len(art.written)} files to {art.root}")
 
