@@ -101,7 +101,9 @@ def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, reset_t, reset_e, r, u_f
         if not (abs(r[k] - yq) <= max_error and abs(u_fb) <= max_command):
             return k
         # column-oriented products (phi_*_t are transposed, C-contiguous): the inner loops run
-        # over independent accumulators and vectorise without reassociating sums
+        # over independent accumulators and vectorise without reassociating sums. Written out
+        # three times (reset, controller, plant) on purpose: a shared njit helper measured 2x
+        # slower (6.4-7.5 vs 12-16 M steps/s on bench_simulate)
         for i in range(n_c):
             xc_new[i] = gam_c[i] * e
         for j in range(n_c):

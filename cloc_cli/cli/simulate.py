@@ -35,6 +35,15 @@ from ._common import (
 
 DEFAULT_EXPERIMENT = CONFIGS / "experiments" / "spyder.yaml"
 MAX_SAMPLES = 5e7  # ~2 GB of time series; longer runs are a typo, not an experiment
+SEED_OPTION = typer.Option(None, "--seed", help="Sensor-noise seed (default: the experiment "
+                           "spec's).")
+EXPERIMENT_OPTION = typer.Option(DEFAULT_EXPERIMENT, "--experiment",
+                                 help="Experiment spec (sampling, sensor, feedforward).")
+
+
+def _check_seed(seed: int | None) -> None:
+    if seed is not None and seed < 0:
+        raise SpecError(f"expected a non-negative seed; found {seed}", key_path="--seed")
 
 
 def _load(specs, plant_path):
@@ -67,18 +76,15 @@ def simulate_cmd(
                                   "(keys of configs/references.yaml)."),
     duration: float | None = typer.Option(None, "--duration", help="Run length (s); default "
                                           "from the experiment spec / trajectory."),
-    seed: int | None = typer.Option(None, "--seed", help="Sensor-noise seed (default: the "
-                                    "experiment spec's)."),
-    experiment: Path = typer.Option(DEFAULT_EXPERIMENT, "--experiment",
-                                    help="Experiment spec (sampling, sensor, feedforward)."),
+    seed: int | None = SEED_OPTION,
+    experiment: Path = EXPERIMENT_OPTION,
     plant: Path | None = typer.Option(None, "--plant", help="Plant spec (overrides the specs' "
                                       "own)."),
     out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder."),
 ) -> None:
     """Closed-loop simulation at the sampling rate: time series, metrics and figures."""
     check_output_dir(out, "simulate")
-    if seed is not None and seed < 0:
-        raise SpecError(f"expected a non-negative seed; found {seed}", key_path="--seed")
+    _check_seed(seed)
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise SpecError(f"expected a positive duration; found {duration}", key_path="--duration")
     exp = load_experiment(experiment)
@@ -125,16 +131,13 @@ def _cell(value: float) -> float | None:
 
 
 def table2_cmd(
-    experiment: Path = typer.Option(DEFAULT_EXPERIMENT, "--experiment",
-                                    help="Experiment spec (sampling, sensor, feedforward)."),
-    seed: int | None = typer.Option(None, "--seed", help="Sensor-noise seed (default: the "
-                                    "experiment spec's)."),
+    experiment: Path = EXPERIMENT_OPTION,
+    seed: int | None = SEED_OPTION,
     out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder."),
 ) -> None:
     """Table II: the five paper controllers on references 1, 2, 3 and steady state."""
     check_output_dir(out, "table2")
-    if seed is not None and seed < 0:
-        raise SpecError(f"expected a non-negative seed; found {seed}", key_path="--seed")
+    _check_seed(seed)
     exp = load_experiment(experiment)
     controllers = _load(PAPER_SPECS, None)
 
