@@ -88,9 +88,16 @@ def _within(plant: Plant, omega: np.ndarray) -> np.ndarray:
     return inside
 
 
-def _phase_deg_unwrapped(values: np.ndarray) -> np.ndarray:
-    """Unwrapped phase (deg) along the first axis; first point in (-180, 180]."""
-    return np.degrees(np.unwrap(np.angle(values), axis=0))
+def unwrapped_phase_deg(values: np.ndarray) -> np.ndarray:
+    """Phase (deg) unwrapped along axis 0 over the defined (finite, non-zero) points, the first
+    defined point in (-180, 180]; NaN elsewhere. ``values`` shape (K,) or (K, H)."""
+    v2 = values.reshape(values.shape[0], -1)
+    out = np.full(v2.shape, np.nan)
+    for j in range(v2.shape[1]):
+        ok = np.isfinite(v2[:, j]) & (v2[:, j] != 0)
+        if ok.any():
+            out[ok, j] = np.degrees(np.unwrap(np.angle(v2[ok, j])))
+    return out.reshape(values.shape)
 
 
 def phase_crossings(system: ResetSystem, plant: Plant, omega=None):
@@ -110,7 +117,7 @@ def phase_crossings(system: ResetSystem, plant: Plant, omega=None):
     w, L1 = omega[ok], L1[ok]
     if w.size < 2:
         return np.zeros(0), np.zeros(0)
-    ph = _phase_deg_unwrapped(L1)
+    ph = unwrapped_phase_deg(L1)
     # distance to the nearest odd multiple of 180 deg, with sign changes at crossings
     d = np.mod(ph + 180.0, 360.0)
     d = np.where(d > 180, d - 360, d)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis import LoopSummary, loop_summary, open_loop, summary_grid
+from .analysis import LoopSummary, loop_summary, open_loop, summary_grid, unwrapped_phase_deg
 from .artifacts import safe_name as slug
 from .blocks import CLOC
 from .closedloop import close_loop
@@ -78,8 +78,8 @@ class BodeData:
         return row
 
 
-def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant | None = None
-              ) -> BodeData:
+def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant | None = None,
+              summary: LoopSummary | None = None) -> BodeData:
     """DF/HOSIDF of ``controller`` (and of its open loop with ``plant`` or its own plant).
 
     Parameters
@@ -90,6 +90,9 @@ def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant |
     harmonics : sequence of int, shape (H,)
     plant : Plant, optional
         Overrides the controller's own plant for ``kp="auto"`` and the open loop.
+    summary : LoopSummary, optional
+        Reuse a summary already computed for this controller and plant (it depends on neither
+        ``omega`` nor ``harmonics``).
     """
     omega = check_frequencies(omega)
     plant = as_plant(plant) or controller.plant
@@ -98,32 +101,21 @@ def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant |
     ctrl = describing_function(system, omega, harmonics)
     ol = open_loop(system, plant, omega, harmonics) if plant is not None else None
     dense = summary_grid()
-    branch = {"controller": (dense, _unwrapped_deg(
+    branch = {"controller": (dense, unwrapped_phase_deg(
         describing_function(system, dense, harmonics).values))}
     if plant is not None:
         lo, hi = plant.omega_range
         dense_p = dense[(dense >= lo) & (dense * max(harmonics) <= hi)]
         if dense_p.size >= 2:
-            branch["open_loop"] = (dense_p, _unwrapped_deg(
+            branch["open_loop"] = (dense_p, unwrapped_phase_deg(
                 open_loop(system, plant, dense_p, harmonics).values))
-    summary = loop_summary(controller.name, system, plant, kp)
+    if summary is None:
+        summary = loop_summary(controller.name, system, plant, kp)
     margin = None
     if plant is not None and plant.is_model:
         margin = close_loop(plant, system).stability_margin()
     return BodeData(controller.name, kp, system, ctrl, ol, summary, margin,
                     None if plant is None else plant.name, branch)
-
-
-def _unwrapped_deg(values: np.ndarray) -> np.ndarray:
-    """Phase (deg) unwrapped along axis 0 over the defined (finite, non-zero) points, first
-    defined point in (-180, 180]; NaN elsewhere. ``values`` shape (K, H)."""
-    out = np.full(values.shape, np.nan)
-    for j in range(values.shape[1]):
-        v = values[:, j]
-        ok = np.isfinite(v) & (v != 0)
-        if ok.any():
-            out[ok, j] = np.degrees(np.unwrap(np.angle(v[ok])))
-    return out
 
 
 def _phase_on_branch(values: np.ndarray, omega: np.ndarray, branch) -> np.ndarray:
@@ -160,7 +152,7 @@ def long_rows(data: BodeData):
                 omega_ref, phases_ref = data.phase_branch[loop_name]
                 phase = _phase_on_branch(vals, resp.omega[order], (omega_ref, phases_ref[:, j]))
             else:  # no reference curve (e.g. an FRF plant not covering the dense grid)
-                phase = _unwrapped_deg(vals[:, None])[:, 0]
+                phase = unwrapped_phase_deg(vals)
             phase = np.where(np.isfinite(vals) & (vals != 0), phase, np.nan)
             for k in range(freq.size):
                 v = vals[k]

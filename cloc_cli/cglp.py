@@ -13,9 +13,14 @@ the corner only if ``(w_r / w_ralpha)^order = M(gamma)`` (REFERENCE.md, "Decisio
   inverted by bracketing root search. ``M`` falls from +inf at ``gamma -> -1`` to a minimum
   below 1 (about 0.80 near ``gamma = 0.3``) and returns to 1 at ``gamma = 1``, so for
   ``w_r > w_ralpha`` (``M > 1``) the root is unique and lies on the falling branch.
+
+The GSORE inversion costs a root search of DF evaluations; both pure functions are cached, since
+every compile of a CgLp block asks again.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import scipy.optimize
@@ -24,6 +29,7 @@ from .errors import SpecError
 from .system import ResetSystem
 
 
+@functools.lru_cache(maxsize=1024)
 def hf_gain_ratio(gamma, order: int) -> float:
     """High-frequency DF gain of the reset lag over its linear base, ``M(gamma)``."""
     gamma = float(gamma)
@@ -55,6 +61,7 @@ def hf_phase_lead_deg(gamma, order: int) -> float:
     return float(np.mod(lead + 180.0, 360.0) - 180.0)
 
 
+@functools.lru_cache(maxsize=256)
 def gamma_from_corner(omega_r: float, omega_ralpha: float, order: int) -> float:
     """``gamma`` for which ``(w_r / w_ralpha)^order = M(gamma)``.
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .analysis import unwrapped_phase_deg
 from .bode import BodeData, ComplexOrderComparison
 from .df import HarmonicResponse
 
@@ -25,12 +26,8 @@ def _bode_axes(ax):
 def _mag_phase(values: np.ndarray):
     with np.errstate(divide="ignore", invalid="ignore"):
         mag = 20 * np.log10(np.abs(values))
-    phase = np.full(values.shape, np.nan)
-    ok = np.isfinite(values) & (values != 0)
-    if ok.any():
-        phase[ok] = np.degrees(np.unwrap(np.angle(values[ok])))
     mag[~np.isfinite(mag)] = np.nan
-    return mag, phase
+    return mag, unwrapped_phase_deg(values)
 
 
 def _finish(ax_mag, ax_ph, title):

@@ -80,7 +80,8 @@ def bode(
     if not freq and plot_orders == orders:
         plots = results
     else:
-        plots = [bode_data(c, grid, plot_orders, the_plant) for c in controllers]
+        plots = [bode_data(c, grid, plot_orders, the_plant, summary=r.summary)
+                 for c, r in zip(controllers, results, strict=True)]
     for r in results:
         if r.base_linear_stable is False:
             warn(f"{r.name}: the base linear closed loop is unstable (max Re eig = "
