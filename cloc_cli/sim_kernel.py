@@ -26,8 +26,8 @@ from numba import njit
 
 
 @njit(cache=True)
-def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, reset_t, reset_e, r, u_ff, noise, q,
-             delay, saturate, u_min, u_max, max_error, max_command, max_state,
+def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, has_reset, reset_t, reset_e, r, u_ff,
+             noise, q, delay, saturate, u_min, u_max, max_error, max_command, max_state,
              y_out, ym_out, e_out, u_out, reset_out):  # pragma: no cover - compiled
     """Simulate ``K = r.size`` samples; write outputs in place.
 
@@ -36,10 +36,12 @@ def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, reset_t, reset_e, r, u_f
     phi_p : (n_p, n_p), gam_p : (n_p,), c_p : (n_p,)
         Exact ZOH discretisation of the plant (position in m).
     phi_c : (n_c, n_c), gam_c : (n_c,), c_c : (n_c,), d_c : float
-        ZOH discretisation of the controller's base linear system.
+        Discretised base linear system of the controller (Tustin or ZOH).
+    has_reset : bool
+        False for a controller without reset states (zero crossings then do nothing).
     reset_t : (n_c, n_c); reset_e : (n_c,)
-        The reset ``x_c <- R x_c + reset_e e`` with ``reset_t = R.T`` (C-contiguous); ``R`` is
-        ``diag(A_R)`` for a ZOH controller (see :func:`cloc_cli.simulate.discretise_loop`).
+        The reset ``x_c <- R x_c + reset_e e`` with ``reset_t = R.T`` (C-contiguous): ``A_R`` in
+        the discretisation's coordinates (:func:`cloc_cli.simulate.discretise_loop`).
     r, u_ff, noise : (K,)
         Reference (m), feedforward command, additive sensor noise (m).
     q : float
@@ -77,7 +79,7 @@ def run_loop(phi_p, gam_p, c_p, phi_c, gam_c, c_c, d_c, reset_t, reset_e, r, u_f
         yq = q * math.floor(y / q + 0.5) if q > 0.0 else y
         ym = yq + noise[k]
         e = r[k] - ym
-        reset = e == 0.0 or e * e_prev < 0.0
+        reset = has_reset and (e == 0.0 or e * e_prev < 0.0)
         if reset:
             for i in range(n_c):
                 xc_new[i] = reset_e[i] * e

@@ -5,20 +5,16 @@ The loop
 A compiled controller (:class:`~cloc_cli.system.ResetSystem`) runs in discrete time at the
 sample time ``T`` of the experiment spec (10 kHz by default):
 
-* **Controller discretisation: zero-order hold (exact for a held input).**
-  ``x_c[k+1] = Phi_c x_c[k] + Gamma_c e[k]``, ``Phi_c = expm(A T)``,
-  ``Gamma_c = int_0^T expm(A s) ds B``. The discrete states are the continuous controller's
-  states at the sample instants when it is fed the held error, so the diagonal ``A_R`` of the
-  continuous realisation applies to them unchanged: the discrete loop is exactly the continuous
-  reset controller behind a sample-and-hold of ``e``, and the reset at a sign change of the
-  held error is the continuous reset at that instant. Tustin (with or without pre-warping)
-  would mix states and input (``x_d = x - (T/2) (I - A T/2)^-1 B e``), so a diagonal ``A_R`` on
-  the discrete states would be a different reset law; it would also fold the CLOC-PI 1
-  non-reset poles (11.2 kHz, above Nyquist) onto a pole near ``z = -0.56`` (ringing at
-  5 kHz), where ZOH maps them to ``z = exp(-p T)`` near 0. The price of ZOH is about half a
-  sample of extra lag (2.7 deg at 150 Hz), stated in docs/simulate.md.
-* **Reset** ``x_c <- A_R x_c`` at sample ``k`` when the sampled error is exactly zero or has the
-  opposite sign of the previous sample's error, before the output is computed.
+* **Controller discretisation: Tustin by default, ZOH as the alternative**
+  (:func:`discretise_loop`, ``controller_discretisation`` in the experiment spec). Tustin's
+  command reacts to ``e[k]`` in the same sample; its states are not the continuous ones, so the
+  reset acts on the continuous-equivalent state. ZOH (exact for a held error) keeps the
+  continuous states (diagonal ``A_R``) but a strictly proper controller's ``u[k]`` cannot see
+  ``e[k]``: about one sample of loop delay (5.4 deg at 150 Hz), which the CLOC-PI loops do not
+  survive at 10 kHz (docs/simulate.md).
+* **Reset** (``A_R`` in the discrete coordinates) at sample ``k`` when the sampled error is
+  exactly zero or has the opposite sign of the previous sample's error, before the output is
+  computed; never for a controller without reset states.
 * **Plant**: exact ZOH discretisation of the (strictly proper) plant model; the command is held
   over ``[kT, (k+1)T)``, or over the next interval with a one-sample computation delay.
 * **Sensor**: encoder quantisation ``q round(y/q)`` (100 nm), then additive white noise (uniform in
@@ -95,7 +91,7 @@ def zoh(A: np.ndarray, B: np.ndarray, sample_time: float) -> tuple[np.ndarray, n
 
 @dataclass(frozen=True)
 class DiscreteLoop:
-    """Plant and controller at the sample rate (both ZOH-discretised).
+    """Plant (exact ZOH) and controller (Tustin or ZOH) at the sample rate.
 
     Attributes
     ----------
@@ -104,17 +100,14 @@ class DiscreteLoop:
         Plant ``x_p+ = Phi_p x_p + Gamma_p u``, ``y = c_p x_p`` (m).
     phi_c : (n_c, n_c); gam_c, c_c : (n_c,); d_c : float
         Controller base linear system ``x_c+ = Phi_c x_c + Gamma_c e``, ``u = c_c x_c + d_c e``.
-    a_r : (n_c,)
-        Reset diagonal of the continuous controller (1 on states that are not reset).
     delay : int
         Computation delay in samples (0 or 1).
-    controller : ResetSystem
-        The continuous controller this was built from.
     reset_matrix : (n_c, n_c); reset_e : (n_c,)
         The reset on the discrete states, ``x_c <- reset_matrix x_c + reset_e e``: the
-        continuous reset ``A_R`` expressed in the discretisation's coordinates (ZOH:
-        ``diag(a_r)``, 0; Tustin: see :func:`discretise_loop`).
-    method : "zoh" | "tustin"
+        continuous reset ``A_R`` in the discretisation's coordinates (see
+        :func:`discretise_loop`).
+    has_reset : bool
+        False for a controller without reset states: zero crossings then do nothing.
     """
 
     sample_time: float
@@ -125,18 +118,10 @@ class DiscreteLoop:
     gam_c: np.ndarray
     c_c: np.ndarray
     d_c: float
-    a_r: np.ndarray
     delay: int
-    controller: ResetSystem
-    reset_matrix: np.ndarray | None = None
-    reset_e: np.ndarray | None = None
-    method: str = "zoh"
-
-    def __post_init__(self):
-        if self.reset_matrix is None:
-            object.__setattr__(self, "reset_matrix", np.diag(self.a_r))
-        if self.reset_e is None:
-            object.__setattr__(self, "reset_e", np.zeros(self.a_r.size))
+    reset_matrix: np.ndarray
+    reset_e: np.ndarray
+    has_reset: bool
 
     def base_linear_matrix(self) -> np.ndarray:
         """Closed-loop matrix of the base linear loop (no reset, no quantisation, no noise).
@@ -235,8 +220,8 @@ def discretise_loop(plant: Plant, controller: ResetSystem, sample_time: float,
     if method == "zoh":
         phi_c, gam_c = zoh(c.A, c.B, sample_time)
         return DiscreteLoop(float(sample_time), phi_p, gam_p, p.C.copy(), phi_c, gam_c,
-                            c.C.copy(), float(c.D), c.a_r.copy(), int(delay), c,
-                            method="zoh")
+                            c.C.copy(), float(c.D), int(delay), np.diag(c.a_r),
+                            np.zeros(c.n_states), not c.is_linear)
     phi_c, gam_c, c_d, d_d, M = tustin(c.A, c.B, c.C, c.D, sample_time)
     if c.n_states:
         reset = np.linalg.solve(M, c.a_r[:, None] * M)
@@ -244,7 +229,7 @@ def discretise_loop(plant: Plant, controller: ResetSystem, sample_time: float,
     else:
         reset, reset_e = np.zeros((0, 0)), np.zeros(0)
     return DiscreteLoop(float(sample_time), phi_p, gam_p, p.C.copy(), phi_c, gam_c, c_d, d_d,
-                        c.a_r.copy(), int(delay), c, reset, reset_e, "tustin")
+                        int(delay), reset, reset_e, not c.is_linear)
 
 
 @dataclass(frozen=True)
@@ -346,8 +331,8 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     reset = np.zeros(K, dtype=np.uint8)
     sat = options.saturation
     k_div = run_loop(loop.phi_p, loop.gam_p, loop.c_p, loop.phi_c, loop.gam_c, loop.c_c,
-                     loop.d_c, np.ascontiguousarray(loop.reset_matrix.T), loop.reset_e, r, u_ff,
-                     noise, float(options.quantum), loop.delay,
+                     loop.d_c, loop.has_reset, np.ascontiguousarray(loop.reset_matrix.T),
+                     loop.reset_e, r, u_ff, noise, float(options.quantum), loop.delay,
                      sat is not None, sat[0] if sat else 0.0, sat[1] if sat else 0.0,
                      float(options.max_error), float(options.max_command),
                      float(options.max_state), y, ym, e, u, reset)
@@ -357,8 +342,6 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
 def _result(loop, r, y, ym, e, u, reset, k_div: int) -> SimulationResult:
     K = r.size if k_div < 0 else k_div + 1
     t = np.arange(K) * loop.sample_time
-    if not np.any(loop.a_r != 1.0):
-        reset = np.zeros_like(reset)  # a controller without reset states never resets
     return SimulationResult(t, r[:K].copy(), y[:K], ym[:K], e[:K], u[:K], reset[:K],
                             None if k_div < 0 else k_div)
 
@@ -395,12 +378,14 @@ def reference_step(loop: DiscreteLoop, options: LoopOptions, state: StepState, r
     Updates ``state`` in place and returns ``((y, y_measured, e, u, reset), diverged)`` for
     this sample (see :mod:`cloc_cli.sim_kernel` for the order of operations).
     """
-    y = float(loop.c_p @ state.xp)
+    y = 0.0
+    for i in range(state.xp.size):  # the kernel's order, so both round alike
+        y += loop.c_p[i] * state.xp[i]
     q = options.quantum
     yq = q * math.floor(y / q + 0.5) if q > 0 else y
     ym = yq + noise_k
     e_ctrl = r_k - ym
-    reset = e_ctrl == 0.0 or e_ctrl * state.e_prev < 0.0
+    reset = loop.has_reset and (e_ctrl == 0.0 or e_ctrl * state.e_prev < 0.0)
     if reset:
         state.xc = _columns(loop.reset_matrix, state.xc, loop.reset_e * e_ctrl, ordered)
     if ordered:

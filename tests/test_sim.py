@@ -92,9 +92,8 @@ def test_kernel_equals_reference_step(paper, name, delay, sat):
     assert fast.t.size == slow.t.size
     assert fast.reset.sum() > 5  # the reset path is exercised
     np.testing.assert_array_equal(fast.reset, slow.reset)
-    for key in ("y", "y_measured", "e", "u"):
-        a, b = getattr(fast, key), getattr(slow, key)
-        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), key
+    for key in ("y", "y_measured", "e", "u"):  # same operations in the same order: bit for bit
+        np.testing.assert_array_equal(getattr(fast, key), getattr(slow, key), err_msg=key)
     if sat is not None:
         assert np.max(np.abs(fast.u)) == pytest.approx(0.02)
 
@@ -203,3 +202,17 @@ def test_cloc_loops_need_the_same_sample_command(paper, name):
     bad = simulate(discretise_loop(ctrl.plant, ctrl.compile(), T, 0, "zoh"), r, options=opts)
     assert not ok.diverged and np.max(np.abs(ok.e[-500:])) < 1e-8
     assert bad.diverged and bad.t[-1] < 0.05
+
+
+def test_linear_controller_never_resets(paper):
+    """A controller without reset states ignores zero crossings in both paths (the Tustin reset
+    matrix of a linear controller is only I up to rounding, so it must not be applied)."""
+    ctrl = paper["pid"]
+    loop = discretise_loop(ctrl.plant, ctrl.compile(), T)
+    n = 800
+    r = 1e-6 * np.sin(2 * np.pi * 50 * np.arange(n) * T)  # many zero crossings of e
+    fast = simulate(loop, r, options=LoopOptions(quantum=0.0))
+    slow = simulate_reference(loop, r, options=LoopOptions(quantum=0.0))
+    assert not fast.reset.any() and not slow.reset.any()
+    # 50 Hz over 80 ms: e crosses zero about 8 times
+    assert np.sum(np.diff(np.sign(fast.e[10:])) != 0) >= 6

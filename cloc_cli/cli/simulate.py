@@ -18,7 +18,6 @@ from ..simulate import (
     RunResult,
     Table2Result,
     build_reference,
-    feedforward_signal,
     load_experiment,
     run_controller,
     table2,
@@ -96,8 +95,7 @@ def simulate_cmd(
 
     from ..sim_plot import plot_step_responses, plot_tracking
 
-    runs = [run_controller(name, system, p, exp, ref, seed, label,
-                           feedforward_signal(p, exp, ref))
+    runs = [run_controller(name, system, p, exp, ref, seed, label)
             for name, label, system, p in controllers]
     _report(runs)
     folder = slug(reference)
@@ -121,13 +119,9 @@ def simulate_cmd(
 def _table2_rows(table: Table2Result):
     rows = []
     for i, label in enumerate(table.controllers):
-        rows.append({"controller": label, **{c: _cell(table.simulated[i, j])
+        rows.append({"controller": label, **{c: float(table.simulated[i, j])
                                             for j, c in enumerate(TABLE2_COLUMNS)}})
     return rows
-
-
-def _cell(value: float) -> float | None:
-    return None if not np.isfinite(value) else float(value)
 
 
 def table2_cmd(
@@ -153,10 +147,10 @@ def table2_cmd(
     for i, label in enumerate(table.controllers):
         row = {"controller": label}
         for j, c in enumerate(TABLE2_COLUMNS):
-            row[c] = _cell(table.simulated[i, j])
-            row[f"paper_{c}"] = _cell(table.paper[i, j])
+            row[c] = float(table.simulated[i, j])
+            row[f"paper_{c}"] = float(table.paper[i, j])
         cmp_rows.append(row)
-    tau_rows = [{"column": c, "kendall_tau": _cell(table.kendall_tau[j]),
+    tau_rows = [{"column": c, "kendall_tau": float(table.kendall_tau[j]),
                  "n_controllers": int(np.sum(np.isfinite(table.simulated[:, j])
                                              & np.isfinite(table.paper[:, j]))),
                  "note": "" if np.isfinite(table.kendall_tau[j]) else
