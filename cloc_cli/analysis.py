@@ -59,15 +59,23 @@ def _refine_root(fun, lo: float, hi: float) -> float:
                                               xtol=1e-13, rtol=1e-13)))
 
 
-def crossover_frequency(system: ResetSystem, plant: Plant, omega=None) -> float | None:
+def _first_harmonic_open_loop(system: ResetSystem, plant: Plant, omega=None):
+    """``(omega, L_1(omega))`` on ``omega`` (default :func:`summary_grid`) where the plant is
+    known: the search grid of the crossover and phase-crossing searches."""
+    omega = summary_grid() if omega is None else check_frequencies(omega)
+    omega = _within(plant, omega)
+    return omega, open_loop(system, plant, omega).harmonic(1)
+
+
+def crossover_frequency(system: ResetSystem, plant: Plant, omega=None, _grid=None
+                        ) -> float | None:
     """Highest frequency (rad/s) where ``|L_1|`` falls through 0 dB; ``None`` if it never does.
 
     Located on ``omega`` (default: :func:`summary_grid`) and refined by Brent's method.
     """
     plant = as_plant(plant)
-    omega = summary_grid() if omega is None else check_frequencies(omega)
-    omega = _within(plant, omega)
-    mag_db = 20 * np.log10(np.abs(open_loop(system, plant, omega).harmonic(1)))
+    omega, L1 = _grid or _first_harmonic_open_loop(system, plant, omega)
+    mag_db = 20 * np.log10(np.abs(L1))
     ok = np.isfinite(mag_db)
     down = np.flatnonzero(ok[:-1] & ok[1:] & (mag_db[:-1] >= 0) & (mag_db[1:] < 0))
     if down.size == 0:
@@ -100,7 +108,7 @@ def unwrapped_phase_deg(values: np.ndarray) -> np.ndarray:
     return out.reshape(values.shape)
 
 
-def phase_crossings(system: ResetSystem, plant: Plant, omega=None):
+def phase_crossings(system: ResetSystem, plant: Plant, omega=None, _grid=None):
     """All frequencies (rad/s) where the DF open-loop phase crosses -180 deg (mod 360), refined
     by Brent's method, with ``|L_1|`` there.
 
@@ -110,9 +118,7 @@ def phase_crossings(system: ResetSystem, plant: Plant, omega=None):
     magnitude : ndarray, shape (C,)
     """
     plant = as_plant(plant)
-    omega = summary_grid() if omega is None else check_frequencies(omega)
-    omega = _within(plant, omega)
-    L1 = open_loop(system, plant, omega).harmonic(1)
+    omega, L1 = _grid or _first_harmonic_open_loop(system, plant, omega)
     ok = np.isfinite(L1)
     w, L1 = omega[ok], L1[ok]
     if w.size < 2:
@@ -205,14 +211,15 @@ def loop_summary(name: str, system: ResetSystem, plant: Plant | None, kp: float)
     plant = as_plant(plant)
     if plant is None:
         return LoopSummary(name, kp, *([None] * 9))
-    wc = crossover_frequency(system, plant)
+    grid = _first_harmonic_open_loop(system, plant)  # one dense evaluation for both searches
+    wc = crossover_frequency(system, plant, _grid=grid)
     if wc is None:
         return LoopSummary(name, kp, *([None] * 9))
     L = open_loop(system, plant, [wc], harmonics=(1, 3))
     L1, L3 = L.values[0]
     pm = float(np.mod(np.degrees(np.angle(L1)) + 180.0, 360.0))
     pm = pm - 360.0 if pm > 180.0 else pm
-    gm_db, w180, lgm_db, lw180 = _margins(*phase_crossings(system, plant))
+    gm_db, w180, lgm_db, lw180 = _margins(*phase_crossings(system, plant, _grid=grid))
     gs, ps = local_slopes(system, wc)
     ratio = float(20 * np.log10(abs(L3) / abs(L1))) if np.isfinite(L3) and abs(L3) > 0 else None
     return LoopSummary(name, kp, wc / (2 * np.pi), pm, gm_db,

@@ -7,12 +7,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis import LoopSummary, loop_summary, open_loop, summary_grid, unwrapped_phase_deg
-from .artifacts import safe_name as slug
+from .analysis import LoopSummary, loop_summary, summary_grid, unwrapped_phase_deg
 from .blocks import CLOC
 from .closedloop import close_loop
 from .controller import Controller
@@ -49,7 +49,7 @@ class BodeData:
         From the dense internal grid (:func:`cloc_cli.analysis.summary_grid`).
     base_linear_margin : float or None
         ``-max Re eig`` of the base linear closed loop (rad/s); None without a plant model.
-    plant_name : str or None
+    plant : Plant or None
     phase_branch : dict
         ``loop -> (omega_dense (Kd,), phase_deg (Kd, H))``: the phase unwrapped along the dense
         summary grid from its first point (0.1 Hz) in (-180, 180]. Reported phases take the
@@ -63,8 +63,12 @@ class BodeData:
     open_loop: HarmonicResponse | None
     summary: LoopSummary
     base_linear_margin: float | None
-    plant_name: str | None
+    plant: Plant | None
     phase_branch: dict
+
+    @property
+    def plant_name(self) -> str | None:
+        return None if self.plant is None else self.plant.name
 
     @property
     def base_linear_stable(self) -> bool | None:
@@ -78,8 +82,8 @@ class BodeData:
         return row
 
 
-def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant | None = None,
-              summary: LoopSummary | None = None) -> BodeData:
+def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant | None = None
+              ) -> BodeData:
     """DF/HOSIDF of ``controller`` (and of its open loop with ``plant`` or its own plant).
 
     Parameters
@@ -90,32 +94,22 @@ def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant |
     harmonics : sequence of int, shape (H,)
     plant : Plant, optional
         Overrides the controller's own plant for ``kp="auto"`` and the open loop.
-    summary : LoopSummary, optional
-        Reuse a summary already computed for this controller and plant (it depends on neither
-        ``omega`` nor ``harmonics``).
     """
     omega = check_frequencies(omega)
     plant = as_plant(plant) or controller.plant
-    kp = controller.gain(plant)
-    system = controller.shape().scaled(kp)
-    ctrl = describing_function(system, omega, harmonics)
-    ol = open_loop(system, plant, omega, harmonics) if plant is not None else None
-    dense = summary_grid()
-    branch = {"controller": (dense, unwrapped_phase_deg(
-        describing_function(system, dense, harmonics).values))}
-    if plant is not None:
-        lo, hi = plant.omega_range
-        dense_p = dense[(dense >= lo) & (dense * max(harmonics) <= hi)]
-        if dense_p.size >= 2:
-            branch["open_loop"] = (dense_p, unwrapped_phase_deg(
-                open_loop(system, plant, dense_p, harmonics).values))
-    if summary is None:
-        summary = loop_summary(controller.name, system, plant, kp)
+    shape = controller.shape()
+    kp = controller.gain(plant, shape)
+    system = shape.scaled(kp)
+    ctrl, ol = _responses(system, plant, omega, harmonics)
+    dense_ctrl, dense_ol = _responses(system, plant, summary_grid(), harmonics)
+    branch = {"controller": (dense_ctrl.omega, unwrapped_phase_deg(dense_ctrl.values))}
+    if dense_ol is not None:
+        branch["open_loop"] = (dense_ol.omega, unwrapped_phase_deg(dense_ol.values))
+    summary = loop_summary(controller.name, system, plant, kp)
     margin = None
     if plant is not None and plant.is_model:
         margin = close_loop(plant, system).stability_margin()
-    return BodeData(controller.name, kp, system, ctrl, ol, summary, margin,
-                    None if plant is None else plant.name, branch)
+    return BodeData(controller.name, kp, system, ctrl, ol, summary, margin, plant, branch)
 
 
 def _phase_on_branch(values: np.ndarray, omega: np.ndarray, branch) -> np.ndarray:
@@ -128,6 +122,22 @@ def _phase_on_branch(values: np.ndarray, omega: np.ndarray, branch) -> np.ndarra
         return wrapped
     ref = np.interp(np.log(omega), np.log(omega_ref[ok]), phase_ref[ok])
     return wrapped + 360.0 * np.round((ref - wrapped) / 360.0)
+
+
+def _responses(system: ResetSystem, plant: Plant | None, omega, harmonics):
+    """Controller DF/HOSIDF on ``omega`` and, with a plant, the open loop from the same DF."""
+    ctrl = describing_function(system, omega, harmonics)
+    if plant is None:
+        return ctrl, None
+    return ctrl, ctrl.times(plant.frequency_response(np.multiply.outer(ctrl.omega, ctrl.harmonics),
+                                                     outside="nan"))
+
+
+def with_responses(data: BodeData, omega, harmonics) -> BodeData:
+    """The same controller's data on other frequencies/harmonics (summary and phase branch kept:
+    they do not depend on them); used for the figures' grid."""
+    ctrl, ol = _responses(data.system, data.plant, check_frequencies(omega), harmonics)
+    return dataclasses.replace(data, controller=ctrl, open_loop=ol)
 
 
 def long_rows(data: BodeData):
@@ -214,6 +224,6 @@ def default_grid(fmin_hz: float = 1.0, fmax_hz: float = 1.0e4, points: int = 600
     return 2 * np.pi * np.logspace(np.log10(fmin_hz), np.log10(fmax_hz), int(points))
 
 
-__all__ = ["BodeData", "bode_data", "long_rows", "slug", "summary_grid", "default_grid",
+__all__ = ["BodeData", "bode_data", "with_responses", "long_rows", "summary_grid", "default_grid",
            "complex_order_comparison", "ComplexOrderComparison", "cloc_blocks", "BODE_COLUMNS",
            "SUMMARY_COLUMNS"]

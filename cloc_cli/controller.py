@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass, field
 
 import control
-import numpy as np
 
 from .blocks import CompileContext
 from .errors import SpecError
@@ -72,8 +71,9 @@ class Controller:
                 raise err.located(file=self.source, prefix=f"controller.blocks[{i}]") from None
         return series(*parts)
 
-    def gain(self, plant: Plant | None = None) -> float:
-        """``K_p`` (solving ``"auto"`` against ``plant`` or the controller's own plant)."""
+    def gain(self, plant: Plant | None = None, shape: ResetSystem | None = None) -> float:
+        """``K_p`` (solving ``"auto"`` against ``plant`` or the controller's own plant);
+        ``shape`` passes an already compiled :meth:`shape`."""
         if self.kp != "auto":
             return float(self.kp)
         plant = as_plant(plant) or self.plant
@@ -84,16 +84,14 @@ class Controller:
                             file=self.source, key_path="controller.kp")
         from .analysis import kp_for_crossover
 
-        return kp_for_crossover(self.shape(), plant, self.crossover)
+        return kp_for_crossover(self.shape() if shape is None else shape, plant, self.crossover)
 
     def compile(self, plant: Plant | None = None) -> ResetSystem:
         """The one model of this controller: ``(A, B, C, D, A_R)`` with ``K_p`` applied."""
-        return self.shape().scaled(self.gain(plant))
+        shape = self.shape()
+        return shape.scaled(self.gain(plant, shape))
 
     def base_linear(self, plant: Plant | None = None) -> control.StateSpace:
         """Base linear controller (reset ignored) as a python-control ``StateSpace``."""
         return self.compile(plant).base_linear()
 
-    @property
-    def has_reset(self) -> bool:
-        return bool(np.any(self.shape().reset_mask))

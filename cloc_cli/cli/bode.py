@@ -16,6 +16,7 @@ from ..bode import (
     complex_order_comparison,
     default_grid,
     long_rows,
+    with_responses,
 )
 from ..df import check_frequencies
 from ..errors import SpecError
@@ -80,8 +81,7 @@ def bode(
     if not freq and plot_orders == orders:
         plots = results
     else:
-        plots = [bode_data(c, grid, plot_orders, the_plant, summary=r.summary)
-                 for c, r in zip(controllers, results, strict=True)]
+        plots = [with_responses(r, grid, plot_orders) for r in results]
     for r in results:
         if r.base_linear_stable is False:
             warn(f"{r.name}: the base linear closed loop is unstable (max Re eig = "
