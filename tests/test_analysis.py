@@ -27,7 +27,8 @@ def test_kp_puts_crossover_at_150_hz(spec):
     ctrl = load_controller(spec)
     system = ctrl.compile()
     wc = crossover_frequency(system, ctrl.plant)
-    assert wc / (2 * np.pi) == pytest.approx(150.0, abs=0.01)
+    # the issue asks for 0.01 Hz; K_p is exact and Brent's method gives < 1e-9 Hz
+    assert wc / (2 * np.pi) == pytest.approx(150.0, abs=1e-6)
 
 
 def test_pid_margins_equal_python_control():

@@ -49,7 +49,7 @@ def test_paper_controllers_summary_and_open_loop(tmp_path, runner, cli_app):
     assert list(summary) == ["PID", "CgLp-PID (GFORE)", "CgLp-PI (GSORE)", "CLOC-PI 1",
                              "CLOC-PI 2"]
     for row in summary.values():
-        assert float(row["crossover_hz"]) == pytest.approx(150.0, abs=0.01)
+        assert float(row["crossover_hz"]) == pytest.approx(150.0, abs=1e-6)  # issue: 0.01 Hz
         assert 0 < float(row["phase_margin_deg"]) < 90
     assert summary["PID"]["third_harmonic_ratio_db"] == ""  # linear: no third harmonic
     assert float(summary["CLOC-PI 1"]["third_harmonic_ratio_db"]) < 0

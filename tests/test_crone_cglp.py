@@ -31,12 +31,15 @@ def test_crone_reproduces_table_one_within_0_1_percent(name):
     np.testing.assert_allclose(z, zeros, rtol=1e-3)
 
 
-def test_bands_are_centred_on_crossover():
-    # paper: "two decades centred around w_c" (CLOC-1), 1.5 decades (CLOC-2), w_c = 150 Hz
-    lo, hi = band_from_centre(150.0, 2.0)
-    assert (lo, hi) == pytest.approx((15.0, 1500.0))
-    lo2, hi2 = band_from_centre(113.8, 1.5)
-    assert hi2 / lo2 == pytest.approx(10**1.5)
+def test_band_from_centre_reproduces_the_table_one_bands():
+    """centre_hz + decades is the same band as [f_l, f_h]: the REFERENCE.md bands from their
+    geometric centres and widths (two decades for CLOC-1, 1.5 for CLOC-2, paper Section IV)."""
+    for (f_l, f_h), _, _ in TABLE_I.values():
+        lo, hi = band_from_centre(np.sqrt(f_l * f_h), np.log10(f_h / f_l))
+        assert (lo, hi) == pytest.approx((f_l, f_h), rel=1e-12)
+    # the bands are the stated widths to the 6 digits REFERENCE.md gives them with
+    assert np.log10(1124.29 / 11.2415) == pytest.approx(2.0, abs=2e-4)
+    assert np.log10(640.39 / 20.2437) == pytest.approx(1.5, abs=2e-4)
 
 
 def test_target_slopes_from_reference():

@@ -113,6 +113,7 @@ def test_invalid_frequencies_are_flagged_not_silent():
     assert not r.valid[0] and np.isnan(r.values[0, 0])
     assert r.valid[1] and np.isfinite(r.values[1, 0])
     valid, rho = periodic_validity(unstable, omega)
+    np.testing.assert_array_equal(valid, r.valid)
     assert rho[0] > 1 > rho[1]
 
 
@@ -136,13 +137,13 @@ def test_series_reset_first_equals_df_times_linear_frf():
 )
 def test_vectorised_equals_per_frequency_reference(poles, gammas, feed, w):
     """Property: the vectorised reduced path equals the textbook per-frequency loop on random
-    stable lag chains with random partial reset."""
-    from cloc_cli.system import ResetSystem as RS
-
-    chain = [RS([[-p]], [p], [1.0], 0.0, [g]) for p, g in zip(poles, gammas, strict=False)]
-    system = series(*chain, RS(np.zeros((0, 0)), [], [], 1.0, [])).scaled(1.0)
-    system = RS(system.A, system.B, system.C, feed, system.a_r)
+    stable lag chains with random partial reset. Always a valid DF point: the chain is lower
+    triangular, so rho(A_R e^{pi A/w}) = max |gamma_i| e^{-pi p_i/w} <= e^{-pi 0.5/3000} < 1."""
+    chain = [ResetSystem([[-p]], [p], [1.0], 0.0, [g])
+             for p, g in zip(poles, gammas, strict=False)]
+    system = series(*chain)
+    system = ResetSystem(system.A, system.B, system.C, feed, system.a_r)
     fast = describing_function(system, [w], (1, 3, 5))
     ref = describing_function_loop(system, [w], (1, 3, 5))[0]
-    if fast.valid[0]:
-        np.testing.assert_allclose(fast.values[0], ref, rtol=0, atol=1e-9 * max(abs(ref[0]), 1e-12))
+    assert fast.valid[0]
+    np.testing.assert_allclose(fast.values[0], ref, rtol=0, atol=1e-9 * max(abs(ref[0]), 1e-12))

@@ -6,7 +6,7 @@ import csv
 
 import numpy as np
 
-from .conftest import CONFIGS, PAPER_SPECS
+from .conftest import CONFIGS
 
 PID = str(CONFIGS / "controllers" / "pid.yaml")
 
@@ -34,7 +34,12 @@ def test_same_seed_byte_identical_other_seed_different(tmp_path, runner, cli_app
     # e is taken on the quantised true position (100 nm counts), without the noise
     np.testing.assert_allclose(e / 1e-7, np.round(e / 1e-7), atol=1e-6)
     np.testing.assert_allclose(-e, 1e-7 * np.floor(y / 1e-7 + 0.5), atol=1e-15)
-    assert 0.5e-6 < np.std(ym + e) < 1.5e-6  # uniform [-2, 2] um noise: std 1.155 um
+    # y_measured - y_q is exactly the injected noise: the seeded draw of the experiment spec
+    from cloc_cli.simulate import load_experiment, sensor_noise
+
+    noise = sensor_noise(load_experiment(CONFIGS / "experiments" / "spyder.yaml"), 500, 3)
+    np.testing.assert_allclose(ym + e, noise, rtol=0, atol=1e-15)
+    assert np.max(np.abs(noise)) <= 2e-6 < 4 * np.std(noise)  # uniform in [-2, 2] um
 
 
 def test_unstable_loop_reported_not_written(tmp_path, runner, cli_app):
@@ -110,4 +115,3 @@ def test_table2_end_to_end(tmp_path, runner, cli_app):
         assert "nan" not in text and "inf" not in text
     assert (folder / "table2.png").stat().st_size > 1000
     assert "Kendall tau" in res.output
-    assert len(PAPER_SPECS) == 5

@@ -68,7 +68,7 @@ def test_verification_rejects_a_tampered_certificate():
     bad_beta = np.array([-2.0 / 4.0 * hb.P_rho[0, 0]])
     check = verify_certificate(loop, hb.P, bad_beta, hb.P_rho)
     assert not check.passed
-    assert check.structure_residual > 1e-6 or check.spr_min < 0 or check.spr_limit < 0
+    assert check.spr_min < 0  # the SPR check itself must catch it, not only the structure
     # an indefinite P fails the eigenvalue check
     assert not verify_certificate(loop, -hb.P, hb.beta, hb.P_rho).passed
 

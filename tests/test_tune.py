@@ -17,6 +17,7 @@ import pytest
 from cloc_cli import tune
 from cloc_cli.df import describing_function
 from cloc_cli.errors import SpecError
+from cloc_cli.periodic import simulated_harmonics
 from cloc_cli.spec import load_controller
 from cloc_cli.tune import ClocProblem
 
@@ -124,8 +125,9 @@ def test_resume_after_interrupt_is_identical(tmp_path):
 def test_refined_never_worse_and_slopes_within_reported_tolerance(key):
     p = problem(key)
     res = tune.tune_cloc(p, step=0.1, points=15, top=3)
-    assert res.best_refined.objective <= res.best_grid.objective
-    assert res.best[0].objective == min(q.objective for q in res.best)
+    # refine() keeps a seed it cannot improve, so "never worse" holds by construction; what can
+    # fail is that the optimiser really improves on the 0.1 grid (measured 0.7 % / 2.5 %)
+    assert res.best_refined.objective < 0.999 * res.best_grid.objective
     assert res.best[0].source == "refined"
     for a, b in zip(res.best[:-1], res.best[1:], strict=True):
         assert a.objective <= b.objective
@@ -318,8 +320,9 @@ def test_cglp_gamma_mode_inverts_corner_mode(tmp_path):
 def test_cglp_phase_lead_mode_gives_requested_lead(tmp_path):
     d = tune.design_cglp(tune.load_tuning_spec(CONFIGS / "tuning" / "cglp_fore_lead.yaml"))
     assert d.mode == "phase_lead"
-    # independent check with the core DF of the compiled block
-    G = describing_function(d.system(), [2 * math.pi * 150]).harmonic(1)[0]
+    # independent check: the exact time-domain steady state of the designed CgLp (not the DF
+    # formula the design inverted); both are exact, to ~1e-9 relative
+    G = simulated_harmonics(d.system(), 2 * math.pi * 150, (1,))[0]
     assert math.degrees(np.angle(G)) == pytest.approx(40.0, abs=1e-6)
     assert -1 < d.gamma < 1
     with pytest.raises(SpecError, match="expected a phase lead the CgLp can give"):
