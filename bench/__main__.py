@@ -1,7 +1,8 @@
 """Run every benchmark: ``python -m bench [NAME...]`` (``make bench``).
 
-Each ``bench/bench_<topic>.py`` defines ``main() -> list[str]`` returning result lines. Results
-are ratios against a baseline measured in the same run: these machines are noisy.
+Each ``bench/bench_<topic>.py`` defines ``main() -> list[str]`` returning result lines and checks
+its targets with :func:`bench._targets.target` (exit code 1 if any is missed). Results are ratios
+against a baseline measured in the same run: these machines are noisy.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+from bench import _targets
+
 
 def run(selected: list[str]) -> int:
     here = Path(__file__).parent
@@ -19,19 +22,14 @@ def run(selected: list[str]) -> int:
                    if m.name.startswith("bench_"))
     if selected:
         names = [n for n in names if n in selected or n.removeprefix("bench_") in selected]
-    failed = 0
     for name in names:
         module = importlib.import_module(f"bench.{name}")
         print(f"== {name}", flush=True)
         t0 = time.perf_counter()
-        try:
-            for line in module.main():
-                print(f"   {line}", flush=True)
-        except AssertionError as err:  # a benchmark target was missed
-            failed += 1
-            print(f"   TARGET MISSED: {err}", flush=True)
+        for line in module.main():
+            print(f"   {line}", flush=True)
         print(f"   ({time.perf_counter() - t0:.1f} s)", flush=True)
-    return 1 if failed else 0
+    return 1 if _targets.missed else 0
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench._targets import target
 from cloc_cli.df import describing_function, describing_function_loop
 from cloc_cli.spec import load_controller
 
@@ -47,6 +48,6 @@ def main() -> list[str]:
         f"speed-up: {speedup:.1f}x (target >= {TARGET_SPEEDUP:.0f}x)",
         f"max |G_vec - G_loop| / |G_1|: {rel:.2e} (target <= 1e-9)",
     ]
-    assert rel <= 1e-9, f"results differ by {rel:.2e}"
-    assert speedup >= TARGET_SPEEDUP, f"speed-up {speedup:.1f}x < {TARGET_SPEEDUP}x"
+    target(lines, rel <= 1e-9, f"DF results differ by {rel:.2e} (> 1e-9)")
+    target(lines, speedup >= TARGET_SPEEDUP, f"DF speed-up {speedup:.1f}x < {TARGET_SPEEDUP}x")
     return lines

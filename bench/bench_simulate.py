@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bench._targets import target
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -45,7 +47,8 @@ def main() -> list[str]:
     opts = LoopOptions(quantum=1e-7)
     simulate(loop, r[:1000], None, noise[:1000], opts)  # compile / load the cache
     res = simulate(loop, r, None, noise, opts)
-    assert not res.diverged, "benchmark loop diverged"
+    if res.diverged:
+        raise RuntimeError("the benchmark loop diverged: the figures would be meaningless")
     t_fast = _best_of(lambda: simulate(loop, r, None, noise, opts), 3)
     n_slow = 20000
     t_slow = _best_of(lambda: simulate_reference(loop, r[:n_slow], None, noise[:n_slow], opts,
@@ -69,6 +72,10 @@ def main() -> list[str]:
     status = "ok" if proc.returncode == 0 else f"FAILED (exit {proc.returncode})"
     lines.append(f"simulate: `cloc table2` end to end {wall:.1f} s wall, {status} "
                  f"(target <= 30 s)")
+    target(lines, fast_rate / slow_rate >= 100,
+           f"kernel vs numpy step {fast_rate / slow_rate:.0f}x < 100x")
+    target(lines, fast_rate >= 1e7, f"kernel {fast_rate / 1e6:.2f} M steps/s < 10 M steps/s")
+    target(lines, proc.returncode == 0 and wall <= 30, f"cloc table2: {status}, {wall:.1f} s")
     return lines
 
 
