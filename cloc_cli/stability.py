@@ -55,6 +55,7 @@ import numpy as np
 import scipy.linalg
 
 from .closedloop import ClosedLoop
+from .df import expm_grid
 from .errors import AnalysisError
 from .stability_sim import SimulationEvidence, simulate_evidence
 
@@ -636,44 +637,56 @@ class ResetIntervalResult:
         return f"no contraction found for reset intervals in [{lo:.4g}, {hi:.4g}] ms ({best})"
 
 
-def _reset_maps(loop: OrderedLoop, taus_s: np.ndarray):
-    """Orthonormal basis ``N`` of ``S = A_R ker(C_e)`` and, per ``tau`` (scaled time),
-    ``F = N^T A_R expm(A tau) N``, the surface row ``c = C_e expm(A tau) N`` and an orthonormal
-    basis ``W`` of ``ker c`` (scaled coordinates)."""
+def _reset_surface(loop: OrderedLoop):
+    """``(ce, a_R, N)``: the error row ``e = ce x`` (``r = 0``), the reset diagonal and an
+    orthonormal basis ``N`` of the after-reset states ``S = A_R ker(C_e)`` (scaled
+    coordinates)."""
     n = loop.n
-    A = loop.A_s
     ce = np.zeros(n)
     ce[: loop.n_p] = loop.C_p_s[: loop.n_p]
     ker = scipy.linalg.null_space(ce[None, :])
     a_R = np.ones(n)
     a_R[loop.r_idx] = loop.a_rho
     N = scipy.linalg.orth(a_R[:, None] * ker) if ker.size else np.zeros((n, 0))
-    Fs, cs, Ws = [], [], []
-    for tau in taus_s:
-        E = scipy.linalg.expm(A * tau)
-        Fs.append(N.T @ (a_R[:, None] * (E @ N)))
-        c = ce @ E @ N
-        cs.append(c)
-        Ws.append(scipy.linalg.null_space(c[None, :]) if N.shape[1] > 1 else np.zeros((1, 0)))
-    return N, Fs, cs, Ws
+    return ce, a_R, N
 
 
-def _scalar_reset_factor(loop: OrderedLoop, lo_s: float, hi_s: float, n_grid: int = 4000):
+def _reset_maps(loop: OrderedLoop, surface, taus_s: np.ndarray):
+    """Per ``tau`` (scaled time): ``F = N^T A_R expm(A tau) N``, the surface row
+    ``c = C_e expm(A tau) N`` and an orthonormal basis ``W`` of ``ker c``. All ``expm`` at once
+    (:func:`cloc_cli.df.expm_grid`)."""
+    ce, a_R, N = surface
+    E = expm_grid(loop.A_s, np.asarray(taus_s, dtype=float))
+    EN = E @ N
+    Fs = list(N.T @ (a_R[:, None] * EN))
+    cs = list(ce @ EN)
+    Ws = [scipy.linalg.null_space(c[None, :]) if N.shape[1] > 1 else np.zeros((1, 0))
+          for c in cs]
+    return Fs, cs, Ws
+
+
+def _scalar_reset_factor(loop: OrderedLoop, surface, lo_s: float, hi_s: float,
+                         n_grid: int = 4000):
     """``dim S = 1``: from any after-reset state the next reset comes after the first positive
     root ``tau_1`` of ``c(tau) = C_e expm(A tau) N`` (``c(0) = 0``), and the reset-to-reset map is
     the scalar ``F(tau_1)``. Returns ``(|F(tau_1)|, tau_1)`` (scaled time), ``(inf, nan)`` if
     ``c`` has no sign change up to ``hi_s``."""
     from scipy.optimize import brentq
 
+    ce, a_R, N = surface
     taus = np.geomspace(min(lo_s, hi_s) * 1e-4, hi_s, n_grid)
-    c = np.array([v[0] for v in _reset_maps(loop, taus)[2]])
+    c = (ce @ expm_grid(loop.A_s, taus) @ N)[:, 0]
     change = np.flatnonzero(np.sign(c[:-1]) * np.sign(c[1:]) < 0)
     if change.size == 0:
         return np.inf, np.nan
     k = change[0]
-    tau1 = brentq(lambda t: _reset_maps(loop, np.array([t]))[2][0][0], taus[k], taus[k + 1],
-                  xtol=1e-14 * taus[k + 1])
-    return float(abs(_reset_maps(loop, np.array([tau1]))[1][0][0, 0])), float(tau1)
+
+    def c_at(t):
+        return float(ce @ scipy.linalg.expm(loop.A_s * t) @ N[:, 0])
+
+    tau1 = brentq(c_at, taus[k], taus[k + 1], xtol=1e-14 * taus[k + 1])
+    F = N[:, 0] @ (a_R * (scipy.linalg.expm(loop.A_s * tau1) @ N[:, 0]))
+    return float(abs(F)), float(tau1)
 
 
 def reset_interval_condition(loop: OrderedLoop, tau_range: tuple[float, float],
@@ -694,17 +707,18 @@ def reset_interval_condition(loop: OrderedLoop, tau_range: tuple[float, float],
     if not (np.isfinite(lo_t) and np.isfinite(hi_t) and 0 < lo_t < hi_t):
         raise AnalysisError(f"expected a reset-interval range 0 < tau_m < tau_M; found "
                             f"{tau_range}")
-    taus = np.geomspace(lo_t, hi_t, n_tau) * loop.omega0
-    N, Fs, _, Ws = _reset_maps(loop, taus)
-    m = N.shape[1]
+    surface = _reset_surface(loop)
+    m = surface[2].shape[1]
     if m == 0:
         # every after-reset state is zero: the first reset ends every solution
         return ResetIntervalResult((lo_t, hi_t), 0.0, True, 0.0, n_tau)
     if m == 1:
-        rho, tau1 = _scalar_reset_factor(loop, lo_t * loop.omega0, hi_t * loop.omega0)
+        rho, tau1 = _scalar_reset_factor(loop, surface, lo_t * loop.omega0, hi_t * loop.omega0)
         tau1 /= loop.omega0
         inside = bool(np.isfinite(tau1) and lo_t <= tau1 <= hi_t)
         return ResetIntervalResult((lo_t, hi_t), rho, bool(inside and rho < 1), rho - 1.0, 1)
+    taus = np.geomspace(lo_t, hi_t, n_tau) * loop.omega0
+    Fs, _, Ws = _reset_maps(loop, surface, taus)
     Q = cp.Variable((m, m), symmetric=True)
     rho2 = cp.Parameter(nonneg=True)
     cons = [Q - np.eye(m) >> 0]
@@ -741,7 +755,7 @@ def reset_interval_condition(loop: OrderedLoop, tau_range: tuple[float, float],
         else:
             hi, best = mid, sol
     rho2_check = 0.5 * (hi + 1.0)
-    _, Fc, _, Wc = _reset_maps(loop, np.geomspace(lo_t, hi_t, 2 * n_tau) * loop.omega0)
+    Fc, _, Wc = _reset_maps(loop, surface, np.geomspace(lo_t, hi_t, 2 * n_tau) * loop.omega0)
     nQ = np.linalg.norm(best, 2)
     viol = -np.inf
     for F, W in zip(Fc, Wc, strict=True):
