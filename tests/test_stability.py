@@ -160,7 +160,7 @@ def test_reset_interval_condition_on_an_unstable_base_loop():
     # S = A_R ker C_e is one-dimensional, the reset-to-reset map is the scalar F(tau*) at the
     # roots tau* of C_e expm(A tau) N. Reference: the simulated decay per reset interval,
     # exp(-rate tau*), must equal |F(tau*)| (same mechanism, 5 %).
-    from cloc_cli.stability import _reset_maps, reset_interval_condition
+    from cloc_cli.stability import _reset_maps, _reset_surface, reset_interval_condition
 
     cl = close_loop(plant_from_tf([1.0], [1.0, 2.0, 1.0]), clegg(5.0))
     rep = analyse_stability(cl, seed=0, samples=16, horizon=60.0)
@@ -173,15 +173,17 @@ def test_reset_interval_condition_on_an_unstable_base_loop():
     # the first root of c(tau) is the steady reset interval (independent root search)
     from scipy.optimize import brentq
 
+    surface = _reset_surface(loop)
+
     def c_of(tau):
-        return _reset_maps(loop, np.array([tau]))[2][0][0]
+        return _reset_maps(loop, surface, np.array([tau]))[1][0][0]
 
     taus = np.linspace(0.01, 10.0, 400) * loop.omega0
     c = np.array([c_of(t) for t in taus])
     k = np.flatnonzero(np.sign(c[:-1]) != np.sign(c[1:]))[0]
     tau1_s = brentq(c_of, taus[k], taus[k + 1], xtol=1e-12)
     tau1 = tau1_s / loop.omega0
-    factor = abs(_reset_maps(loop, np.array([tau1_s]))[1][0][0, 0])
+    factor = abs(_reset_maps(loop, surface, np.array([tau1_s]))[0][0][0, 0])
     assert np.exp(-rep.simulation.median_decay_rate * tau1) == pytest.approx(factor, rel=5e-2)
     assert res.rho == pytest.approx(factor, rel=1e-3)
 
