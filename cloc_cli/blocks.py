@@ -197,10 +197,10 @@ class CgLp(_Block):
             except SpecError as err:
                 raise err.located(prefix="f_ralpha_hz") from None
             return self.f_ralpha_hz, g
-        if self.gamma <= -1:
-            raise SpecError("expected gamma > -1 for a CgLp corner correction; found -1",
-                            key_path="gamma")
-        return cglp.omega_ralpha_from_gamma(self.f_r_hz, self.gamma, self.order), self.gamma
+        try:  # hf_gain_ratio rejects gamma = -1 (no finite corner)
+            return cglp.omega_ralpha_from_gamma(self.f_r_hz, self.gamma, self.order), self.gamma
+        except SpecError as err:
+            raise err.located(prefix="gamma") from None
 
     def compile(self, ctx=None):
         f_ralpha, gamma = self.resolved()
@@ -347,6 +347,3 @@ Block = Annotated[
     | CLOC | ResetStateSpace,
     Field(discriminator="type"),
 ]
-
-BLOCK_TYPES = ("gain", "pi", "lead_lag", "lowpass1", "lowpass2", "transfer_function", "clegg",
-               "gfore", "gsore", "cglp", "cloc", "reset_state_space")

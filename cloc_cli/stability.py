@@ -86,7 +86,6 @@ class OrderedLoop:
     a_rho: np.ndarray
     n_r: int
     n_p: int
-    perm: np.ndarray
     scale: np.ndarray
     omega0: float
 
@@ -115,13 +114,13 @@ class OrderedLoop:
 
 def order_loop(cl: ClosedLoop) -> OrderedLoop:
     """Reorder ``cl`` to ``[x_p; x_nr; x_r]`` and choose balanced coordinates."""
-    perm, A, C_p, a_rho, n_r = cl.ordered()
+    _, A, C_p, a_rho, n_r = cl.ordered()
     A = np.asarray(A, dtype=float)
     _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     ev = np.linalg.eigvals(A)
     omega0 = float(np.max(np.abs(ev))) if ev.size and np.max(np.abs(ev)) > 0 else 1.0
     return OrderedLoop(A=A, C_p=np.asarray(C_p, float), a_rho=np.asarray(a_rho, float),
-                       n_r=int(n_r), n_p=int(cl.n_plant), perm=perm, scale=np.asarray(scale),
+                       n_r=int(n_r), n_p=int(cl.n_plant), scale=np.asarray(scale),
                        omega0=omega0)
 
 
@@ -475,8 +474,8 @@ def _cutting_plane_check(loop: OrderedLoop, sigma_s: float, omega_s: np.ndarray,
         lim = -He(np.outer(beta, g_inf) + P @ M_inf)
         return Hs, lim, P, P - Ar @ P @ Ar
 
-    def unit_maps(v):
-        """Row of coefficients of v^* X(theta) v for every family, per theta component."""
+    def unit_maps():
+        """The LMI blocks at every unit vector ``theta = e_k`` (X is affine in theta)."""
         rows = []
         for k in range(n_theta):
             e = np.zeros(n_theta)
@@ -485,7 +484,7 @@ def _cutting_plane_check(loop: OrderedLoop, sigma_s: float, omega_s: np.ndarray,
             rows.append((Hs, lim, P, R))
         return rows
 
-    units = unit_maps(None)
+    units = unit_maps()
     cuts_A, cuts_b = [], []
 
     def add_cut(family, idx, v, is_objective):
