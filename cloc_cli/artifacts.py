@@ -32,6 +32,16 @@ def _umask() -> int:
 _FILE_MODE = 0o666 & ~_umask()
 
 
+def _write_temp(dest: Path, data: bytes) -> str:
+    """Write ``data`` to a new temporary file beside ``dest`` (same file system, so a rename
+    into place is atomic); returns its path."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data)
+    os.chmod(tmp, _FILE_MODE)
+    return tmp
+
+
 def safe_name(name: str, default: str = "spec") -> str:
     """File-name-safe version of a name: ``"CgLp-PID (GFORE)"`` -> ``"CgLp-PID_GFORE"``."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name.strip()).strip("_") or default
@@ -104,10 +114,7 @@ class ArtifactSet:
         dest = self.path(relpath)
         try:
             self._mkdirs(dest.parent)
-            fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.chmod(tmp, _FILE_MODE)
+            tmp = _write_temp(dest, data)
         except OSError as err:
             self.discard()
             raise SpecError(f"expected a writable output folder; found {err.strerror or err} "
@@ -203,9 +210,5 @@ def write_atomic(path: str | Path, data: bytes) -> Path:
     that must survive an interrupted run intact, such as tuning checkpoints."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data)
-    os.chmod(tmp, _FILE_MODE)
-    os.replace(tmp, path)
+    os.replace(_write_temp(path, data), path)
     return path

@@ -191,7 +191,7 @@ class ComplexOrderComparison:
     name: str
     alpha: float
     beta: float
-    band_hz: tuple[float, float] | None
+    band_hz: tuple[float, float]
     filter: HarmonicResponse
     target: np.ndarray
 
@@ -199,13 +199,15 @@ class ComplexOrderComparison:
 def complex_order_comparison(block: CLOC, omega, name: str = "CLOC") -> ComplexOrderComparison:
     """Compare one CLOC block's DF with its ideal complex-order target on ``omega`` (rad/s)."""
     omega = check_frequencies(omega)
-    resp = describing_function(block.compile(), omega, harmonics=(1,))
     band = block.band()
     if band is None:
         poles, zeros = block.poles_zeros_hz()
         band = (float(min(poles.min(), zeros.min())), float(max(poles.max(), zeros.max())))
     centre = 2 * np.pi * np.sqrt(band[0] * band[1])
-    at_centre = describing_function(block.compile(), [centre]).values[0, 0]
+    both = describing_function(block.compile(), np.append(omega, centre), harmonics=(1,))
+    resp = HarmonicResponse(both.omega[:-1], both.harmonics, both.values[:-1], both.valid[:-1],
+                            both.spectral_radius[:-1])
+    at_centre = both.values[-1, 0]
     if not np.isfinite(at_centre):
         raise AnalysisError(f"{name}: DF undefined at the band centre")
     ideal = complex_order_response(omega, block.alpha, block.beta)

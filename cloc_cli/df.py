@@ -30,8 +30,8 @@ from .errors import SpecError
 from .system import ResetSystem
 
 # A periodic response is taken as unique and attracting when the spectral radius of
-# A_R expm(pi A1 / w) is below 1 - _RHO_MARGIN.
-_RHO_MARGIN = 1e-9
+# A_R expm(pi A1 / w) is below 1 - RHO_MARGIN (shared with the tuning kernel).
+RHO_MARGIN = 1e-9
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,7 @@ def _validity_from_expm(a_r, E):
     ``1 + mu`` with ``|mu| < 1``), so no separate condition-number test is needed.
     """
     rho = np.max(np.abs(np.linalg.eigvals(a_r.reshape(1, -1, 1) * E)), axis=-1)
-    return (rho < 1 - _RHO_MARGIN) & np.isfinite(rho), rho
+    return (rho < 1 - RHO_MARGIN) & np.isfinite(rho), rho
 
 
 def periodic_validity(system: ResetSystem, omega):

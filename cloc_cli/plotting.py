@@ -140,9 +140,8 @@ def plot_complex_order(cmp: ComplexOrderComparison, ax=None):
     label = f"ideal s^({cmp.alpha:g}{cmp.beta:+g}j)"
     ax_mag.plot(f[order], tmag, "--", label=label)
     ax_ph.plot(f[order], tphase, "--", label=label)
-    if cmp.band_hz is not None:
-        for a in (ax_mag, ax_ph):
-            a.axvspan(cmp.band_hz[0], cmp.band_hz[1], color="0.9", zorder=0)
+    for a in (ax_mag, ax_ph):
+        a.axvspan(cmp.band_hz[0], cmp.band_hz[1], color="0.9", zorder=0)
     _finish(ax_mag, ax_ph, f"{cmp.name}: complex-order filter vs target (Fig. 1/4)")
     return fig
 

@@ -32,8 +32,7 @@ import math
 import numba
 import numpy as np
 
-#: Same margin on the spectral radius as :mod:`cloc_cli.df`.
-RHO_MARGIN = 1e-9
+from .df import RHO_MARGIN  # the same validity rule as the core DF
 
 
 def filter_response_batch(E, u, P, Q, gammas):
@@ -118,7 +117,7 @@ def slope_objective_batch(E, u, P_re, P_im, Q_re, Q_im, gammas, log10_step, targ
             im = P_im[k]
             for m in range(N):
                 a = gammas[s, m]
-                if abs(a) * E[k, m, m] >= 1.0 - 1e-9:
+                if abs(a) * E[k, m, m] >= 1.0 - RHO_MARGIN:  # frozen at compile time
                     ok = False
                 acc = u[k, m]
                 for j in range(m):
