@@ -952,21 +952,23 @@ def refine(model: SlopeModel, seeds, max_iter: int = 200) -> Refinement:
     """
     seeds = np.atleast_2d(np.asarray(seeds, float))
     n = seeds.shape[1]
-    count = [0]
+    history: list[float] = []  # every objective evaluation, in order
 
     def fun(x):
-        count[0] += 1
         v = float(evaluate(model, x[None, :]).objective[0])
+        history.append(v)
         return v if math.isfinite(v) else 1e6
 
     out = []
     for seed in seeds:
-        f0 = fun(seed)
+        start = len(history)
         res = scipy.optimize.minimize(fun, seed, method="L-BFGS-B", bounds=[(-1.0, 1.0)] * n,
                                       options=dict(maxiter=max_iter, ftol=1e-14, gtol=1e-10))
+        f0 = history[start]  # L-BFGS-B evaluates the seed first
         x = np.clip(res.x, -1.0, 1.0) if res.fun < f0 else seed
         out.append(point(model, x, "refined"))
-    return Refinement(out, count[0] * model.points)
+    # + one evaluation per seed in point(): all DF evaluations are counted
+    return Refinement(out, (len(history) + len(out)) * model.points)
 
 
 # ----------------------------------------------------------------------------- full tuning
