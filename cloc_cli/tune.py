@@ -68,7 +68,7 @@ from .df import describing_function, expm_grid, reset_relevant_states
 from .errors import AnalysisError, SpecError
 from .spec import ControllerFile, StrictModel, load_yaml, validate
 from .system import ResetSystem
-from .tune_kernel import filter_response_batch, slope_objective_batch
+from .tune_kernel import filter_response_batch, slope_objective_batch, slopes_from_response
 
 TWO_PI = 2 * math.pi
 DEFAULT_STEP = 0.05
@@ -557,18 +557,14 @@ def evaluate(model: SlopeModel, gammas) -> BatchObjective:
 
 def objective_from_response(model: SlopeModel, G: np.ndarray) -> np.ndarray:
     """``J`` of responses ``G`` (S, M) at the model's frequencies (numpy path), shape (S,)."""
-    from .tune_kernel import slopes_from_response
-
     sg, sp = slopes_from_response(np.atleast_2d(G), model.log10_step)
     eg = (sg - model.target_gain) / model.scale_gain
     ep = (sp - model.target_phase) / model.scale_phase
     return np.sqrt((np.sum(eg**2, axis=1) + np.sum(ep**2, axis=1)) / (2 * (model.points - 1)))
 
 
-def evaluate_numpy(model: SlopeModel, gammas) -> BatchObjective:
-    """Same as :func:`evaluate` through the numpy batched response (vectorised reference)."""
-    gammas = np.atleast_2d(np.asarray(gammas, dtype=float))
-    G, ok = filter_response_batch(model.E, model.u, model.P, model.Q, gammas)
+def _objective_of_responses(model: SlopeModel, G: np.ndarray, ok: np.ndarray) -> BatchObjective:
+    """Objective and band-average slopes of responses ``G`` (S, M); ``ok`` (S,) valid DFs."""
     obj = np.where(ok, objective_from_response(model, G), np.inf)
     db = 20 * np.log10(np.abs(G))
     span = model.log10_step * (model.points - 1)
@@ -576,24 +572,23 @@ def evaluate_numpy(model: SlopeModel, gammas) -> BatchObjective:
     return BatchObjective(obj, (db[:, -1] - db[:, 0]) / span, dphi.sum(axis=1) / span, ok)
 
 
+def evaluate_numpy(model: SlopeModel, gammas) -> BatchObjective:
+    """Same as :func:`evaluate` through the numpy batched response (vectorised reference)."""
+    gammas = np.atleast_2d(np.asarray(gammas, dtype=float))
+    G, ok = filter_response_batch(model.E, model.u, model.P, model.Q, gammas)
+    return _objective_of_responses(model, G, ok)
+
+
 def evaluate_reference(problem: ClocProblem, gammas, points: int | None = None
                        ) -> BatchObjective:
     """One combination at a time through the core :func:`cloc_cli.df.describing_function` of
     the compiled CLOC block (slow reference for tests and benchmarks)."""
     model = build_model(problem, points)
-    gammas = np.atleast_2d(np.asarray(gammas, dtype=float))
-    rows = []
-    for g in gammas:
-        hr = describing_function(problem.system(g), model.omega)
-        G = hr.harmonic(1)[None, :]
-        ok = bool(np.all(hr.valid))
-        obj = float(objective_from_response(model, G)[0]) if ok else math.inf
-        db = 20 * np.log10(np.abs(G[0]))
-        span = model.log10_step * (model.points - 1)
-        dphi = np.degrees(np.angle(G[0, 1:] * np.conj(G[0, :-1])))
-        rows.append((obj, (db[-1] - db[0]) / span, dphi.sum() / span, ok))
-    o, g_, p, v = (np.array(c) for c in zip(*rows, strict=True))
-    return BatchObjective(o, g_, p, v.astype(bool))
+    responses = [describing_function(problem.system(g), model.omega)
+                 for g in np.atleast_2d(np.asarray(gammas, dtype=float))]
+    G = np.array([hr.harmonic(1) for hr in responses])
+    ok = np.array([bool(np.all(hr.valid)) for hr in responses])
+    return _objective_of_responses(model, G, ok)
 
 
 # ----------------------------------------------------------------------------- grid sweep
