@@ -1042,11 +1042,21 @@ def estimate_run(problem: ClocProblem, step: float, points: int, workers: int = 
                        plan.total > LARGE_RUN_COMBINATIONS)
 
 
-def landscape_slices(model: SlopeModel, values: np.ndarray, centre: np.ndarray
-                     ) -> list[LandscapeSlice]:
-    """Slices of the objective through ``centre`` along every pair of axes."""
+def landscape_slices(model: SlopeModel, values: np.ndarray, centre: np.ndarray,
+                     landscape: np.ndarray | None = None) -> list[LandscapeSlice]:
+    """Slices of the objective through ``centre`` (a grid point) along every pair of axes:
+    cut from the sweep's ``landscape`` when it was kept, evaluated otherwise."""
     n = centre.size
     out = []
+    if landscape is not None:
+        at = [int(np.argmin(np.abs(values - c))) for c in centre]
+        pairs = [(0, 0)] if n == 1 else [(i, j) for i in range(n) for j in range(i + 1, n)]
+        for i, j in pairs:
+            index = list(at)
+            index[i] = slice(None)
+            index[j] = slice(None)
+            out.append(LandscapeSlice(i, j, values, np.asarray(landscape[tuple(index)], float)))
+        return out
     if n == 1:
         res = evaluate(model, values[:, None])
         return [LandscapeSlice(0, 0, values, np.where(res.valid, res.objective, np.nan))]
@@ -1092,7 +1102,7 @@ def tune_cloc(problem: ClocProblem, step: float | None = None, points: int | Non
     reference = None
     if problem.reference_a_rho is not None:
         reference = point(model, problem.reference_a_rho, "reference")
-    slices = landscape_slices(model, sw.values, grid_points[0].gammas)
+    slices = landscape_slices(model, sw.values, grid_points[0].gammas, sw.landscape)
     return TuneResult(problem, model, step, sw, ref, best, grid_points[0], best_refined,
                       reference, slices)
 

@@ -352,3 +352,16 @@ def test_cglp_spec_needs_exactly_one_mode(tmp_path):
                        "phase_lead_deg; found f_ralpha_hz, gamma"):
         cglp_problem(tmp_path, "order: 1\nf_r_hz: 100\nf_ralpha_hz: 50\ngamma: 0.1\n"
                      "f_f_hz: 1000\n")
+
+
+def test_landscape_slices_cut_from_the_sweep_equal_evaluated_slices():
+    """Slices through the grid optimum taken from the stored landscape (float32) equal slices
+    evaluated afresh, to float32 precision (6e-8 relative; 1e-6 allowed)."""
+    res = tune.tune_cloc(tune.load_tuning_spec(CONFIGS / "tuning" / "cloc_pi_1.yaml"), step=0.1,
+                         points=11, top=3)
+    centre = res.best_grid.gammas
+    cut = tune.landscape_slices(res.model, res.sweep.values, centre, res.sweep.landscape)
+    fresh = tune.landscape_slices(res.model, res.sweep.values, centre)
+    assert [(s.i, s.j) for s in cut] == [(0, 1), (0, 2), (1, 2)]
+    for a, b in zip(cut, fresh, strict=True):
+        np.testing.assert_allclose(a.objective, b.objective, rtol=1e-6)
