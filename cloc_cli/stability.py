@@ -124,17 +124,29 @@ def order_loop(cl: ClosedLoop) -> OrderedLoop:
                        omega0=omega0)
 
 
+def hbeta_output(loop: OrderedLoop, beta, P_rho) -> np.ndarray:
+    """The output matrix ``C0 = [beta C_p, 0, P_rho]`` of ``H_beta``, shape (n_r, n)."""
+    n_r = loop.n_r
+    beta = np.asarray(beta, float).reshape(n_r)
+    C0 = np.zeros((n_r, loop.n))
+    C0[:, : loop.n_p] = np.outer(beta, loop.C_p[: loop.n_p])
+    C0[:, loop.r_idx] = np.asarray(P_rho, float).reshape(n_r, n_r)
+    return C0
+
+
+def spr_curve(loop: OrderedLoop, beta, P_rho, omega) -> np.ndarray:
+    """``lambda_min He H_beta(j w)`` (K,): positive on ``omega`` where ``H_beta`` is SPR."""
+    H = hbeta_response(loop, beta, P_rho, omega)
+    return np.linalg.eigvalsh((H + np.conj(np.swapaxes(H, -1, -2))) / 2)[:, 0]
+
+
 def hbeta_response(loop: OrderedLoop, beta, P_rho, omega, sigma: float = 0.0) -> np.ndarray:
     """``H_beta(j w - sigma)`` in original coordinates, shape (K, n_r, n_r) (``omega`` in rad/s).
 
     ``H_beta(s) = [beta C_p, 0, P_rho] (s I - A)^-1 [0; 0; I]``.
     """
     n, n_r = loop.n, loop.n_r
-    beta = np.asarray(beta, float).reshape(n_r)
-    P_rho = np.asarray(P_rho, float).reshape(n_r, n_r)
-    C0 = np.zeros((n_r, n))
-    C0[:, : loop.n_p] = np.outer(beta, loop.C_p[: loop.n_p])
-    C0[:, loop.r_idx] = P_rho
+    C0 = hbeta_output(loop, beta, P_rho)
     s = 1j * np.asarray(omega, float).reshape(-1, 1, 1)
     M = s * np.eye(n) - (loop.A + sigma * np.eye(n))
     X = np.linalg.solve(M, np.broadcast_to(loop.B0, M.shape[:-1] + (n_r,)))
@@ -292,14 +304,9 @@ def verify_certificate(loop: OrderedLoop, P, beta, P_rho, omega=None) -> Certifi
     reset = Ar @ P_rho @ Ar - P_rho
     max_reset = float(np.linalg.eigvalsh((reset + reset.T) / 2).max() / nPr)
     omega = spr_grid(loop) if omega is None else np.asarray(omega, float)
-    H = hbeta_response(loop, beta, P_rho, omega)
-    He = (H + np.conj(np.swapaxes(H, -1, -2))) / 2
     weight = 1.0 + (omega / loop.omega0) ** 2
-    spr_min = float(np.min(np.linalg.eigvalsh(He)[:, 0] * weight) / nPr)
-    C0 = np.zeros((n_r, n))
-    C0[:, :n_p] = np.outer(beta, loop.C_p[:n_p])
-    C0[:, loop.r_idx] = P_rho
-    lim = C0 @ A @ loop.B0
+    spr_min = float(np.min(spr_curve(loop, beta, P_rho, omega) * weight) / nPr)
+    lim = hbeta_output(loop, beta, P_rho) @ A @ loop.B0
     spr_limit = float(np.linalg.eigvalsh(-(lim + lim.T) / 2).min() / (loop.omega0 * nPr))
     hurwitz = bool(np.max(np.linalg.eigvals(A).real) < 0)
     passed = (min_eig_P > 0 and max_lyap < 0 and structure < 1e-8 and max_reset <= 1e-8

@@ -5,7 +5,7 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .stability import StabilityReport, hbeta_response, spr_grid
+from .stability import StabilityReport, spr_curve, spr_grid
 
 
 def _hbeta_parameters(report: StabilityReport):
@@ -41,9 +41,7 @@ def plot_stability(report: StabilityReport, axes=None):
         beta, P_rho, source = params
         omega = spr_grid(report.loop, 3000)
         omega = omega[omega > 0]
-        H = hbeta_response(report.loop, beta, P_rho, omega)
-        He = (H + np.conj(np.swapaxes(H, -1, -2))) / 2
-        lam = np.linalg.eigvalsh(He)[:, 0] / np.linalg.norm(P_rho, 2)
+        lam = spr_curve(report.loop, beta, P_rho, omega) / np.linalg.norm(P_rho, 2)
         f = omega / (2 * np.pi)
         label = "Re H_beta(jw)" if report.n_reset == 1 else "lambda_min He H_beta(jw)"
         ax_h.semilogx(f, np.where(lam > 0, lam, np.nan), color="tab:green",
