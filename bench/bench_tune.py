@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -21,13 +22,12 @@ from cloc_cli import tune
 from cloc_cli.df import describing_function
 from cloc_cli.tune import ClocProblem
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 def cloc1() -> ClocProblem:
-    band = (11.2415, 1124.29)  # REFERENCE.md
-    return ClocProblem(name="cloc1", description="", alpha=-0.5, beta=0.9475, band_hz=band,
-                       poles_hz=np.array([16.5, 76.6, 355.5]),
-                       zeros_hz=np.array([35.55, 165.0, 766.0]),
-                       nonreset_hz=np.full(3, 10 * band[1]))
+    """The CLOC-1 tuning problem of the paper (Table I filter), from the shipped spec."""
+    return tune.load_tuning_spec(ROOT / "configs" / "tuning" / "cloc_pi_1.yaml")
 
 
 _BATCH: dict = {}

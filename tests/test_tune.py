@@ -8,6 +8,7 @@ time; or from closed forms stated in REFERENCE.md.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import textwrap
 
@@ -23,22 +24,16 @@ from cloc_cli.tune import ClocProblem
 
 from .conftest import CONFIGS
 
-TABLE_I = {
-    # Table I filters; band from REFERENCE.md; non-reset poles 10 f_h (REFERENCE.md default)
-    "cloc1": dict(beta=0.9475, band=(11.2415, 1124.29), poles=[16.5, 76.6, 355.5],
-                  zeros=[35.55, 165.0, 766.0], a_rho=[0.21, -0.22, 0.1]),
-    "cloc2": dict(beta=1.137, band=(20.2437, 640.39), poles=[27.0, 85.4, 270.0],
-                  zeros=[48.0, 151.8, 480.3], a_rho=[0.29, -0.26, 0.3]),
+# the Table I filters, as the shipped tuning specs define them from the paper controllers
+SPECS = {"cloc1": "cloc_pi_1.yaml", "cloc2": "cloc_pi_2.yaml"}
+TABLE_I = {  # paper, Table I: what the specs must reproduce
+    "cloc1": dict(poles=[16.5, 76.6, 355.5], zeros=[35.55, 165.0, 766.0], a_rho=[0.21, -0.22, 0.1]),
+    "cloc2": dict(poles=[27.0, 85.4, 270.0], zeros=[48.0, 151.8, 480.3], a_rho=[0.29, -0.26, 0.3]),
 }
 
 
 def problem(key="cloc1", **kw) -> ClocProblem:
-    t = TABLE_I[key]
-    args = dict(name=key, description="", alpha=-0.5, beta=t["beta"], band_hz=t["band"],
-                poles_hz=np.array(t["poles"]), zeros_hz=np.array(t["zeros"]),
-                nonreset_hz=np.full(3, 10 * t["band"][1]), reference_a_rho=np.array(t["a_rho"]))
-    args.update(kw)
-    return ClocProblem(**args)
+    return dataclasses.replace(tune.load_tuning_spec(CONFIGS / "tuning" / SPECS[key]), **kw)
 
 
 def test_grid_values_matlab_range():
