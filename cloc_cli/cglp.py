@@ -30,34 +30,37 @@ from .system import ResetSystem
 
 
 @functools.lru_cache(maxsize=1024)
-def hf_gain_ratio(gamma, order: int) -> float:
-    """High-frequency DF gain of the reset lag over its linear base, ``M(gamma)``."""
+def _hf_df(gamma, order: int) -> complex:
+    """DF at ``w = 1`` of the high-frequency limit of the reset lag: ``1/s`` (order 1) or
+    ``1/s^2`` (order 2) with every state reset by ``gamma`` (scale invariant, so ``w`` is
+    immaterial)."""
+    from .df import describing_function
+
     gamma = float(gamma)
     if not -1 < gamma <= 1:
         raise SpecError(f"expected gamma in (-1, 1]; found {gamma}")
     if order == 1:
+        element = ResetSystem([[0.0]], [1.0], [1.0], 0.0, [gamma])
+    elif order == 2:
+        element = ResetSystem([[0.0, 0.0], [1.0, 0.0]], [1.0, 0.0], [0.0, 1.0], 0.0,
+                              [gamma, gamma])
+    else:
+        raise SpecError(f"expected order 1 (FORE) or 2 (SORE); found {order}")
+    return complex(describing_function(element, [1.0]).values[0, 0])
+
+
+def hf_gain_ratio(gamma, order: int) -> float:
+    """High-frequency DF gain of the reset lag over its linear base, ``M(gamma)``; GFORE by the
+    closed form ``sqrt(1 + theta^2)``."""
+    if order == 1 and -1 < float(gamma) <= 1:
         theta = 4 * (1 - gamma) / (np.pi * (1 + gamma))
         return float(np.hypot(1.0, theta))
-    if order == 2:
-        from .df import describing_function
-
-        double_integrator = ResetSystem([[0.0, 0.0], [1.0, 0.0]], [1.0, 0.0], [0.0, 1.0], 0.0,
-                                        [gamma, gamma])
-        return float(abs(describing_function(double_integrator, [1.0]).values[0, 0]))
-    raise SpecError(f"expected order 1 (FORE) or 2 (SORE); found {order}")
+    return float(abs(_hf_df(gamma, order)))
 
 
 def hf_phase_lead_deg(gamma, order: int) -> float:
     """High-frequency DF phase lead of the reset lag over its linear base (deg)."""
-    from .df import describing_function
-
-    if order == 1:
-        sys = ResetSystem([[0.0]], [1.0], [1.0], 0.0, [gamma])
-        base = -90.0
-    else:
-        sys = ResetSystem([[0.0, 0.0], [1.0, 0.0]], [1.0, 0.0], [0.0, 1.0], 0.0, [gamma, gamma])
-        base = -180.0
-    lead = np.degrees(np.angle(describing_function(sys, [1.0]).values[0, 0])) - base
+    lead = np.degrees(np.angle(_hf_df(gamma, order))) + 90.0 * order
     return float(np.mod(lead + 180.0, 360.0) - 180.0)
 
 

@@ -105,7 +105,8 @@ def plant_from_tf(num, den, name: str = "plant", output_unit: str = "m",
     return Plant(name=name, system=rs, description=description, source=source)
 
 
-def read_frf_csv(path: str | Path, name: str | None = None, output_unit: str = "m") -> Plant:
+def read_frf_csv(path: str | Path, name: str | None = None, output_unit: str = "m",
+                 description: str = "") -> Plant:
     """Read a measured FRF from CSV.
 
     Columns: ``freq_hz`` and either ``re``, ``im`` or ``mag_db``, ``phase_deg``. Frequencies must
@@ -149,4 +150,5 @@ def read_frf_csv(path: str | Path, name: str | None = None, output_unit: str = "
     else:
         values = 10 ** (data[:, 1] / 20) * np.exp(1j * np.radians(data[:, 2]))
     return Plant(name=name or path.stem, frf_omega=2 * np.pi * f,
-                 frf_values=values * OUTPUT_UNITS[output_unit], source=str(path))
+                 frf_values=values * OUTPUT_UNITS[output_unit], description=description,
+                 source=str(path))

@@ -197,7 +197,8 @@ def load_plant(path: str | Path) -> Plant:
     if p.type == "frf":
         csv_path = (path.parent / p.file) if not Path(p.file).is_absolute() else Path(p.file)
         try:
-            plant = read_frf_csv(csv_path, name=name, output_unit=p.output_unit)
+            plant = read_frf_csv(csv_path, name=name, output_unit=p.output_unit,
+                                 description=spec.description)
         except SpecError as err:
             raise SpecError(f"{err}", file=str(path), key_path="plant.file") from None
         return plant
