@@ -64,6 +64,17 @@ _EXPORTS = {
     "from_linear": "model.system",
     "series": "model.system",
     "ClocWarning": "errors",
+    # one library function per command (cloc_cli/api/), each returning one Result
+    "Result": "api._result",
+    "Table": "api._result",
+    "bode": "api.bode",
+    "tune": "api.tune",
+    "simulate": "api.simulate",
+    "table2": "api.table2",
+    "campaign": "api.campaign",
+    "check_stability": "api.stability",
+    "predict": "api.predict",
+    "export": "api.export",
 }
 _MODULES = {"blocks"}
 

@@ -225,6 +225,12 @@ class ArtifactSet:
 
     def _stage(self, relpath: str | Path, data: bytes) -> Path:
         dest = self.path(relpath)
+        folded = str(dest).casefold()
+        if any(str(d).casefold() == folded for _, d in self._staged):
+            self.discard()
+            raise ParameterError("name", f"expected distinct output files; found {relpath!s} "
+                                 "twice (a spec name equals another output's name): rename "
+                                 "the spec")
         try:
             self._mkdirs(dest.parent)
             tmp = _write_temp(dest, data)

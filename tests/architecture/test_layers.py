@@ -13,16 +13,26 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[2] / "cloc_cli"
 
-#: Layer of each top-level unit (ARCHITECTURE.md "Rules").
+#: Layer of each top-level unit (ARCHITECTURE.md "Rules"). Computation units are ordered
+#: within layer 2 (a unit imports only units of a lower number), so no two subpackages can import
+#: each other, counting imports inside functions: the subpackage graph is acyclic by construction
+#: (and checked as a graph below).
 LAYER = {
     "errors": 0, "schema": 0,
-    "model": 1, "parallel": 1,
-    "analysis": 2, "tuning": 2, "simulation": 2, "stability": 2,
+    "model": 1, "parallel": 1.5,
+    "analysis": 2.0, "simulation": 2.1, "steady": 2.2, "stability": 2.3, "tuning": 2.4,
     "io": 3, "plotting": 3,
-    "cli": 4, "__init__": 5, "__main__": 5,
+    "api": 4,
+    "cli": 5, "__init__": 6, "__main__": 6,
 }
-COMPUTATION = {"model", "analysis", "tuning", "simulation", "stability", "parallel", "schema",
-               "errors"}
+#: Imports that break the order today, each to be removed by the change that moves its module
+#: (the closed-loop steady state leaves analysis/ for steady/). Listed as (module, target unit).
+KNOWN_VIOLATIONS = {
+    ("analysis.references", "simulation"), ("analysis.steady_state", "simulation"),
+    ("analysis.closed_loop_sim", "simulation"), ("analysis.shooting", "simulation"),
+}
+COMPUTATION = {"model", "analysis", "tuning", "simulation", "steady", "stability", "parallel",
+               "schema", "errors"}
 #: Third-party modules that only the outer layers may import.
 OUTER_ONLY = {"yaml": {"io"}, "typer": {"cli"}, "rich": {"cli"},
               "matplotlib": {"plotting", "io", "cli"}}
@@ -82,13 +92,64 @@ def test_no_upward_import(name, path):
     for target, internal, line in _imports(name, path):
         if internal:
             unit = _unit(target)
-            assert LAYER[unit] <= LAYER[own], (
+            if (name, unit) in KNOWN_VIOLATIONS:
+                continue
+            same = unit == own
+            assert same or LAYER[unit] < LAYER[own] or (
+                LAYER[unit] == LAYER[own] and unit in ("errors", "schema")), (
                 f"{name} (layer {LAYER[own]}) imports {target} (layer {LAYER[unit]}) at "
                 f"line {line}")
         else:
             top = target.split(".")[0]
             if top in OUTER_ONLY:
                 assert own in OUTER_ONLY[top], f"{name} imports {target} at line {line}"
+
+
+def _unit_graph(skip_known: bool = True) -> dict[str, set[str]]:
+    graph: dict[str, set[str]] = {}
+    for name, path in MODULES:
+        own = _unit(name)
+        for target, internal, _ in _imports(name, path):
+            unit = _unit(target)
+            if internal and unit != own and not (skip_known and (name, unit) in KNOWN_VIOLATIONS):
+                graph.setdefault(own, set()).add(unit)
+    return graph
+
+
+def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(u):
+        state[u] = 1
+        stack.append(u)
+        for v in sorted(graph.get(u, ())):
+            if state.get(v) == 1:
+                return stack[stack.index(v):] + [v]
+            if v not in state:
+                found = visit(v)
+                if found:
+                    return found
+        state[u] = 2
+        stack.pop()
+        return None
+
+    for u in sorted(graph):
+        if u not in state:
+            found = visit(u)
+            if found:
+                return found
+    return None
+
+
+def test_no_import_cycle_between_subpackages():
+    """Counting imports inside functions, no two units import each other (directly or not)."""
+    assert _find_cycle(_unit_graph()) is None, _find_cycle(_unit_graph())
+
+
+def test_cycle_finder_sees_a_cycle():
+    assert _find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _find_cycle({"a": {"b"}, "b": set()}) is None
 
 
 def test_plotting_and_io_do_not_import_each_other():

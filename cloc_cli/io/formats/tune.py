@@ -10,10 +10,10 @@ import zipfile
 import numpy as np
 import yaml
 
-from ..tuning.cglp_design import CglpDesign
-from ..tuning.problem import TWO_PI, ClocProblem, TuneLoop
-from ..tuning.run import LOOP_COLUMNS, MEASURE_COLUMNS, TuneResult
-from .specs import load_yaml
+from ...tuning.cglp_design import CglpDesign
+from ...tuning.problem import TWO_PI, ClocProblem, TuneLoop
+from ...tuning.run import LOOP_COLUMNS, MEASURE_COLUMNS, TuneResult
+from ..specs import load_yaml
 
 # ----------------------------------------------------------------------------- outputs
 
