@@ -18,7 +18,7 @@ PKG = Path(__file__).resolve().parents[2] / "cloc_cli"
 #: each other, counting imports inside functions: the subpackage graph is acyclic by construction
 #: (and checked as a graph below).
 LAYER = {
-    "errors": 0, "schema": 0,
+    "errors": 0, "schema": 0, "arguments": 0.5,
     "model": 1, "parallel": 1.5,
     "analysis": 2.0, "simulation": 2.1, "steady": 2.2, "stability": 2.3, "tuning": 2.4,
     "io": 3, "plotting": 3,
@@ -31,7 +31,7 @@ KNOWN_VIOLATIONS = {
     ("analysis.references", "simulation"), ("analysis.steady_state", "simulation"),
     ("analysis.closed_loop_sim", "simulation"), ("analysis.shooting", "simulation"),
 }
-COMPUTATION = {"model", "analysis", "tuning", "simulation", "steady", "stability", "parallel",
+COMPUTATION = {"arguments", "model", "analysis", "tuning", "simulation", "steady", "stability", "parallel",
                "schema", "errors"}
 #: Third-party modules that only the outer layers may import.
 OUTER_ONLY = {"yaml": {"io"}, "typer": {"cli"}, "rich": {"cli"},
