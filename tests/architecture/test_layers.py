@@ -31,8 +31,8 @@ KNOWN_VIOLATIONS = {
     ("analysis.references", "simulation"), ("analysis.steady_state", "simulation"),
     ("analysis.closed_loop_sim", "simulation"), ("analysis.shooting", "simulation"),
 }
-COMPUTATION = {"arguments", "model", "analysis", "tuning", "simulation", "steady", "stability", "parallel",
-               "schema", "errors"}
+COMPUTATION = {"arguments", "model", "analysis", "tuning", "simulation", "steady", "stability",
+               "parallel", "schema", "errors"}
 #: Third-party modules that only the outer layers may import.
 OUTER_ONLY = {"yaml": {"io"}, "typer": {"cli"}, "rich": {"cli"},
               "matplotlib": {"plotting", "io", "cli"}}
