@@ -2,7 +2,7 @@
 
 Vectorised path (:func:`cloc_cli.model.df.describing_function`) against the straightforward
 per-frequency loop (one ``expm`` and inverse per point, as the MATLAB scripts of the field do,
-:func:`cloc_cli.model.df.describing_function_loop`), measured in the same run. Target: >= 50x,
+:func:`tests.model._df_loop.describing_function_loop`), measured in the same run. Target: >= 50x,
 results
 equal to 1e-9 relative (to |G_1| at each frequency).
 """
@@ -16,7 +16,8 @@ import numpy as np
 
 from bench._targets import target
 from cloc_cli.io.specs import load_controller
-from cloc_cli.model.df import describing_function, describing_function_loop
+from cloc_cli.model.df import describing_function
+from tests.model._df_loop import describing_function_loop
 
 SPEC = Path(__file__).resolve().parents[1] / "configs" / "controllers" / "cloc_pi_1.yaml"
 N_FREQ = 10_000

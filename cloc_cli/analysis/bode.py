@@ -1,7 +1,8 @@
 """DF/HOSIDF Bode data of controllers and open loops: what ``cloc bode`` computes.
 
 :func:`bode_data` evaluates one controller (and its open loop when a plant is given) and returns a
-:class:`BodeData`; :func:`long_rows` flattens it to the long CSV format :data:`BODE_COLUMNS`.
+:class:`BodeData`; :mod:`cloc_cli.io.formats.bode` turns it into ``cloc bode``'s CSV rows and
+:func:`cloc_cli.api.bode.bode` does the whole command.
 
 Units: the data objects are SI and rad/s like the rest of the library; the rows and the summary
 are reports, in Hz and in the plant's units (a controller around a plant from V to um is
@@ -34,23 +35,6 @@ from .loop import (
     summary_grid,
 )
 
-BODE_COLUMNS = ("freq_hz", "harmonic", "loop", "mag_db", "phase_deg", "re", "im", "df_valid",
-                "value_unit", "empty_reason")
-SUMMARY_COLUMNS = ("name", "kp", "kp_unit", "crossover_hz", "phase_margin_deg", "gain_margin_db",
-                   "gain_margin_freq_hz", "lower_gain_margin_db", "lower_gain_margin_freq_hz",
-                   "gain_slope_db_per_dec", "phase_slope_deg_per_dec",
-                   "third_harmonic_ratio_db", "base_linear_stable", "base_linear_margin_rad_s",
-                   "base_linear_check", "plant")
-
-#: ``empty_reason`` values of :func:`long_rows`.
-EMPTY_REASONS = {
-    "zero": "the value is exactly zero (even harmonics, harmonics of a linear controller)",
-    "df_invalid": "the DF's assumptions fail at this frequency (no unique attracting periodic "
-                  "response; df_valid = 0)",
-    "outside_frf": "the harmonic's frequency n f lies outside the measured FRF (no "
-                   "extrapolation)",
-}
-
 
 @dataclass(frozen=True)
 class BodeData:
@@ -78,6 +62,8 @@ class BodeData:
         phase takes its branch from it.
     nyquist : NyquistCheck or None
         Base linear stability of a loop with a measured FRF plant (Nyquist criterion).
+    kp_source : str
+        Where ``kp`` came from (:attr:`cloc_cli.model.controller.KpChoice.source`).
     """
 
     name: str
@@ -90,6 +76,7 @@ class BodeData:
     plant: Plant | None
     phase_reference: HarmonicResponse
     nyquist: NyquistCheck | None = None
+    kp_source: str = ""
 
     @property
     def plant_name(self) -> str | None:
@@ -117,14 +104,6 @@ class BodeData:
             return self.controller
         return self.controller.scaled(self.plant.output_scale, self.plant.controller_unit)
 
-    def summary_row(self) -> dict:
-        row = self.summary.as_row()
-        row["base_linear_stable"] = self.base_linear_stable
-        row["base_linear_margin_rad_s"] = self.base_linear_margin
-        row["base_linear_check"] = self.base_linear_check
-        row["plant"] = self.plant_name
-        return row
-
 
 #: Density of the grid the reset part of a phase takes its branch from (points per decade).
 BRANCH_POINTS_PER_DECADE = 200
@@ -148,8 +127,8 @@ def _dense_harmonics(harmonics) -> tuple[int, ...]:
     return tuple(sorted(set(int(h) for h in np.atleast_1d(harmonics)) | {1, 3}))
 
 
-def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant | None = None
-              ) -> BodeData:
+def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant | None = None,
+              resolve_kp: bool | None = None) -> BodeData:
     """DF/HOSIDF of ``controller`` (and of its open loop with ``plant`` or its own plant).
 
     Parameters
@@ -159,12 +138,16 @@ def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant |
         Evaluation frequencies (rad/s).
     harmonics : sequence of int, shape (H,)
     plant : Plant or python-control system, optional
-        Overrides the controller's own plant for ``kp="auto"`` and the open loop.
+        The open loop's plant (default the controller's own).
+    resolve_kp : bool, optional
+        Re-solve ``kp="auto"`` on ``plant`` instead of keeping the K_p of the controller's
+        design plant (default :attr:`Controller.resolve_kp`).
     """
     omega = check_frequencies(omega)
     plant = as_plant(plant) or controller.plant
     shape = controller.shape()
-    kp = controller.gain(plant, shape)
+    choice = controller.kp_choice(plant, shape, resolve_kp)
+    kp = choice.value
     system = shape.scaled(kp)
     reference = describing_function(system, branch_grid(omega), _dense_harmonics(harmonics))
     ctrl, ol = _responses(system, plant, omega, harmonics, reference)
@@ -175,7 +158,7 @@ def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant |
     elif plant is not None:
         nyquist = base_linear_nyquist(system, plant)
     return BodeData(controller.name, kp, system, ctrl, ol, summary, margin, plant, reference,
-                    nyquist)
+                    nyquist, choice.source)
 
 
 def _responses(system: ResetSystem, plant: Plant | None, omega, harmonics,
@@ -192,44 +175,6 @@ def with_responses(data: BodeData, omega, harmonics) -> BodeData:
     ctrl, ol = _responses(data.system, data.plant, check_frequencies(omega), harmonics,
                           data.phase_reference)
     return dataclasses.replace(data, controller=ctrl, open_loop=ol)
-
-
-def _empty_reason(value: complex, df_valid: bool, loop: str) -> str:
-    if np.isfinite(value):
-        return "zero" if value == 0 else ""
-    if not df_valid:
-        return "df_invalid"
-    return "outside_frf" if loop == "open_loop" else "df_invalid"
-
-
-def long_rows(data: BodeData):
-    """Rows of :data:`BODE_COLUMNS`: ``(freq_hz, harmonic, loop, mag_db, phase_deg, re, im,
-    df_valid, value_unit, empty_reason)``.
-
-    Frequencies ascending within each (loop, harmonic). Controller rows are in the plant's
-    units (``value_unit``, e.g. ``V/um``; empty without a plant), open-loop rows are
-    dimensionless (``1``). ``mag_db``/``phase_deg`` are empty (None) where the value is zero and
-    all four value cells where it is undefined; ``empty_reason`` says which (:data:`EMPTY_REASONS`).
-    """
-    loops = [("controller", data.controller_reported)]
-    if data.open_loop is not None:
-        loops.append(("open_loop", data.open_loop))
-    order = np.argsort(data.controller.omega, kind="stable")
-    for loop_name, resp in loops:
-        freq = resp.freq_hz[order]
-        valid = resp.valid[order]
-        mags = resp.magnitude_db[order]
-        phases = resp.phase_deg[order]
-        for j, n in enumerate(resp.harmonics):
-            vals = resp.values[order, j]
-            for k in range(freq.size):
-                v, mag, phase = vals[k], mags[k, j], phases[k, j]
-                finite = bool(np.isfinite(v))
-                yield (float(freq[k]), int(n), loop_name,
-                       float(mag) if np.isfinite(mag) else None,
-                       float(phase) if np.isfinite(phase) else None,
-                       float(v.real) if finite else None, float(v.imag) if finite else None,
-                       bool(valid[k]), resp.unit, _empty_reason(v, bool(valid[k]), loop_name))
 
 
 def outside_frf_count(data: BodeData) -> int:
@@ -299,6 +244,6 @@ def default_grid(fmin_hz: float = 1.0, fmax_hz: float = 1.0e4, points: int = 600
     return 2 * np.pi * np.logspace(np.log10(fmin_hz), np.log10(fmax_hz), int(points))
 
 
-__all__ = ["BodeData", "bode_data", "with_responses", "long_rows", "summary_grid", "default_grid",
+__all__ = ["BodeData", "bode_data", "with_responses", "summary_grid", "default_grid",
            "branch_grid", "complex_order_comparison", "ComplexOrderComparison", "cloc_blocks",
-           "outside_frf_count", "BODE_COLUMNS", "SUMMARY_COLUMNS", "EMPTY_REASONS"]
+           "outside_frf_count"]

@@ -39,8 +39,12 @@ PAPER_SPECS = tuple(CONFIGS / "controllers" / f"{n}.yaml"
                     for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2"))
 
 
-def load_specs(specs, plant_path=None, need_plant: bool = False):
+def load_specs(specs, plant_path=None, need_plant: bool = False, resolve_kp: bool = False):
     """Load controller specs (and an optional overriding plant spec) for a command.
+
+    A ``kp: auto`` controller keeps the K_p solved on the plant of its own spec (its design
+    plant) when ``--plant`` closes the loop with another plant, unless ``resolve_kp``
+    (``--resolve-kp``) re-solves it on that plant; every command passes its flag here.
 
     Returns
     -------
@@ -53,7 +57,7 @@ def load_specs(specs, plant_path=None, need_plant: bool = False):
     from ..io.specs import load_controller, load_plant
 
     plant = load_plant(plant_path) if plant_path is not None else None
-    controllers = [load_controller(p, plant=plant) for p in specs]
+    controllers = [load_controller(p, plant=plant, resolve_kp=resolve_kp) for p in specs]
     names = [safe_name(c.name) for c in controllers]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
@@ -70,7 +74,7 @@ def load_specs(specs, plant_path=None, need_plant: bool = False):
 
 
 #: Library argument names whose CLI option is not ``--<name>`` (see :func:`cli_flag`).
-_FLAGS = {"fmin_hz": "--fmin", "fmax_hz": "--fmax", "name": "--reference",
+_FLAGS = {"fmin_hz": "--fmin", "fmax_hz": "--fmax", "name": "--reference", "freq_hz": "--freq",
           "scheduler_timeout_s": "--scheduler-timeout"}
 
 
@@ -124,14 +128,47 @@ def fmt(value, digits: int = 6) -> str:
     return str(value)
 
 
-def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence]) -> None:
-    """Print a table to stdout (plain when stdout is not a terminal)."""
-    table = Table(title=escape(title), show_lines=False)
-    for col in columns:
-        table.add_column(escape(col), overflow="fold")
-    for row in rows:
-        table.add_row(*[escape(fmt(v)) for v in row])
-    Console(width=max(120, console.width or 120), file=sys.stdout).print(table)
+#: Width of a table printed to a pipe or file (a terminal's own width is used on a terminal).
+PIPE_WIDTH = 120
+
+
+def _column_groups(widths: Sequence[int], width: int) -> list[list[int]]:
+    """Columns ``1..`` split into groups that fit in ``width`` characters beside column 0
+    (repeated in every group); a rich table of cells ``w`` wide is ``1 + sum(w + 3)`` wide."""
+    groups: list[list[int]] = [[]]
+    used = 1 + widths[0] + 3
+    for i in range(1, len(widths)):
+        need = widths[i] + 3
+        if groups[-1] and used + need > width:
+            groups.append([])
+            used = 1 + widths[0] + 3
+        groups[-1].append(i)
+        used += need
+    return groups
+
+
+def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence],
+                width: int | None = None) -> None:
+    """Print a table to stdout, readable at any width: when the columns do not fit in
+    ``width`` (default: the terminal's, :data:`PIPE_WIDTH` for a pipe), they are printed as
+    several tables, each repeating the first column, instead of squeezing every column
+    (the CSV keeps them all)."""
+    if width is None:
+        width = console.width if console.is_terminal else max(PIPE_WIDTH, console.width or 0)
+    cells = [[escape(fmt(v)) for v in row] for row in rows]
+    heads = [escape(c) for c in columns]
+    widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
+    groups = _column_groups(widths, width) if len(heads) > 1 else [[]]
+    out = Console(width=width, file=sys.stdout)
+    for g, group in enumerate(groups):
+        cols = [0, *group]
+        table = Table(title=escape(title) if g == 0 else "(continued)",
+                      show_lines=False)
+        for i in cols:
+            table.add_column(heads[i], overflow="fold", min_width=min(widths[i], width // 2))
+        for row in cells:
+            table.add_row(*[row[i] for i in cols])
+        out.print(table)
 
 
 class RateColumn(ProgressColumn):

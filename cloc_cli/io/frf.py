@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SpecError
+from ..errors import ParameterError, SpecError
 from ..model.plant import OUTPUT_UNITS, Plant
 
 #: Largest FRF file read (bytes): ~1 M rows of five full-precision columns.
@@ -49,7 +49,7 @@ def read_frf_csv(path: str | Path, name: str | None = None, output_unit: str = "
         raise SpecError(f"expected an FRF file of at most {MAX_FRF_BYTES / 2**20:.0f} MiB; found "
                         f"{size / 2**20:.1f} MiB", file=str(path))
     try:
-        with path.open(newline="") as fh:
+        with path.open(newline="", encoding="utf-8-sig") as fh:  # a BOM (Excel) is dropped
             rows = list(csv.DictReader(fh))
     except OSError as err:
         raise SpecError(f"expected a readable CSV file; found {err.strerror or err}",
@@ -88,13 +88,17 @@ def read_frf_csv(path: str | Path, name: str | None = None, output_unit: str = "
                         "freq_hz", file=str(path))
     if cartesian:
         values = data[:, 1] + 1j * data[:, 2]
+        _check_values(values, None, "re/im", path, output_unit)
     if polar:
         k = 3 if cartesian else 1
-        from_polar = 10 ** (data[:, k] / 20) * np.exp(1j * np.radians(data[:, k + 1]))
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            from_polar = 10 ** (data[:, k] / 20) * np.exp(1j * np.radians(data[:, k + 1]))
+        _check_values(from_polar, data[:, k], "mag_db", path, output_unit)
         if not cartesian:
             values = from_polar
         else:
-            off = np.abs(values - from_polar) > FRF_FORMS_RTOL * np.abs(from_polar)
+            with np.errstate(over="ignore", invalid="ignore"):
+                off = np.abs(values - from_polar) > FRF_FORMS_RTOL * np.abs(from_polar)
             if off.any():
                 i = int(np.argmax(off))
                 raise SpecError(
@@ -110,7 +114,32 @@ def read_frf_csv(path: str | Path, name: str | None = None, output_unit: str = "
     if output_unit not in OUTPUT_UNITS:
         raise SpecError(f"expected output_unit one of {sorted(OUTPUT_UNITS)}; found "
                         f"{output_unit!r}", file=str(path))
-    return Plant(name=name or path.stem, frf_omega=2 * np.pi * f,
-                 frf_values=values * OUTPUT_UNITS[output_unit], description=description,
-                 source=str(path), input_unit=input_unit, output_unit=output_unit,
-                 unstable_poles=unstable_poles)
+    try:
+        return Plant(name=name or path.stem, frf_omega=2 * np.pi * f,
+                     frf_values=values * OUTPUT_UNITS[output_unit], description=description,
+                     source=str(path), input_unit=input_unit, output_unit=output_unit,
+                     unstable_poles=unstable_poles)
+    except ParameterError as err:  # a library check of the values: the file's problem here
+        raise SpecError(err.detail, file=str(path)) from None
+
+
+def _check_values(values: np.ndarray, mag_db, columns: str, path: Path, output_unit: str
+                  ) -> None:
+    """Refuse responses that are not finite and non-zero once in SI units (``mag_db`` 7000
+    overflows, ``re`` 1e-320 underflows to 0 in metres), naming the row."""
+    scale = OUTPUT_UNITS.get(output_unit, 1.0)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        si = values * scale
+        mag = np.abs(si)
+    bad = ~np.isfinite(si) | (mag == 0) | ~np.isfinite(np.log(np.where(mag > 0, mag, 1.0)))
+    bad |= mag < np.finfo(float).tiny  # subnormal: no digits left for a phase or a product
+    bad &= values != 0  # an exact zero has its own message below
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        found = (f"mag_db = {mag_db[i]:.6g}" if mag_db is not None
+                 else f"re + j im = {values[i]:.6g}")
+        raise SpecError(f"expected a finite, non-zero response whose magnitude in metres per "
+                        f"input is between {np.finfo(float).tiny:.3g} and "
+                        f"{np.finfo(float).max:.3g}; found {found} ({columns}; "
+                        f"{int(bad.sum())} of {bad.size} rows)", file=str(path),
+                        key_path=f"row {i + 2}")

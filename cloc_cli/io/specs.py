@@ -8,6 +8,7 @@ and what was found. Frequencies are in Hz here and converted to rad/s by the obj
 
 from __future__ import annotations
 
+import functools
 import re
 import reprlib
 from pathlib import Path
@@ -18,25 +19,15 @@ from pydantic import Field
 
 from ..errors import SpecError
 from ..model.blocks import Block
-from ..model.controller import Controller
-from ..model.plant import Plant, plant_from_tf
 from ..schema import Finite, PositiveFloat, StrictModel, validate
-from ..simulation.campaign import Campaign, CampaignFile, build_campaign
-from ..simulation.experiment import Experiment, ExperimentFile, ReferencesFile, experiment_from_spec
-from ..simulation.testbed import TwoMassPlantSection, two_mass_plant
-from ..tuning.problem import (
-    CglpProblem,
-    CglpTuneSpec,
-    ClocProblem,
-    TuneSpec,
-    cglp_problem,
-    cloc_problem,
-)
 from .artifacts import safe_name
-from .frf import read_frf_csv
+
+# The simulation, tuning and plant modules (scipy, numba, the testbed) are imported by the
+# loader that needs them, after the spec's YAML is read: a spec with a bad value is refused
+# before those imports (issue 23).
 
 
-def load_tuning_spec(path: str | Path) -> ClocProblem | CglpProblem:
+def load_tuning_spec(path: str | Path):
     """Load and validate a tuning spec (``kind: cloc`` or ``kind: cglp``).
 
     Raises
@@ -44,6 +35,8 @@ def load_tuning_spec(path: str | Path) -> ClocProblem | CglpProblem:
     SpecError
         On any invalid value, naming the file and key (``expected ...; found ...``).
     """
+    from ..tuning.problem import CglpTuneSpec, TuneSpec, cglp_problem, cloc_problem
+
     path = Path(path)
     file = str(path)
     data = load_yaml(path)
@@ -72,7 +65,7 @@ def load_tuning_spec(path: str | Path) -> ClocProblem | CglpProblem:
     return cloc_problem(spec, name, path, controller, crossover, plant)
 
 
-def _loop_plant(spec_path: Path, plant: str, key_path: str) -> tuple[Path, Plant]:
+def _loop_plant(spec_path: Path, plant: str, key_path: str):
     """``(absolute path, plant)`` of a plant file named in ``spec_path`` at ``key_path``."""
     plant_path = (spec_path.parent / plant).resolve()
     if not plant_path.exists():
@@ -81,8 +74,10 @@ def _loop_plant(spec_path: Path, plant: str, key_path: str) -> tuple[Path, Plant
     return plant_path, load_plant(plant_path)
 
 
-def load_experiment(path: str | Path) -> Experiment:
+def load_experiment(path: str | Path):
     """Load an experiment spec and the references file it names."""
+    from ..simulation.experiment import ExperimentFile, ReferencesFile, experiment_from_spec
+
     path = Path(path)
     data = load_yaml(path)
     _expect_kind(data, "experiment", str(path))
@@ -105,10 +100,11 @@ def load_experiment(path: str | Path) -> Experiment:
                                 references_file=str(ref_path), **plants)
 
 
-def load_campaign(path: str | Path, default_controllers=(), samples: int | None = None
-                  ) -> Campaign:
+def load_campaign(path: str | Path, default_controllers=(), samples: int | None = None):
     """Load a campaign spec, its experiment and its controllers (``default_controllers`` when
     the spec lists none); ``samples`` overrides the spec's sample count."""
+    from ..simulation.campaign import CampaignFile, build_campaign
+
     path = Path(path)
     file = str(path)
     data = load_yaml(path)
@@ -480,19 +476,37 @@ class FRFPlantSection(StrictModel):
         "from the FRF by the Nyquist criterion"))
 
 
-class PlantFile(StrictModel):
-    name: str | None = None
-    description: str = ""
-    plant: Annotated[TFPlantSection | FRFPlantSection | TwoMassPlantSection,
-                     Field(discriminator="type")]
+@functools.cache
+def plant_file_model():
+    """The plant spec schema (built on first use: its ``two_mass`` section lives in the
+    simulation testbed, imported only when a plant spec is read)."""
+    from ..simulation.testbed import TwoMassPlantSection
+
+    class PlantFile(StrictModel):
+        name: str | None = None
+        description: str = ""
+        plant: Annotated[TFPlantSection | FRFPlantSection | TwoMassPlantSection,
+                         Field(discriminator="type")]
+
+    return PlantFile
 
 
-def load_plant(path: str | Path) -> Plant:
+def __getattr__(name: str):
+    if name == "PlantFile":  # the schema's old module-level name
+        return plant_file_model()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def load_plant(path: str | Path):
     """Load a plant spec (``plant: {type: transfer_function | frf | two_mass, ...}``)."""
     path = Path(path)
     data = load_yaml(path)
     _expect_kind(data, "plant", str(path))
-    spec = validate(PlantFile, data, str(path))
+    spec = validate(plant_file_model(), data, str(path))
+    from ..model.plant import plant_from_tf
+    from ..simulation.testbed import two_mass_plant
+    from .frf import read_frf_csv
+
     name = spec.name or path.stem
     p = spec.plant
     if p.type == "two_mass":
@@ -517,14 +531,28 @@ def load_plant(path: str | Path) -> Plant:
         raise err.located(file=str(path), prefix="plant.num/den") from None
 
 
-def load_controller(path: str | Path, plant: Plant | None = None) -> Controller:
-    """Load a controller spec; ``plant`` overrides the spec's own ``plant:`` entry."""
+def load_controller(path: str | Path, plant=None, resolve_kp: bool = False):
+    """Load a controller spec.
+
+    Parameters
+    ----------
+    path : path
+    plant : Plant, optional
+        The plant of the loop (``--plant``); overrides the spec's own ``plant:`` as the loop's
+        plant. The spec's own plant stays the controller's design plant: ``kp: auto`` is
+        solved on it and a numeric ``kp`` is read per its output unit (see
+        :meth:`cloc_cli.model.controller.Controller.kp_choice`).
+    resolve_kp : bool
+        Re-solve ``kp: auto`` on ``plant`` instead (``--resolve-kp``).
+    """
+    from ..model.controller import Controller
+
     path = Path(path)
     data = load_yaml(path)
     _expect_kind(data, "controller", str(path))
     spec = validate(ControllerFile, data, str(path))
-    own_plant = plant
-    if own_plant is None and spec.plant is not None:
+    own_plant = None
+    if spec.plant is not None and (plant is None or not resolve_kp):
         plant_path = path.parent / spec.plant
         if not plant_path.exists():
             raise SpecError(f"expected an existing plant file; found no {plant_path}",
@@ -532,7 +560,8 @@ def load_controller(path: str | Path, plant: Plant | None = None) -> Controller:
         own_plant = load_plant(plant_path)
     section = spec.controller
     ctrl = Controller(name=spec.name or path.stem, blocks=list(section.blocks), kp=section.kp,
-                      crossover_hz=section.crossover_hz, plant=own_plant,
-                      description=spec.description, source=str(path))
+                      crossover_hz=section.crossover_hz, plant=plant or own_plant,
+                      description=spec.description, source=str(path), design_plant=own_plant,
+                      resolve_kp=resolve_kp)
     ctrl.compile()  # surface compile-time errors (shapes, a_rho length, kp) at load time
     return ctrl

@@ -10,14 +10,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 
 from ..errors import AnalysisError, SpecError
 from .blocks import CompileContext
 from .df import describing_function
 from .plant import Plant, as_plant
-from .system import ResetSystem, from_linear, series
+from .system import ResetSystem, from_linear, is_control, series
 
 
 def first_harmonic_df(system: ResetSystem, omega: float) -> complex:
@@ -40,6 +39,32 @@ def kp_for_crossover(shape: ResetSystem, plant: Plant, omega_c: float) -> float:
 
 
 
+@dataclass(frozen=True)
+class KpChoice:
+    """The ``K_p`` a controller uses in a loop and where it came from.
+
+    Attributes
+    ----------
+    value : float
+        SI: command per metre (the number that multiplies the compiled system).
+    per_unit : float
+        The same gain per the output unit of :attr:`unit_plant` (command per ``output_unit``,
+        e.g. command/um): the one unit cloc reports K_p in.
+    unit : str
+        ``input_unit/output_unit`` of :attr:`unit_plant` (``""`` without a plant).
+    source : str
+        One sentence: ``"spec"`` numbers, or the plant and crossover ``kp: auto`` was solved on.
+    solved_on : str or None
+        Name of the plant ``kp: auto`` was solved on (None for a numeric ``kp``).
+    """
+
+    value: float
+    per_unit: float
+    unit: str
+    source: str
+    solved_on: str | None = None
+
+
 @dataclass(repr=False)
 class Controller:
     """A reset controller ``K_p * block_1 * block_2 * ...``.
@@ -53,11 +78,17 @@ class Controller:
         ``TransferFunction``/``StateSpace`` objects (linear, not reset).
     kp : float or "auto"
         Output gain in command per the plant's output unit (see :meth:`gain`). ``"auto"`` solves
-        it so the DF open loop with ``plant`` crosses 0 dB at ``crossover_hz``.
+        it so the DF open loop with :attr:`design_plant` crosses 0 dB at ``crossover_hz``.
     crossover_hz : float, optional
         Target crossover (Hz); also the default for blocks' ``10 w_c`` roll-offs.
     plant : Plant, optional
-        Plant used to solve ``kp="auto"`` (and the default open-loop plant).
+        The default plant of the loop (open loops, simulations).
+    design_plant : Plant, optional
+        The plant the controller was designed on: ``kp="auto"`` is solved on it and a numeric
+        ``kp`` is read per its output unit, whatever plant the loop is then closed with, unless
+        ``resolve_kp`` (default: ``plant``).
+    resolve_kp : bool
+        Re-solve ``kp="auto"`` on the plant of each loop instead of keeping the design plant's.
     """
 
     name: str
@@ -67,9 +98,12 @@ class Controller:
     plant: Plant | None = None
     description: str = ""
     source: str | None = field(default=None, compare=False)
+    design_plant: Plant | None = None
+    resolve_kp: bool = False
 
     def __post_init__(self):
         self.plant = as_plant(self.plant)
+        self.design_plant = as_plant(self.design_plant) or self.plant
         if isinstance(self.kp, str) and self.kp != "auto":
             raise SpecError(f"expected a number or 'auto'; found {self.kp!r}", key_path="kp")
         if not self.blocks:
@@ -83,6 +117,8 @@ class Controller:
             parts.append(f"crossover_hz={self.crossover_hz:g}")
         if self.plant is not None:
             parts.append(f"plant={self.plant.name!r}")
+        if self.design_plant is not None and self.design_plant is not self.plant:
+            parts.append(f"design_plant={self.design_plant.name!r}")
         return f"Controller({', '.join(parts)})"
 
     @property
@@ -96,7 +132,8 @@ class Controller:
         parts = []
         for i, block in enumerate(self.blocks):
             try:
-                if isinstance(block, ResetSystem | control.TransferFunction | control.StateSpace):
+                if isinstance(block, ResetSystem) or is_control(block, "TransferFunction",
+                                                                 "StateSpace"):
                     parts.append(from_linear(block, f"block{i}"))
                 else:
                     parts.append(block.compile(ctx))
@@ -104,31 +141,58 @@ class Controller:
                 raise err.located(file=self.source, prefix=f"controller.blocks[{i}]") from None
         return series(*parts)
 
-    def gain(self, plant: Plant | None = None, shape: ResetSystem | None = None) -> float:
-        """``K_p`` in SI (command per metre), solving ``"auto"`` against ``plant`` or the
-        controller's own plant; ``shape`` passes an already compiled :meth:`shape`.
+    def kp_choice(self, plant: Plant | None = None, shape: ResetSystem | None = None,
+                  resolve: bool | None = None) -> KpChoice:
+        """The ``K_p`` this controller uses in a loop with ``plant`` (default its own), and
+        where it came from.
 
-        A numeric ``kp`` is read in the plant's units, command per the plant's ``output_unit``
-        (e.g. command/um for the Spyder spec), the unit ``cloc bode`` reports K_p in, so a printed
-        K_p copied into a spec gives the same loop; without a plant it is taken as it is.
+        * numeric ``kp``: read per the output unit of :attr:`design_plant` (the plant of the
+          spec it was written for; the loop's plant when there is none), command per output
+          unit: the unit ``cloc bode`` reports K_p in, so a printed K_p copied into a spec
+          gives the same loop. Without any plant it is taken as it is.
+        * ``kp: auto``: solved so the DF open loop with :attr:`design_plant` crosses 0 dB at
+          ``crossover_hz``, kept whatever plant the loop is closed with; re-solved on the
+          loop's ``plant`` when ``resolve`` (default :attr:`resolve_kp`) or when the controller
+          has no design plant.
+
+        ``shape`` passes an already compiled :meth:`shape`.
         """
-        plant = as_plant(plant) or self.plant
+        loop_plant = as_plant(plant) or self.plant
+        resolve = self.resolve_kp if resolve is None else bool(resolve)
+        design = self.design_plant
         if self.kp != "auto":
-            scale = plant.output_scale if plant is not None else 1.0
-            return float(self.kp) / scale
-        if plant is None or self.crossover is None:
+            unit_plant = design or loop_plant
+            scale = unit_plant.output_scale if unit_plant is not None else 1.0
+            unit = unit_plant.controller_unit if unit_plant is not None else ""
+            value = float(self.kp) / scale
+            how = f"numeric kp in the spec ({unit})" if unit else "numeric kp in the spec"
+            return KpChoice(value, float(self.kp), unit, how)
+        on, why = design, ("the loop's plant" if design is loop_plant
+                           else "the plant it was designed on")
+        if design is None:
+            on, why = loop_plant, "the loop's plant"
+        elif resolve and loop_plant is not None:
+            on, why = loop_plant, "the loop's plant, re-solved (resolve_kp)"
+        if on is None or self.crossover is None:
             raise SpecError("expected crossover_hz and a plant for kp: auto (give --plant or "
                             "'plant:' in the spec); found "
-                            + ("no plant" if plant is None else "no crossover_hz"),
+                            + ("no plant" if on is None else "no crossover_hz"),
                             file=self.source, key_path="controller.kp")
-        return kp_for_crossover(self.shape() if shape is None else shape, plant, self.crossover)
+        value = kp_for_crossover(self.shape() if shape is None else shape, on, self.crossover)
+        return KpChoice(value, value * on.output_scale, on.controller_unit,
+                        f"kp: auto at {self.crossover_hz:g} Hz on plant {on.name!r} ({why})",
+                        on.name)
+
+    def gain(self, plant: Plant | None = None, shape: ResetSystem | None = None,
+             resolve: bool | None = None) -> float:
+        """``K_p`` in SI (command per metre) in a loop with ``plant``: see :meth:`kp_choice`."""
+        return self.kp_choice(plant, shape, resolve).value
 
     def compile(self, plant: Plant | None = None) -> ResetSystem:
         """The one model of this controller: ``(A, B, C, D, A_R)`` with ``K_p`` applied."""
         shape = self.shape()
         return shape.scaled(self.gain(plant, shape))
 
-    def base_linear(self, plant: Plant | None = None) -> control.StateSpace:
+    def base_linear(self, plant: Plant | None = None):
         """Base linear controller (reset ignored) as a python-control ``StateSpace``."""
         return self.compile(plant).base_linear()
-

@@ -22,7 +22,6 @@ Two evaluation paths of the same formulas:
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -69,7 +68,8 @@ class HarmonicResponse:
     Python-control style views (``frequency`` in rad/s, ``magnitude`` absolute, ``phase`` in
     rad on the branch of the low-frequency asymptote; arrays (K,) when one harmonic was asked
     for, (K, H) otherwise): :attr:`frequency`, :attr:`magnitude`, :attr:`phase`,
-    :attr:`complex`; and :meth:`plot`.
+    :attr:`complex`. Plotting is one layer up: ``cloc_cli.describing_function_response(...)
+    .plot()`` or :func:`cloc_cli.plotting.bode.plot_hosidf` (the model never imports plotting).
     """
 
     omega: np.ndarray
@@ -201,14 +201,6 @@ class HarmonicResponse:
             raise ValueError(f"expected a positive unit factor; found {factor}")
         return HarmonicResponse(self.omega, self.harmonics, self.values * factor, self.valid,
                                 self.spectral_radius, None, self.phase_deg, unit)
-
-    def plot(self, ax=None, title: str = ""):
-        """Bode plot of the DF/HOSIDF: :func:`cloc_cli.plotting.bode.plot_hosidf` (returns the
-        figure; needs matplotlib)."""
-        # The one call from the model layer into plotting, at call time only (like
-        # python-control's response.plot()); nothing here imports matplotlib otherwise.
-        plotting = importlib.import_module("cloc_cli.plotting.bode")
-        return plotting.plot_hosidf(self, title=title, ax=ax)
 
 
 def _base_linear_at(system: ResetSystem, omega: np.ndarray, harmonics: np.ndarray):
@@ -406,30 +398,3 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     valid = valid & np.all(np.isfinite(values), axis=1)  # e.g. w so small that w^2 underflows
     values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
     return HarmonicResponse(omega, harmonics, values, valid, rho, system)
-
-
-def describing_function_loop(system: ResetSystem, omega, harmonics=(1,)) -> np.ndarray:
-    """Straightforward per-frequency evaluation (one ``expm`` and inverse per point).
-
-    This is how the MATLAB scripts of the field evaluate the formulas; kept as an independent
-    reference for tests and benchmarks. Returns ``values`` of shape (K, H); no validity check.
-    """
-    omega = check_frequencies(omega)
-    harmonics = _check_harmonics(harmonics)
-    n = system.n_states
-    A, B, C, D = system.A, system.B, system.C, system.D
-    A_R = np.diag(system.a_r)
-    eye = np.eye(n)
-    out = np.zeros((omega.size, harmonics.size), dtype=complex)
-    for k, w in enumerate(omega):
-        E = scipy.linalg.expm(np.pi / w * A)
-        Lam_inv = np.linalg.inv(w**2 * eye + A @ A)
-        Delta = eye + E
-        Gamma_R = np.linalg.inv(eye + A_R @ E) @ A_R @ Delta @ Lam_inv
-        Theta = -(2 * w**2 / np.pi) * Delta @ (Gamma_R - Lam_inv)
-        for h, nh in enumerate(harmonics):
-            if nh == 1:
-                out[k, h] = C @ np.linalg.inv(1j * w * eye - A) @ (eye + 1j * Theta) @ B + D
-            elif nh % 2 == 1:
-                out[k, h] = C @ np.linalg.inv(1j * nh * w * eye - A) @ (1j * Theta) @ B
-    return out

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 
 from ..errors import AnalysisError, ParameterError
@@ -22,7 +21,7 @@ from .phase import (
     linear_phase_deg,
     low_frequency_slope_integrators,
 )
-from .system import ResetSystem, from_linear, linear_from_tf
+from .system import ResetSystem, from_linear, is_control, linear_from_tf
 
 OUTPUT_UNITS = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9}
 
@@ -65,7 +64,7 @@ class Plant:
 
     def __post_init__(self):
         sys = self.system
-        if isinstance(sys, control.FrequencyResponseData):
+        if is_control(sys, "FrequencyResponseData"):
             if self.frf_omega is not None:
                 raise ParameterError("system", "expected a FrequencyResponseData or frf_omega/"
                                      "frf_values, not both")
@@ -76,7 +75,7 @@ class Plant:
             data = sys.frdata if hasattr(sys, "frdata") else sys.fresp  # python-control >= 0.10.1
             object.__setattr__(self, "frf_values", np.asarray(data, complex).reshape(-1))
             object.__setattr__(self, "system", None)
-        elif isinstance(sys, control.TransferFunction | control.StateSpace):
+        elif is_control(sys, "TransferFunction", "StateSpace"):
             object.__setattr__(self, "system", from_linear(sys, self.name))
         elif sys is not None and not isinstance(sys, ResetSystem):
             raise ParameterError("system", f"expected a model; found {type(sys).__name__}. "
@@ -156,7 +155,7 @@ class Plant:
             return asymptote_phase_deg(self.system)
         return frf_asymptote_deg(self.frf_omega, self.frf_values)
 
-    def linear(self) -> control.StateSpace:
+    def linear(self):
         """The model as a python-control ``StateSpace`` (raises for FRF-only plants)."""
         if self.system is None:
             raise AnalysisError(f"plant {self.name!r} is a measured FRF; this needs a model")
@@ -212,7 +211,7 @@ def as_plant(obj) -> Plant | None:
     ``None`` passes through."""
     if obj is None or isinstance(obj, Plant):
         return obj
-    if isinstance(obj, control.FrequencyResponseData):
+    if is_control(obj, "FrequencyResponseData"):
         return Plant(name="plant", system=obj)
     return plant_from_linear(obj)
 
@@ -220,7 +219,7 @@ def as_plant(obj) -> Plant | None:
 def plant_from_linear(sys, name: str = "plant", output_scale: float = 1.0) -> Plant:
     """Plant from a python-control ``TransferFunction``/``StateSpace`` (output already SI unless
     ``output_scale`` is given)."""
-    if not isinstance(sys, control.TransferFunction | control.StateSpace | ResetSystem):
+    if not (isinstance(sys, ResetSystem) or is_control(sys, "TransferFunction", "StateSpace")):
         raise ParameterError("plant", f"expected a Plant or a python-control system; found "
                              f"{type(sys).__name__}. " + _CONSTRUCTORS)
     rs = from_linear(sys, name)

@@ -7,9 +7,9 @@ crossings of the input ``e``; ``y = C x + D e``. ``A_R`` is diagonal and stored 
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 
 from ..errors import SpecError
@@ -89,8 +89,11 @@ class ResetSystem:
         """True when no state is reset (``A_R = I``)."""
         return not bool(np.any(self.reset_mask))
 
-    def base_linear(self) -> control.StateSpace:
-        """The base linear system (reset ignored) as a python-control ``StateSpace``."""
+    def base_linear(self):
+        """The base linear system (reset ignored) as a python-control ``StateSpace`` (imports
+        python-control: its object goes out)."""
+        import control
+
         n = self.n_states
         if n == 0:
             return control.ss([], [], [], [[self.D]])
@@ -140,16 +143,24 @@ def series(*systems: ResetSystem) -> ResetSystem:
     return out
 
 
+def is_control(obj, *kinds: str) -> bool:
+    """True when ``obj`` is a python-control object of one of ``kinds`` (class names, e.g.
+    ``"TransferFunction"``). Never imports python-control: an object of its types can only exist
+    once it is imported, so the model layer needs it only where its objects come in or go out."""
+    control = sys.modules.get("control")
+    return control is not None and isinstance(obj, tuple(getattr(control, k) for k in kinds))
+
+
 def from_linear(sys, name: str = "linear") -> ResetSystem:
     """Convert a python-control ``TransferFunction``/``StateSpace`` (SISO, proper) to a
     non-resetting :class:`ResetSystem`."""
     if isinstance(sys, ResetSystem):
         return sys
-    if isinstance(sys, control.TransferFunction):
+    if is_control(sys, "TransferFunction"):
         num = np.atleast_1d(np.squeeze(sys.num[0][0]))
         den = np.atleast_1d(np.squeeze(sys.den[0][0]))
         return linear_from_tf(num, den, name)
-    if isinstance(sys, control.StateSpace):
+    if is_control(sys, "StateSpace"):
         if sys.ninputs != 1 or sys.noutputs != 1:
             raise SpecError(f"expected a SISO system; found {sys.ninputs} inputs, "
                             f"{sys.noutputs} outputs")

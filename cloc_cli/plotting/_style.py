@@ -17,7 +17,6 @@ import numpy as np
 BAND_COLOR = "0.88"
 FREQ_LABEL = "Frequency [Hz]"
 PHASE_LABEL = "Phase [deg]"
-TIME_MS_LABEL = "Time [ms]"
 LEGEND_FONTSIZE = "small"
 
 

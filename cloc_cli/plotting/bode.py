@@ -49,9 +49,12 @@ def plot_hosidf(response: HarmonicResponse, title: str = "", ax=None):
     return fig
 
 
-def plot_open_loops(data: list[BodeData], ax=None, title: str = "Open loop (DF), Fig. 7"):
+def plot_open_loops(data: list[BodeData], ax=None, title: str = "Open loop (DF)"):
     """First-harmonic open loops of several controllers on one Bode plot (inside a measured
-    FRF's range: no axis over frequencies without data)."""
+    FRF's range: no axis over frequencies without data), with each loop's margins marked:
+    the crossover (a dot on 0 dB, the phase there with a bar from -180 deg: the phase margin)
+    and the gain margins (a bar from the magnitude at each -180 deg crossing to 0 dB: the gain
+    increase, or the gain reduction of a conditionally stable loop, that brings it to 0 dB)."""
     fig, ax_mag, ax_ph = _style.bode_axes(ax)
     curves = []
     for d in data:
@@ -61,12 +64,10 @@ def plot_open_loops(data: list[BodeData], ax=None, title: str = "Open loop (DF),
         order = np.argsort(f)
         mag = d.open_loop.magnitude_db[order, d.open_loop.index(1)]
         phase = d.open_loop.phase_deg[order, d.open_loop.index(1)]
-        label = d.name
-        if d.summary.phase_margin_deg is not None:
-            label += f" (PM {d.summary.phase_margin_deg:.1f} deg)"
-        ax_mag.plot(f[order], mag, label=label)
-        ax_ph.plot(f[order], phase, label=label)
+        (line,) = ax_mag.plot(f[order], mag, label=_margins_label(d))
+        ax_ph.plot(f[order], phase, color=line.get_color())
         curves.append((f[order], mag))
+        _mark_margins(ax_mag, ax_ph, d, f[order], phase, line.get_color())
     ax_mag.axhline(0.0, color="k", lw=0.6)
     ax_ph.axhline(-180.0, color="k", lw=0.6)
     _style.finish_bode(ax_mag, ax_ph, title)
@@ -74,8 +75,43 @@ def plot_open_loops(data: list[BodeData], ax=None, title: str = "Open loop (DF),
     return fig
 
 
+def _margins_label(d: BodeData) -> str:
+    s = d.summary
+    parts = []
+    if s.crossover_hz is not None:
+        parts.append(f"f_c {s.crossover_hz:.4g} Hz")
+    if s.phase_margin_deg is not None:
+        parts.append(f"PM {s.phase_margin_deg:.1f} deg")
+    if s.gain_margin_db is not None:
+        parts.append(f"GM {s.gain_margin_db:.1f} dB at {s.gain_margin_freq_hz:.4g} Hz")
+    if s.lower_gain_margin_db is not None:
+        parts.append(f"lower GM {s.lower_gain_margin_db:.1f} dB at "
+                     f"{s.lower_gain_margin_freq_hz:.4g} Hz")
+    return f"{d.name} ({', '.join(parts)})" if parts else d.name
+
+
+def _mark_margins(ax_mag, ax_ph, d: BodeData, f, phase, color) -> None:
+    """Crossover and phase margin, gain margins of one loop (see :func:`plot_open_loops`)."""
+    s = d.summary
+    if s.crossover_hz is not None and s.phase_margin_deg is not None:
+        fc = s.crossover_hz
+        ax_mag.plot([fc], [0.0], "o", color=color, ms=4)
+        ok = np.isfinite(phase)
+        if ok.sum() >= 2 and f[ok][0] <= fc <= f[ok][-1]:
+            # the drawn phase at f_c (on its branch): -180 + PM plus whole turns
+            ph_c = float(np.interp(np.log(fc), np.log(f[ok]), phase[ok]))
+            ref = ph_c - s.phase_margin_deg
+            ax_ph.plot([fc, fc], [ref, ph_c], "-", color=color, lw=2.0, alpha=0.7)
+            ax_ph.plot([fc], [ph_c], "o", color=color, ms=4)
+    for gm, fg in ((s.gain_margin_db, s.gain_margin_freq_hz),
+                   (s.lower_gain_margin_db, s.lower_gain_margin_freq_hz)):
+        if gm is not None and fg is not None:
+            ax_mag.plot([fg, fg], [-gm, 0.0], "-", color=color, lw=2.0, alpha=0.7)
+            ax_mag.plot([fg], [-gm], "s", color=color, ms=4)
+
+
 def plot_third_harmonic(data: list[BodeData], ax=None,
-                        title: str = "Open-loop third harmonic normalised by the first, Fig. 9"):
+                        title: str = "Open-loop third harmonic normalised by the first"):
     """``|L_3(w)| / |L_1(w)|`` in dB for several controllers (linear ones are omitted)."""
     if ax is None:
         fig, ax = plt.subplots(figsize=(7.5, 4.0), layout="constrained")
@@ -108,7 +144,7 @@ def plot_third_harmonic(data: list[BodeData], ax=None,
     return fig
 
 
-def plot_complex_order(cmp: ComplexOrderComparison, ax=None):
+def plot_complex_order(cmp: ComplexOrderComparison, ax=None, title: str | None = None):
     """A CLOC filter's DF beside the ideal complex-order target (Fig. 1/4 style): the grey band
     is the filter's CRONE band, the dotted line the frequency where the target is aligned to the
     DF in gain and phase (the band's geometric centre)."""
@@ -136,29 +172,33 @@ def plot_complex_order(cmp: ComplexOrderComparison, ax=None):
         _style.mark_band(a, cmp.band_hz, band if i == 0 else None)
         _style.mark_frequency(a, centre, f"target aligned to the DF at {_style.hz(centre)}"
                               if i == 0 else None)
-    _style.finish_bode(ax_mag, ax_ph, f"{cmp.name}: complex-order filter vs target (Fig. 1/4)",
+    _style.finish_bode(ax_mag, ax_ph, title or f"{cmp.name}: complex-order filter vs target",
                        magnitude_unit=cmp.filter.unit)
     _style.tight_frequency(ax_mag, (f[order], mag))
     return fig
 
 
-def plot_plant(plant, omega, ax=None, title: str | None = None):
-    """Bode plot of a plant (model or measured FRF) on ``omega`` (rad/s), like the paper's
-    Fig. 6, in the spec's units (``output_unit`` per ``input_unit``, e.g. um/V), inside a
-    measured FRF's range."""
+def plot_plant(plant, omega, ax=None, title: str | None = None, overlay=()):
+    """Bode plot of a plant (model or measured FRF) on ``omega`` (rad/s), in the spec's units
+    (``output_unit`` per ``input_unit``, e.g. um/V), inside a measured FRF's range; ``overlay``
+    adds other plants (e.g. the model a controller was designed on over the measured FRF),
+    each in its own units converted to ``plant``'s."""
     fig, ax_mag, ax_ph = _style.bode_axes(ax)
-    lo, hi = plant.omega_range
-    omega = np.asarray(omega, dtype=float)
-    omega = omega[(omega >= lo) & (omega <= hi)]
-    values = plant.frequency_response(omega) / plant.output_scale
-    with np.errstate(divide="ignore"):
-        mag = 20 * np.log10(np.abs(values))
-    phase = plant.phase_deg(omega)
-    f = omega / (2 * np.pi)
-    label = f"{plant.name} ({'model' if plant.is_model else 'measured FRF'})"
-    ax_mag.plot(f, mag, label=label)
-    ax_ph.plot(f, phase, label=label)
-    _style.finish_bode(ax_mag, ax_ph, title or f"Plant {plant.name} (Fig. 6)",
-                       magnitude_unit=plant.unit)
-    _style.tight_frequency(ax_mag, (f, mag))
+    curves = []
+    for i, p in enumerate([plant, *overlay]):
+        lo, hi = p.omega_range
+        w = np.asarray(omega, dtype=float)
+        w = w[(w >= lo) & (w <= hi)]
+        values = p.frequency_response(w) / plant.output_scale
+        with np.errstate(divide="ignore"):
+            mag = 20 * np.log10(np.abs(values))
+        phase = p.phase_deg(w)
+        f = w / (2 * np.pi)
+        label = f"{p.name} ({'model' if p.is_model else 'measured FRF'})"
+        style = "-" if i == 0 else "--"
+        ax_mag.plot(f, mag, style, label=label)
+        ax_ph.plot(f, phase, style, label=label)
+        curves.append((f, mag))
+    _style.finish_bode(ax_mag, ax_ph, title or f"Plant {plant.name}", magnitude_unit=plant.unit)
+    _style.tight_frequency(ax_mag, *curves)
     return fig

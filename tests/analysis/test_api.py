@@ -76,7 +76,10 @@ def test_response_attributes_like_python_control():
     assert resp.magnitude.shape == (300,)  # one harmonic: squeezed like python-control's SISO
     np.testing.assert_allclose(np.exp(1j * resp.phase), np.exp(1j * ref.phase), atol=1e-10)
     assert resp.phase[0] == pytest.approx(np.radians(-270.0), abs=0.1)  # two int. + PI int.
-    fig = resp.plot()
+    assert not hasattr(resp, "plot")  # the model layer does not reach plotting
+    from cloc_cli.api.bode import describing_function_response
+
+    fig = describing_function_response(cloc.from_linear(loop), omega).plot()
     assert fig.axes[0].get_lines()
 
 

@@ -62,7 +62,7 @@ def test_units_follow_input_and_output_unit(tmp_path, runner, cli_app):
         "  output_unit: m\n  input_unit: N\n")
     result = runner.invoke(cli_app, ["bode", str(PAPER_SPECS[0]), "--plant",
                                      str(tmp_path / "mass.yaml"), "--points", "20",
-                                     "--out", str(tmp_path)])
+                                     "--resolve-kp", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     (row,) = _rows(tmp_path / "bode" / "summary.csv")
     assert row["kp_unit"] == "N/m"

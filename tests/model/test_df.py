@@ -11,10 +11,11 @@ from hypothesis import strategies as st
 from cloc_cli.analysis.periodic import simulated_harmonics
 from cloc_cli.io.specs import load_controller
 from cloc_cli.model.blocks import GFORE, GSORE, CgLp
-from cloc_cli.model.df import describing_function, describing_function_loop, periodic_validity
+from cloc_cli.model.df import describing_function, periodic_validity
 from cloc_cli.model.system import ResetSystem, series
 
 from ..conftest import CONFIGS
+from ._df_loop import describing_function_loop
 
 HARMONICS = np.arange(1, 12)
 CLEGG = ResetSystem([[0.0]], [1.0], [1.0], 0.0, [0.0])

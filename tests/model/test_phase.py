@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import cloc_cli as cloc
-from cloc_cli.analysis.bode import long_rows, with_responses
+from cloc_cli.analysis.bode import with_responses
+from cloc_cli.io.formats.bode import long_rows
 
 from .._fixtures import no_render  # noqa: F401 (fixture)
 from ..conftest import PAPER_SPECS, PLANT
@@ -144,9 +145,11 @@ def test_open_loop_phase_at_crossover_is_pm_above_minus_180(spec, plant_name):
 
 @pytest.mark.usefixtures("no_render")
 def test_pm_line_through_the_cli(tmp_path, runner, cli_app):
+    """K_p re-solved on the mass (``--resolve-kp``): the loop crosses at 150 Hz, where the
+    phase is -180 + PM."""
     plant = _write_plant(tmp_path / "mass.yaml", *PLANTS["mass"])
     result = runner.invoke(cli_app, ["bode", str(PAPER_SPECS[1]), "--plant", str(plant),
-                                     "--freq", "150", "--harmonics", "1",
+                                     "--freq", "150", "--harmonics", "1", "--resolve-kp",
                                      "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     with (tmp_path / "bode" / "summary.csv").open() as fh:
