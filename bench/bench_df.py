@@ -1,10 +1,10 @@
 """DF + HOSIDF (harmonics 1..11) of the CLOC-PI 1 controller on 10,000 frequencies.
 
-Vectorised path (:func:`cloc_cli.model.df.describing_function`) against the straightforward
-per-frequency loop (one ``expm`` and inverse per point, as the MATLAB scripts of the field do,
-:func:`tests.model._df_loop.describing_function_loop`), measured in the same run. Target: >= 50x,
-results
-equal to 1e-9 relative (to |G_1| at each frequency).
+Vectorised path (:func:`cloc_cli.model.df.describing_function`, its numba kernel at this size)
+against the straightforward per-frequency loop (one ``expm`` and inverse per point, as the
+MATLAB scripts of the field do, :func:`tests.model._df_loop.describing_function_loop`),
+measured in the same run. Target: >= 500x (issue 23 goal 4), results equal to 1e-9 relative
+(to |G_1| at each frequency).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from tests.model._df_loop import describing_function_loop
 SPEC = Path(__file__).resolve().parents[1] / "configs" / "controllers" / "cloc_pi_1.yaml"
 N_FREQ = 10_000
 HARMONICS = np.arange(1, 12)
-TARGET_SPEEDUP = 50.0
+TARGET_SPEEDUP = 500.0
 
 
 def _best_of(fn, repeats):
@@ -46,7 +46,7 @@ def main() -> list[str]:
     lines = [
         f"CLOC-PI 1 ({system.n_states} states), {N_FREQ} frequencies x {HARMONICS.size} harmonics",
         f"per-frequency loop (expm + inverse per point): {t_loop:.3f} s",
-        f"vectorised (reduced Schur/eigen path):         {t_vec:.4f} s",
+        f"vectorised (reduced Schur path, numba kernel): {t_vec:.4f} s",
         f"speed-up: {speedup:.1f}x (target >= {TARGET_SPEEDUP:.0f}x)",
         f"max |G_vec - G_loop| / |G_1|: {rel:.2e} (target <= 1e-9)",
     ]

@@ -5,7 +5,7 @@ Sub-command modules in this package (``bode.py``, ``tune.py``, ...) are discover
 automatically: each defines ``register(app)``. Library errors (:class:`ClocError`) become one
 line on stderr and exit code 2.
 
-Conventions (tested in tests/test_reliability_cli.py): ``-h``/``--help`` and ``--version``
+Conventions (tested in tests/cli/test_reliability_cli.py): ``-h``/``--help`` and ``--version``
 everywhere; boolean options are flags; every command's help says which files it writes and
 where; command modules import typer, ``._common`` and ``..errors`` at module level only and
 everything heavy (numba kernels, cvxpy, dask, matplotlib, python-control, the library's

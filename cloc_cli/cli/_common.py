@@ -130,6 +130,8 @@ def fmt(value, digits: int = 6) -> str:
 
 #: Width of a table printed to a pipe or file (a terminal's own width is used on a terminal).
 PIPE_WIDTH = 120
+#: Widest column (characters): longer cells (sentences) fold onto several lines.
+MAX_CELL_WIDTH = 36
 
 
 def _column_groups(widths: Sequence[int], width: int) -> list[list[int]]:
@@ -157,7 +159,8 @@ def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence],
         width = console.width if console.is_terminal else max(PIPE_WIDTH, console.width or 0)
     cells = [[escape(fmt(v)) for v in row] for row in rows]
     heads = [escape(c) for c in columns]
-    widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
+    widths = [min(MAX_CELL_WIDTH, max([len(h)] + [len(r[i]) for r in cells]))
+              for i, h in enumerate(heads)]
     groups = _column_groups(widths, width) if len(heads) > 1 else [[]]
     out = Console(width=width, file=sys.stdout)
     for g, group in enumerate(groups):
@@ -165,7 +168,8 @@ def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence],
         table = Table(title=escape(title) if g == 0 else "(continued)",
                       show_lines=False)
         for i in cols:
-            table.add_column(heads[i], overflow="fold", min_width=min(widths[i], width // 2))
+            table.add_column(heads[i], overflow="fold", min_width=min(widths[i], width // 2),
+                             max_width=MAX_CELL_WIDTH)
         for row in cells:
             table.add_row(*[row[i] for i in cols])
         out.print(table)

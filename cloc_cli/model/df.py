@@ -246,15 +246,22 @@ def reset_relevant_states(system: ResetSystem) -> np.ndarray:
             return relevant
 
 
-def expm_grid(A: np.ndarray, tau: np.ndarray) -> np.ndarray:
+def expm_grid(A: np.ndarray, tau: np.ndarray, kernel: bool = False) -> np.ndarray:
     """``expm(tau_k A)`` for all ``tau_k``: shape (K, n, n).
 
     One eigendecomposition when ``A`` is well diagonalisable, batched scipy ``expm`` otherwise
-    (repeated poles such as a critically damped SORE give a defective ``A``)."""
+    (repeated poles such as a critically damped SORE give a defective ``A``). ``kernel``: the
+    eigendecomposition path of a real ``A`` in the numba kernel
+    (:func:`cloc_cli.model._df_kernel.expm_eig`, same sums)."""
     n = A.shape[0]
     lam, V = np.linalg.eig(A)
     if np.linalg.cond(V) < 1e6:
         Vinv = np.linalg.inv(V)
+        if kernel and np.isrealobj(A):
+            from ._df_kernel import expm_eig
+
+            return expm_eig(V.astype(complex), lam.astype(complex), Vinv.astype(complex),
+                            np.asarray(tau, dtype=float))
         E = np.einsum("ij,kj,jl->kil", V, np.exp(np.multiply.outer(tau, lam)), Vinv)
         return E.real if np.isrealobj(A) else E
     return scipy.linalg.expm(tau.reshape(-1, 1, 1) * A.reshape(1, n, n))
@@ -337,8 +344,13 @@ def _resolvent_apply(A, rhs, s):
     return Q @ y
 
 
-def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str = "reduced"
-                        ) -> HarmonicResponse:
+#: Frequency x harmonic evaluations from which ``engine="auto"`` uses the numba kernel
+#: (:mod:`cloc_cli.model._df_kernel`): below it numpy is faster than numba's import.
+KERNEL_MIN_EVALUATIONS = 20_000
+
+
+def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str = "reduced",
+                        engine: str = "auto") -> HarmonicResponse:
     """DF (``n = 1``) and HOSIDFs of a compiled reset system, vectorised over frequency.
 
     Parameters
@@ -351,6 +363,10 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
         Harmonic orders; even orders give 0.
     method : {"reduced", "full"}
         Evaluation path (see module docstring); both give the same values.
+    engine : {"auto", "numpy", "numba"}
+        Who evaluates the resolvent solves: batched numpy passes, or one numba kernel
+        (:mod:`cloc_cli.model._df_kernel`, same arithmetic); ``"auto"`` takes the kernel from
+        :data:`KERNEL_MIN_EVALUATIONS` evaluations ``K H`` on.
 
     Returns
     -------
@@ -362,39 +378,87 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     harmonics = _check_harmonics(harmonics)
     K, H = omega.size, harmonics.size
     n = system.n_states
-    A, B, C, D = system.A, system.B, system.C, system.D
+    A, B = system.A, system.B
     relevant = reset_relevant_states(system)
     i_val = np.flatnonzero(relevant)
     if method == "full":
         relevant = np.ones(n, dtype=bool)
     elif method != "reduced":
         raise ValueError(f"method must be 'reduced' or 'full', not {method!r}")
-    odd = harmonics % 2 == 1
-    first = harmonics == 1
+    if engine not in ("auto", "numpy", "numba"):
+        raise ValueError(f"engine must be 'auto', 'numpy' or 'numba', not {engine!r}")
     i1 = np.flatnonzero(relevant)
     i2 = np.flatnonzero(~relevant)
-    s = (1j * np.multiply.outer(harmonics, omega)).reshape(-1)  # (H*K,), harmonic-major
-    # complex harmonic amplitudes of the states, state-major: X[i, h*K + k]
-    X = np.zeros((n, H * K), dtype=complex)
     valid, rho = np.ones(K, dtype=bool), np.zeros(K)
+    theta_b = np.zeros((0, K))
+    use_kernel = engine == "numba" or (engine == "auto" and K * H >= KERNEL_MIN_EVALUATIONS)
     if i1.size:
         A11 = A[np.ix_(i1, i1)]
-        E = expm_grid(A11, np.pi / omega)
+        E = expm_grid(A11, np.pi / omega, kernel=use_kernel)
         if i_val.size:
             pos = np.searchsorted(i1, i_val)
             valid, rho = _validity_from_expm(system.a_r[i_val],
                                              E[:, pos][:, :, pos] if method == "full" else E)
+    if i1.size and use_kernel and np.isrealobj(E):
+        from ._df_kernel import theta_b as theta_b_kernel
+
+        theta_b = theta_b_kernel(np.ascontiguousarray(A11 @ A11), B[i1].astype(float),
+                                 system.a_r[i1].astype(float), omega, np.ascontiguousarray(E),
+                                 np.ascontiguousarray(valid))  # (n1, K)
+    elif i1.size:
         theta_b = _theta_b(A11, B[i1], system.a_r[i1], omega, E, valid).T  # (n1, K)
+    if use_kernel:
+        values = _values_kernel(system, i1, i2, theta_b, omega, harmonics)
+    else:
+        values = _values_numpy(system, i1, i2, theta_b, omega, harmonics)
+    valid = valid & np.all(np.isfinite(values), axis=1)  # e.g. w so small that w^2 underflows
+    values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
+    return HarmonicResponse(omega, harmonics, values, valid, rho, system)
+
+
+def _values_numpy(system: ResetSystem, i1, i2, theta_b, omega, harmonics) -> np.ndarray:
+    """``G_n(w_k)`` (K, H) from ``Theta_D B`` on the reset-relevant states (n1, K) by batched
+    numpy resolvent solves (the plain reference of :func:`_values_kernel`)."""
+    K, H = omega.size, harmonics.size
+    A, B, C, D = system.A, system.B, system.C, system.D
+    odd = harmonics % 2 == 1
+    first = harmonics == 1
+    s = (1j * np.multiply.outer(harmonics, omega)).reshape(-1)  # (H*K,), harmonic-major
+    # complex harmonic amplitudes of the states, state-major: X[i, h*K + k]
+    X = np.zeros((system.n_states, H * K), dtype=complex)
+    if i1.size:
         rhs = np.tile(1j * theta_b, (1, H))
         rhs[:, np.repeat(first, K)] += B[i1][:, None]
-        X1 = _resolvent_apply(A11, rhs, s)
+        X1 = _resolvent_apply(A[np.ix_(i1, i1)], rhs, s)
         X1[:, np.repeat(~odd, K)] = 0.0
         X[i1] = X1
     if i2.size:
         drive = A[np.ix_(i2, i1)] @ X[i1]
         drive[:, np.repeat(first, K)] += B[i2][:, None]
         X[i2] = _resolvent_apply(A[np.ix_(i2, i2)], drive, s)
-    values = (C @ X).reshape(H, K).T + D * first[None, :]
-    valid = valid & np.all(np.isfinite(values), axis=1)  # e.g. w so small that w^2 underflows
-    values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
-    return HarmonicResponse(omega, harmonics, values, valid, rho, system)
+    return (C @ X).reshape(H, K).T + D * first[None, :]
+
+
+def _schur(A: np.ndarray):
+    if A.shape[0] == 0:
+        return np.zeros((0, 0), complex), np.zeros((0, 0), complex)
+    return scipy.linalg.schur(A, output="complex")
+
+
+def _values_kernel(system: ResetSystem, i1, i2, theta_b, omega, harmonics) -> np.ndarray:
+    """:func:`_values_numpy` in one numba loop (:mod:`cloc_cli.model._df_kernel`)."""
+    from ._df_kernel import harmonic_values
+
+    A, B, C = system.A, system.B, system.C
+    T1, Q1 = _schur(A[np.ix_(i1, i1)])
+    T2, Q2 = _schur(A[np.ix_(i2, i2)])
+    Q1h, Q2h = Q1.conj().T, Q2.conj().T
+    P = np.ascontiguousarray(Q1h @ theta_b)
+    q1 = Q1h @ B[i1].astype(complex)
+    M = np.ascontiguousarray(Q2h @ A[np.ix_(i2, i1)] @ Q1)
+    b2 = Q2h @ B[i2].astype(complex)
+    g1 = C[i1].astype(complex) @ Q1
+    g2 = C[i2].astype(complex) @ Q2
+    return harmonic_values(np.ascontiguousarray(T1), P, q1, M.reshape(i2.size, i1.size), b2,
+                           np.ascontiguousarray(T2), g1, g2, complex(system.D),
+                           harmonics.astype(np.int64), omega.astype(float))

@@ -16,7 +16,7 @@ from cloc_cli.tuning.model import build_model
 from cloc_cli.tuning.sweep import sweep
 
 from .._reliability import TUNE_SMALL, assert_one_error_line, write
-from ..test_reliability_fuzz import SHIPPED
+from .test_reliability_fuzz import SHIPPED
 
 N2 = TUNE_SMALL.replace("n: 1", "n: 2")
 STEP, CHUNK = 0.25, 16  # 81 combinations in 6 chunks

@@ -148,3 +148,38 @@ def test_vectorised_equals_per_frequency_reference(poles, gammas, feed, w):
     ref = describing_function_loop(system, [w], (1, 3, 5))[0]
     assert fast.valid[0]
     np.testing.assert_allclose(fast.values[0], ref, rtol=0, atol=1e-9 * max(abs(ref[0]), 1e-12))
+
+
+@pytest.mark.parametrize("spec", ["pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2"])
+def test_numba_kernel_equals_the_numpy_path(spec):
+    """Issue 23 item 4: the DF kernel (:mod:`cloc_cli.model._df_kernel`) against the plain numpy
+    path, on the paper loops and the voice-coil CLOC-PI, both methods, including frequencies
+    where the DF fails (values NaN there on both)."""
+    from .. import _voicecoil as vc
+
+    omega = 2 * np.pi * np.logspace(-2, 4.5, 700)
+    harmonics = (1, 2, 3, 5, 11)
+    for system in (load_controller(CONFIGS / "controllers" / f"{spec}.yaml").compile(),
+                   load_controller(vc.CLOC_PI).compile()):
+        for method in ("reduced", "full"):
+            ref = describing_function(system, omega, harmonics, method, engine="numpy")
+            fast = describing_function(system, omega, harmonics, method, engine="numba")
+            assert np.array_equal(ref.valid, fast.valid)
+            ok = ref.valid
+            scale = np.abs(ref.values[ok, :1])
+            assert np.max(np.abs(fast.values[ok] - ref.values[ok]) / scale) < 1e-9
+            assert np.all(np.isnan(fast.values[~ok]))
+            assert np.all(fast.values[ok][:, 1] == 0)  # even harmonic exactly zero
+
+
+def test_auto_engine_takes_the_kernel_for_large_batches(monkeypatch):
+    import cloc_cli.model._df_kernel as kernel
+
+    system = load_controller(CONFIGS / "controllers" / "cloc_pi_1.yaml").compile()
+    calls = []
+    real = kernel.harmonic_values
+    monkeypatch.setattr(kernel, "harmonic_values", lambda *a: calls.append(1) or real(*a))
+    describing_function(system, 2 * np.pi * np.logspace(0, 4, 100), (1, 3))
+    assert not calls
+    describing_function(system, 2 * np.pi * np.logspace(0, 4, 10_000), (1, 3))
+    assert calls

@@ -13,7 +13,7 @@ import sys
 
 import pytest
 
-from ._reliability import CONFIGS, ROOT, cloc_env
+from .._reliability import CONFIGS, ROOT, cloc_env
 
 #: Where each command writes (its --help must say so) and a file it writes there.
 WRITES = {"bode": ("DIR/bode/", "summary.csv"), "simulate": ("DIR/simulate/", "metrics.csv"),

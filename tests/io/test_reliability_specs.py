@@ -11,7 +11,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from ._reliability import (
+from .._reliability import (
     CONFIGS,
     CONTROLLER,
     PLANT,

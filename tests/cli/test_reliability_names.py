@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from ._reliability import CONTROLLER, TUNE_CGLP, TUNE_SMALL, write
+from .._reliability import CONTROLLER, TUNE_CGLP, TUNE_SMALL, write
 
 
 def _tune(runner, app, spec, out, *extra):

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from cloc_cli import ClocError
 from cloc_cli.io.specs import load_controller, load_experiment, load_plant, load_tuning_spec
 
-from ._reliability import CONFIGS, assert_one_error_line
+from .._reliability import CONFIGS, assert_one_error_line
 
 #: Loader of each shipped spec folder (configs/references.yaml is read through an experiment).
 LOADERS = {"controllers": load_controller, "examples": load_controller, "plant": load_plant,
@@ -150,3 +150,81 @@ def test_mutated_shipped_specs(spec, data, tmp_path_factory):
         if not link.exists():
             link.symlink_to(CONFIGS / sub)
     _check(target, loader)
+
+
+# ---------------------------------------------------------------- experiment specs, bode options
+
+EXPERIMENTS = sorted(p for p in CONFIGS.glob("experiments/*.yaml"))
+#: Keys and values of experiment specs (so mutations reach the experiment validators).
+EXPERIMENT_VALUES = ["sample_rate_hz: 1e9", "sample_rate_hz: -8000", "sample_rate_hz: .nan",
+                     "computation_delay_samples: -3", "computation_delay_samples: 1e9",
+                     "encoder_resolution_nm: 0", "seed: -1", "seed: 1e300",
+                     "duration_s: 1e12", "anti_windup: maybe", "min: 3", "max: -3",
+                     "references: /dev/zero", "references: ../nope.yaml", "truth: plant.yaml",
+                     "controller_discretisation: euler", "amplitude_um: -1"]
+
+
+@FUZZ
+@given(spec=st.sampled_from(EXPERIMENTS), data=st.data())
+def test_mutated_experiment_specs(spec, data, tmp_path_factory):
+    """Issue 22: experiment specs, mutated and with out-of-range values of their own keys,
+    load or fail with one line, bounded."""
+    folder = tmp_path_factory.mktemp("fuzz")
+    text = spec.read_text()
+    for _ in range(data.draw(st.integers(1, 3))):
+        if data.draw(st.booleans()):
+            text = _mutate(text, data)
+        else:
+            line = data.draw(st.sampled_from(EXPERIMENT_VALUES))
+            key = line.split(":")[0]
+            pattern = re.compile(rf"^(\s*){re.escape(key)}:.*$", re.M)
+            text = (pattern.sub(lambda m, line=line: m.group(1) + line, text, count=1)
+                    if pattern.search(text) else text + line + "\n")
+    target = folder / "experiments" / spec.name
+    target.parent.mkdir(parents=True)
+    target.write_text(text)
+    for sub in ("plant", "controllers", "references.yaml"):
+        (folder / sub).symlink_to(CONFIGS / sub)
+    _check(target, load_experiment)
+
+
+#: Option values for ``cloc bode``: valid, edge and nonsense ones.
+BODE_OPTIONS = {
+    "--harmonics": ["1", "1,3", "1,3,5,7,9,11", "0", "-1", "1,,3", "x", "1e3", "3,3,1", "",
+                    "999999999999999999999", "1;3"],
+    "--freq": ["150", "30", "1e-300", "1e300", "0", "-5", "nan", "inf", "abc", "1e-5", "7e3"],
+    "--fmin": ["1", "0", "-1", "1e-300", "nan", "20000", "abc"],
+    "--fmax": ["1e4", "1", "0.5", "1e300", "inf", "nan"],
+    "--points": ["2", "1", "0", "-3", "50", "abc", "2000000", "1e3", str(10**12)],
+}
+BODE_MAX_SECONDS = 20.0
+
+
+@settings(derandomize=True, database=None, deadline=None, max_examples=40,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(options=st.dictionaries(st.sampled_from(sorted(BODE_OPTIONS)), st.data(), max_size=3),
+       spec=st.sampled_from(["pid.yaml", "cloc_pi_1.yaml"]), data=st.data())
+def test_random_bode_options(options, spec, data, tmp_path_factory):
+    """Issue 22: random ``cloc bode`` option values exit 0 or exit 2 with one line, within a
+    time and memory bound (the run-size estimate refuses what would not be)."""
+    from typer.testing import CliRunner
+
+    from cloc_cli.cli import app
+
+    args = ["bode", str(CONFIGS / "controllers" / spec), "--no-figures"]
+    for flag in options:
+        args += [flag, data.draw(st.sampled_from(BODE_OPTIONS[flag]))]
+    out = tmp_path_factory.mktemp("bode")
+    rss0 = _peak_rss_mib()
+    t0 = time.perf_counter()
+    res = CliRunner().invoke(app, [*args, "--out", str(out)])
+    seconds = time.perf_counter() - t0
+    assert res.exit_code in (0, 2), (args, res.output[-500:], res.exception)
+    if res.exit_code == 2 and "Usage: " in res.output:  # click's own contract for bad syntax
+        assert "Traceback" not in res.output
+        assert sum(ln.startswith("Error: ") for ln in res.output.splitlines()) == 1
+    elif res.exit_code == 2:
+        assert_one_error_line(res.output, only=False)
+        assert not (out / "bode").exists() or not any((out / "bode").iterdir())
+    assert seconds < BODE_MAX_SECONDS, (args, seconds)
+    assert _peak_rss_mib() - rss0 < 1500.0, args

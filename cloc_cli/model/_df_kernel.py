@@ -1,0 +1,150 @@
+"""The DF/HOSIDF's hot loop in one numba kernel (issue 23: the DF at the flop limit).
+
+:func:`cloc_cli.model.df.describing_function` computes, for every frequency ``w_k`` and odd
+harmonic ``n``, two triangular solves in the Schur bases of the reset-relevant block ``A11``
+and of the rest ``A22`` and two projections. In numpy each of those is a pass over arrays of
+``H K`` complex numbers per state (memory bound); here one loop does them all in registers:
+
+    y1 = (s T1 - ...)^-1 c1,   c1 = j P[:, k] + [n = 1] q1      (s = j n w_k)
+    y2 = (s I - T2)^-1 (M y1 + [n = 1] b2)
+    G_n(w_k) = g1 . y1 + g2 . y2 + [n = 1] D
+
+with ``A11 = Q1 T1 Q1^H``, ``A22 = Q2 T2 Q2^H``, ``P = Q1^H Theta_D B``, ``q1 = Q1^H B1``,
+``M = Q2^H A21 Q1``, ``b2 = Q2^H B2``, ``g1 = C1 Q1``, ``g2 = C2 Q2``. Same arithmetic as the
+numpy path (:func:`cloc_cli.model.df._values_numpy`, the plain reference it is tested against
+to 1e-12 relative). Imported only for large batches (numba's import and cache load cost about
+half a second, more than a bode run's own DF evaluations).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def harmonic_values(T1, P, q1, M, b2, T2, g1, g2, D, harmonics, omega):  # pragma: no cover
+    """``G_n(w_k)``, shape (K, H) complex (see the module docstring)."""
+    K = omega.size
+    H = harmonics.size
+    n1 = T1.shape[0]
+    n2 = T2.shape[0]
+    out = np.zeros((K, H), dtype=np.complex128)
+    y1 = np.zeros(n1, dtype=np.complex128)
+    y2 = np.zeros(n2, dtype=np.complex128)
+    for h in range(H):
+        nh = harmonics[h]
+        if nh % 2 == 0:
+            continue
+        first = nh == 1
+        for k in range(K):
+            s = 1j * (nh * omega[k])
+            for i in range(n1 - 1, -1, -1):
+                acc = 1j * P[i, k]
+                if first:
+                    acc += q1[i]
+                for j in range(i + 1, n1):
+                    acc += T1[i, j] * y1[j]
+                y1[i] = acc / (s - T1[i, i])
+            value = 0j
+            for i in range(n1):
+                value += g1[i] * y1[i]
+            for i in range(n2 - 1, -1, -1):
+                acc = b2[i] if first else 0j
+                for j in range(n1):
+                    acc += M[i, j] * y1[j]
+                for j in range(i + 1, n2):
+                    acc += T2[i, j] * y2[j]
+                y2[i] = acc / (s - T2[i, i])
+            for i in range(n2):
+                value += g2[i] * y2[i]
+            if first:
+                value += D
+            out[k, h] = value
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _solve_small(M, b):  # pragma: no cover
+    """``M x = b`` for a small dense ``M`` (Gaussian elimination, partial pivoting); ``M``
+    and ``b`` are overwritten."""
+    n = b.size
+    for c in range(n):
+        p = c
+        best = abs(M[c, c])
+        for r in range(c + 1, n):
+            if abs(M[r, c]) > best:
+                best = abs(M[r, c])
+                p = r
+        if p != c:
+            for j in range(n):
+                M[c, j], M[p, j] = M[p, j], M[c, j]
+            b[c], b[p] = b[p], b[c]
+        for r in range(c + 1, n):
+            f = M[r, c] / M[c, c]
+            for j in range(c, n):
+                M[r, j] -= f * M[c, j]
+            b[r] -= f * b[c]
+    for r in range(n - 1, -1, -1):
+        acc = b[r]
+        for j in range(r + 1, n):
+            acc -= M[r, j] * b[j]
+        b[r] = acc / M[r, r]
+    return b
+
+
+@njit(cache=True, nogil=True)
+def theta_b(A2, B, a_r, omega, E, valid):  # pragma: no cover
+    """``Theta_D(w_k) B`` (n, K) from ``A2 = A A`` and ``E_k = expm(pi A / w_k)`` (K, n, n),
+    as :func:`cloc_cli.model.df._theta_b` (where ``valid`` is False, ``Delta_R = I``)."""
+    K = omega.size
+    n = B.size
+    out = np.zeros((n, K))
+    Lam = np.empty((n, n))
+    DR = np.empty((n, n))
+    lam_b = np.empty(n)
+    q = np.empty(n)
+    for k in range(K):
+        w2 = omega[k] * omega[k]
+        for i in range(n):
+            lam_b[i] = B[i]
+            for j in range(n):
+                Lam[i, j] = A2[i, j] + (w2 if i == j else 0.0)
+        _solve_small(Lam, lam_b)
+        for i in range(n):
+            acc = lam_b[i]
+            for j in range(n):
+                acc += E[k, i, j] * lam_b[j]
+            q[i] = a_r[i] * acc  # A_R Delta Lam^-1 B
+            for j in range(n):
+                eye = 1.0 if i == j else 0.0
+                DR[i, j] = eye + a_r[i] * E[k, i, j] if valid[k] else eye
+        _solve_small(DR, q)  # g = Delta_R^-1 A_R Delta Lam^-1 B
+        scale = -2.0 * w2 / np.pi
+        for i in range(n):
+            acc = q[i] - lam_b[i]
+            for j in range(n):
+                acc += E[k, i, j] * (q[j] - lam_b[j])
+            out[i, k] = scale * acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def expm_eig(V, lam, Vinv, tau):  # pragma: no cover
+    """``Re(V diag(exp(tau_k lam)) V^-1)`` (K, n, n): ``expm(tau_k A)`` of a real
+    diagonalisable ``A = V diag(lam) V^-1``, as :func:`cloc_cli.model.df.expm_grid`'s
+    eigendecomposition path."""
+    K = tau.size
+    n = lam.size
+    out = np.empty((K, n, n))
+    ex = np.empty(n, dtype=np.complex128)
+    for k in range(K):
+        for j in range(n):
+            ex[j] = np.exp(tau[k] * lam[j])
+        for i in range(n):
+            for m in range(n):
+                acc = 0j
+                for j in range(n):
+                    acc += V[i, j] * ex[j] * Vinv[j, m]
+                out[k, i, m] = acc.real
+    return out
