@@ -18,12 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AnalysisError, ParameterError
+from ..errors import AnalysisError
 from ..model.blocks import CLOC
 from ..model.closedloop import close_loop
 from ..model.controller import Controller
 from ..model.crone import complex_order_response
 from ..model.df import HarmonicResponse, check_frequencies, describing_function
+from ..model.grid import log_grid as default_grid
 from ..model.plant import Plant, as_plant
 from ..model.system import ResetSystem
 from .loop import (
@@ -232,16 +233,6 @@ def complex_order_comparison(block: CLOC, omega, name: str = "CLOC") -> ComplexO
     target_phase = ideal_phase + (at.phase_deg[0, 0] - ideal_phase_centre)
     return ComplexOrderComparison(name, block.alpha, block.beta, band, resp, target,
                                   centre / (2 * np.pi), target_phase)
-
-
-def default_grid(fmin_hz: float = 1.0, fmax_hz: float = 1.0e4, points: int = 600) -> np.ndarray:
-    """Log grid in rad/s between ``fmin_hz`` and ``fmax_hz``."""
-    if not (np.isfinite(fmin_hz) and np.isfinite(fmax_hz) and 0 < fmin_hz < fmax_hz):
-        raise ParameterError("fmin_hz/fmax_hz",
-                             f"expected 0 < fmin < fmax; found fmin={fmin_hz}, fmax={fmax_hz}")
-    if points < 2:
-        raise ParameterError("points", f"expected at least 2 points; found {points}")
-    return 2 * np.pi * np.logspace(np.log10(fmin_hz), np.log10(fmax_hz), int(points))
 
 
 __all__ = ["BodeData", "bode_data", "with_responses", "summary_grid", "default_grid",

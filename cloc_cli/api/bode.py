@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError, SpecError
+from ..model.grid import log_grid
 from ._result import ArtifactMap, Result, csv, png
 
 #: Memory a run may take (bytes): larger runs are refused before anything is computed.
@@ -97,22 +98,28 @@ def _as_plant(plant):
 
 def _controllers(specs, plant, resolve_kp: bool):
     """``[(file_name, Controller)]`` from spec paths and/or Controller objects."""
+    import os
+
     from ..io.artifacts import safe_name
     from ..io.specs import load_controller
-    from ..model.controller import Controller
 
-    if isinstance(specs, str | Path | Controller):
+    # spec paths are loaded (validated before scipy is imported); anything else must be a
+    # Controller (not imported here for an isinstance: that would import scipy first)
+    if isinstance(specs, str | os.PathLike) or hasattr(specs, "kp_choice"):
         specs = [specs]
     out = []
     for s in specs:
-        if isinstance(s, Controller):
+        if isinstance(s, str | os.PathLike):
+            c = load_controller(s, plant=plant, resolve_kp=resolve_kp)
+        elif hasattr(s, "kp_choice"):
             c = s
             if resolve_kp and not c.resolve_kp:
                 import dataclasses
 
                 c = dataclasses.replace(c, resolve_kp=True)
         else:
-            c = load_controller(s, plant=plant, resolve_kp=resolve_kp)
+            raise ParameterError("specs", "expected controller spec paths or Controller objects; "
+                                 f"found {type(s).__name__}")
         out.append((safe_name(c.name), c))
     if not out:
         raise ParameterError("specs", "expected at least one controller; found none")
@@ -363,8 +370,6 @@ def bode(specs, plant=None, harmonics="1,3,5", freq_hz=None, fmin_hz: float = 1.
         For a bad spec, or two outputs that would share a file name (checked before
         computing).
     """
-    from ..analysis.bode import bode_data, default_grid
-
     try:
         points = int(points)
     except (TypeError, ValueError):
@@ -372,14 +377,16 @@ def bode(specs, plant=None, harmonics="1,3,5", freq_hz=None, fmin_hz: float = 1.
     if points > MAX_POINTS:
         raise ParameterError("points", f"expected at most {MAX_POINTS} points; found {points}")
     orders = parse_harmonics(harmonics)
-    grid = default_grid(fmin_hz, fmax_hz, points)
+    grid = log_grid(fmin_hz, fmax_hz, points)
     freq = _check_freq(freq_hz)
     omega = grid if freq is None else 2 * np.pi * freq
     the_plant = _as_plant(plant)
     loaded = _controllers(specs, the_plant, resolve_kp)
+    # the computation modules (scipy) only now: options and specs are refused before
+    from ..analysis.bode import bode_data
     names = [n for n, _ in loaded]
     controllers = [c for _, c in loaded]
-    figure_grid = grid if grid.size <= FIGURE_POINTS else default_grid(fmin_hz, fmax_hz,
+    figure_grid = grid if grid.size <= FIGURE_POINTS else log_grid(fmin_hz, fmax_hz,
                                                                        FIGURE_POINTS)
     result = BodeResult(data=[], names=names, controllers=controllers, plant=the_plant,
                         harmonics=orders, freq_hz=freq, grid=grid, figure_grid=figure_grid)

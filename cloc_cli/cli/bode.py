@@ -43,11 +43,11 @@ def bode(
     """
     from ..api.bode import bode as run
     from ..io.artifacts import check_output_dir
-    from ..io.formats.bode import summary_row, summary_table
 
     check_output_dir(out, "bode")  # before computing anything
     result = run(specs, plant=plant, harmonics=harmonics, freq_hz=freq or None, fmin_hz=fmin,
                  fmax_hz=fmax, points=points, resolve_kp=resolve_kp)
+    from ..io.formats.bode import summary_row, summary_table  # after the specs are validated
     paths = result.save(out, figures=not no_figures)
     for w in result.warnings:
         warn(w)

@@ -17,13 +17,12 @@ import os
 import re
 import socket
 import stat
+import sys
 import tempfile
 import time
 import unicodedata
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-
-import numpy as np
 
 from ..errors import ParameterError
 
@@ -157,11 +156,14 @@ def format_value(value) -> str:
     """CSV cell text: full-precision floats, empty for None/NaN, ints and strings as they are."""
     if value is None:
         return ""
-    if isinstance(value, bool | np.bool_):
+    # numpy scalars without importing numpy here (none exist unless it is imported): this
+    # module is imported by the CLI at start-up
+    np = sys.modules.get("numpy")
+    if isinstance(value, bool) or (np is not None and isinstance(value, np.bool_)):
         return "1" if value else "0"
-    if isinstance(value, int | np.integer):
+    if isinstance(value, int) or (np is not None and isinstance(value, np.integer)):
         return str(int(value))
-    if isinstance(value, float | np.floating):
+    if isinstance(value, float) or (np is not None and isinstance(value, np.floating)):
         v = float(value)
         if math.isnan(v):
             return ""

@@ -545,12 +545,12 @@ def load_controller(path: str | Path, plant=None, resolve_kp: bool = False):
     resolve_kp : bool
         Re-solve ``kp: auto`` on ``plant`` instead (``--resolve-kp``).
     """
-    from ..model.controller import Controller
-
     path = Path(path)
     data = load_yaml(path)
     _expect_kind(data, "controller", str(path))
     spec = validate(ControllerFile, data, str(path))
+    from ..model.controller import Controller  # scipy: after the spec is known to be valid
+
     own_plant = None
     if spec.plant is not None and (plant is None or not resolve_kp):
         plant_path = path.parent / spec.plant

@@ -23,7 +23,6 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-import scipy.optimize
 
 from ..errors import SpecError
 from .system import ResetSystem
@@ -86,6 +85,8 @@ def gamma_from_corner(omega_r: float, omega_ralpha: float, order: int) -> float:
     if target == 1:
         return 1.0
     # bracket on the falling branch: M(hi) < 1 <= target
+    import scipy.optimize  # only where a CgLp's gamma is derived (issue 23: light imports)
+
     hi = float(scipy.optimize.minimize_scalar(lambda g: hf_gain_ratio(g, order),
                                               bounds=(0.0, 0.999), method="bounded").x)
     return float(scipy.optimize.brentq(lambda g: hf_gain_ratio(g, order) - target, lo, hi,
