@@ -41,7 +41,8 @@ def _frf_plant(tmp_path, extra=""):
 @pytest.mark.usefixtures("no_render")
 def test_rows_outside_the_measured_range_are_marked_and_warned_once(tmp_path, runner, cli_app):
     plant = _frf_plant(tmp_path)
-    result = runner.invoke(cli_app, ["bode", str(PAPER_SPECS[1]), str(PAPER_SPECS[0]),
+    result = runner.invoke(cli_app, ["bode", "--no-figures",
+                                     str(PAPER_SPECS[1]), str(PAPER_SPECS[0]),
                                      "--plant", str(plant), "--fmin", "0.01", "--fmax", "1e5",
                                      "--points", "61", "--harmonics", "1,3",
                                      "--out", str(tmp_path)])
@@ -61,7 +62,7 @@ def test_rows_outside_the_measured_range_are_marked_and_warned_once(tmp_path, ru
 
 @pytest.mark.usefixtures("no_render")
 def test_empty_reason_for_zero_harmonics_and_invalid_df(tmp_path, runner, cli_app):
-    result = runner.invoke(cli_app, ["bode", str(PAPER_SPECS[0]), "--freq", "150",
+    result = runner.invoke(cli_app, ["bode", "--no-figures", str(PAPER_SPECS[0]), "--freq", "150",
                                      "--harmonics", "1,3", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     reasons = {(r["loop"], r["harmonic"]): r["empty_reason"]
@@ -83,7 +84,7 @@ def test_open_loop_figures_stay_inside_the_measured_range(tmp_path):
 
 @pytest.mark.usefixtures("no_render")
 def test_frf_without_pole_count_is_said_not_judged(tmp_path, runner, cli_app):
-    result = runner.invoke(cli_app, ["bode", str(PAPER_SPECS[3]), "--plant",
+    result = runner.invoke(cli_app, ["bode", "--no-figures", str(PAPER_SPECS[3]), "--plant",
                                      str(_frf_plant(tmp_path)), "--points", "20",
                                      "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
@@ -110,7 +111,8 @@ def test_nyquist_on_the_frf_agrees_with_the_model_eigenvalues(spec, tmp_path):
 @pytest.mark.usefixtures("no_render")
 def test_frf_pole_count_through_the_cli(tmp_path, runner, cli_app):
     plant = _frf_plant(tmp_path, "  unstable_poles: 0\n")
-    result = runner.invoke(cli_app, ["bode", str(PAPER_SPECS[0]), str(PAPER_SPECS[3]),
+    result = runner.invoke(cli_app, ["bode", "--no-figures",
+                                     str(PAPER_SPECS[0]), str(PAPER_SPECS[3]),
                                      "--plant", str(plant), "--points", "20",
                                      "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output

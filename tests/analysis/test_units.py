@@ -36,7 +36,8 @@ def _pid_shape_um():
 def test_kp_and_controller_rows_in_the_plants_units(tmp_path, runner, cli_app):
     p_um = control.tf([1.429e8], [175.9, 7738, 1.361e6])  # spyder.yaml verbatim: um/command
     kp_um = 1 / abs(control.evalfr(_pid_shape_um() * p_um, 1j * W_C))
-    result = runner.invoke(cli_app, ["bode", str(PAPER_SPECS[0]), "--plant", str(PLANT),
+    result = runner.invoke(cli_app, ["bode", "--no-figures",
+                                     str(PAPER_SPECS[0]), "--plant", str(PLANT),
                                      "--freq", "150", "--harmonics", "1", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     (row,) = _rows(tmp_path / "bode" / "summary.csv")
@@ -60,7 +61,7 @@ def test_units_follow_input_and_output_unit(tmp_path, runner, cli_app):
     (tmp_path / "mass.yaml").write_text(
         "name: mass\nplant:\n  type: transfer_function\n  num: [1]\n  den: [2, 0, 0]\n"
         "  output_unit: m\n  input_unit: N\n")
-    result = runner.invoke(cli_app, ["bode", str(PAPER_SPECS[0]), "--plant",
+    result = runner.invoke(cli_app, ["bode", "--no-figures", str(PAPER_SPECS[0]), "--plant",
                                      str(tmp_path / "mass.yaml"), "--points", "20",
                                      "--resolve-kp", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output

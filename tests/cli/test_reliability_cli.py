@@ -94,7 +94,7 @@ def test_same_display_name_in_every_commands_csvs(tmp_path, runner, cli_app):
     CSV cells carry the display name, file names the file-safe one."""
     spec = str(CONFIGS / "controllers" / "cglp_pid.yaml")
     out = tmp_path / "out"
-    res = runner.invoke(cli_app, ["bode", spec, "--freq", "150", "--out", str(out)])
+    res = runner.invoke(cli_app, ["bode", "--no-figures", spec, "--freq", "150", "--out", str(out)])
     assert res.exit_code == 0, res.output
     res = runner.invoke(cli_app, ["simulate", spec, "--reference", "step", "--duration", "0.01",
                                   "--out", str(out)])

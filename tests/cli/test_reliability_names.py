@@ -47,7 +47,8 @@ def test_tune_name_cannot_leave_its_folder_or_touch_user_files(name, tmp_path, r
 def test_bode_dot_names_give_no_hidden_files(name, tmp_path, runner, cli_app):
     spec = write(tmp_path, "c.yaml", CONTROLLER.format(name=f'"{name}"'))
     out = tmp_path / "out"
-    res = runner.invoke(cli_app, ["bode", str(spec), "--freq", "100", "--out", str(out)])
+    res = runner.invoke(cli_app, ["bode", "--no-figures",
+                                  str(spec), "--freq", "100", "--out", str(out)])
     assert res.exit_code == 0, res.output
     hidden = [p for p in (out / "bode").iterdir() if p.name.startswith(".")]
     assert not hidden, hidden
@@ -58,7 +59,8 @@ def test_all_unicode_names_do_not_collide(tmp_path, runner, cli_app):
     a = write(tmp_path, "a.yaml", CONTROLLER.format(name="Привет"))
     b = write(tmp_path, "b.yaml", CONTROLLER.format(name="Мир"))
     out = tmp_path / "out"
-    res = runner.invoke(cli_app, ["bode", str(a), str(b), "--freq", "100", "--out", str(out)])
+    res = runner.invoke(cli_app, ["bode", "--no-figures",
+                                  str(a), str(b), "--freq", "100", "--out", str(out)])
     assert res.exit_code == 0, res.output
     csvs = sorted(p.name for p in (out / "bode").glob("*.csv") if p.name != "summary.csv")
     assert len(csvs) == 2 and csvs[0] != csvs[1], csvs

@@ -41,7 +41,8 @@ controller:
 
 
 def _bode(spec, tmp_path, *extra, timeout=60, memory_gb=2.0):
-    return run_cloc("bode", spec, "--freq", "100", "--out", tmp_path / "out", *extra,
+    return run_cloc("bode", "--no-figures",
+                    spec, "--freq", "100", "--out", tmp_path / "out", *extra,
                     timeout=timeout, memory_gb=memory_gb)
 
 
@@ -93,7 +94,7 @@ def test_frf_message_does_not_render_a_huge_cell(tmp_path, runner, cli_app):
     (tmp_path / "frf.csv").write_text("freq_hz,re,im\n1," + "9" * 100_000 + "x,0\n2,1,0\n")
     plant = write(tmp_path, "p.yaml", "plant:\n  type: frf\n  file: frf.csv\n")
     spec = write(tmp_path, "c.yaml", CONTROLLER.format(name="c"))
-    res = runner.invoke(cli_app, ["bode", str(spec), "--plant", str(plant), "--out",
+    res = runner.invoke(cli_app, ["bode", "--no-figures", str(spec), "--plant", str(plant), "--out",
                                   str(tmp_path / "out")])
     assert res.exit_code == 2, res.output[-2000:]
     line = assert_one_error_line(res.output, "row 2", only=True)
@@ -107,7 +108,8 @@ def test_clegg_gamma_minus_one_says_why(tmp_path, runner, cli_app):
     """``clegg gamma: -1`` gave a singular-matrix traceback."""
     spec = write(tmp_path, "c.yaml", "controller:\n  blocks:\n    - type: clegg\n"
                  "      gamma: -1\n")
-    res = runner.invoke(cli_app, ["bode", str(spec), "--out", str(tmp_path / "out")])
+    res = runner.invoke(cli_app, ["bode", "--no-figures",
+                                  str(spec), "--out", str(tmp_path / "out")])
     assert res.exit_code == 2, res.output[-2000:]
     line = assert_one_error_line(res.output, str(spec), "controller.blocks[0].gamma", "-1",
                                  only=True)
@@ -120,7 +122,7 @@ def test_raw_reset_integrator_with_a_rho_minus_one(tmp_path, runner, cli_app):
     traceback."""
     spec = write(tmp_path, "c.yaml", "controller:\n  blocks:\n    - type: reset_state_space\n"
                  "      A: [[0]]\n      B: [1]\n      C: [1]\n      a_rho: [-1]\n")
-    res = runner.invoke(cli_app, ["bode", str(spec), "--freq", "100", "--out",
+    res = runner.invoke(cli_app, ["bode", "--no-figures", str(spec), "--freq", "100", "--out",
                                   str(tmp_path / "out")])
     assert "Traceback" not in res.output and res.exit_code in (0, 2), res.output[-3000:]
     if res.exit_code == 2:
@@ -142,7 +144,8 @@ def test_tiny_step_is_refused_before_allocating(tmp_path):
 def test_huge_bode_run_is_refused_by_its_memory_estimate(tmp_path):
     """``--points 1000000`` with harmonics 1..201 asked for 12 GiB."""
     harmonics = ",".join(str(k) for k in range(1, 202, 2))
-    res = run_cloc("bode", CONFIGS / "controllers" / "cloc_pi_1.yaml", "--points", "1000000",
+    res = run_cloc("bode", "--no-figures",
+                   CONFIGS / "controllers" / "cloc_pi_1.yaml", "--points", "1000000",
                    "--harmonics", harmonics, "--out", tmp_path / "out", timeout=120,
                    memory_gb=2.5)
     assert res.code == 2, (res.code, res.stderr[-2000:])
@@ -189,7 +192,8 @@ def test_yaml_1_1_number_forms_are_refused(text, meaning, tmp_path, runner, cli_
     """YAML 1.1 read ``0x10`` as 16, ``1:30`` as 90 (sexagesimal), ``1_000`` as 1000 silently."""
     spec = write(tmp_path, "c.yaml", "controller:\n  blocks:\n    - type: pi\n"
                  f"      f_i_hz: {text}\n")
-    res = runner.invoke(cli_app, ["bode", str(spec), "--out", str(tmp_path / "out")])
+    res = runner.invoke(cli_app, ["bode", "--no-figures",
+                                  str(spec), "--out", str(tmp_path / "out")])
     assert res.exit_code == 2, res.output[-2000:]
     line = assert_one_error_line(res.output, str(spec), "controller.blocks[0].f_i_hz", text,
                                  only=True)
@@ -218,7 +222,8 @@ def _frf_rows(mag_db_offset=0.0):
 def test_frf_with_both_forms_that_disagree_is_refused(tmp_path, runner, cli_app):
     plant = _frf(tmp_path, _frf_rows(mag_db_offset=3.0))
     spec = write(tmp_path, "c.yaml", CONTROLLER.format(name="c"))
-    res = runner.invoke(cli_app, ["bode", str(spec), "--plant", str(plant), "--freq", "100",
+    res = runner.invoke(cli_app, ["bode", "--no-figures",
+                                  str(spec), "--plant", str(plant), "--freq", "100",
                                   "--out", str(tmp_path / "out")])
     assert res.exit_code == 2, res.output[-2000:]
     assert_one_error_line(res.output, "frf.csv", "row 2", "mag_db", only=True)
@@ -230,7 +235,8 @@ def test_frf_with_both_forms_that_disagree_is_refused(tmp_path, runner, cli_app)
 def test_misspelled_key_is_named_with_a_suggestion(tmp_path, runner, cli_app):
     spec = write(tmp_path, "c.yaml", "controller:\n  blocks:\n    - type: pi\n"
                  "      f_i_hzz: 15\n")
-    res = runner.invoke(cli_app, ["bode", str(spec), "--out", str(tmp_path / "out")])
+    res = runner.invoke(cli_app, ["bode", "--no-figures",
+                                  str(spec), "--out", str(tmp_path / "out")])
     assert res.exit_code == 2
     line = assert_one_error_line(res.output, "controller.blocks[0].f_i_hzz", "f_i_hz'?",
                                  only=True)
@@ -239,7 +245,8 @@ def test_misspelled_key_is_named_with_a_suggestion(tmp_path, runner, cli_app):
 
 def test_misspelled_top_level_key(tmp_path, runner, cli_app):
     spec = write(tmp_path, "c.yaml", "name: x\ncontroler:\n  blocks:\n    - type: clegg\n")
-    res = runner.invoke(cli_app, ["bode", str(spec), "--out", str(tmp_path / "out")])
+    res = runner.invoke(cli_app, ["bode", "--no-figures",
+                                  str(spec), "--out", str(tmp_path / "out")])
     assert res.exit_code == 2
     assert_one_error_line(res.output, "controler", "did you mean 'controller'?", only=True)
 
