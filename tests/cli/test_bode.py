@@ -347,3 +347,35 @@ def test_summary_table_readable_at_80_columns(capsys):
     for row in table:
         assert row[0] in text and f"{row[3]:.6g}" in text
     assert len(table) == 3 and load_plant(vc.PLANT).name == "voicecoil"
+
+
+def test_bad_spec_and_option_are_refused_before_scipy_and_control(tmp_path):
+    """Issue 23 goal 1: a spec with a bad value (and a bad option) is refused before the
+    computation modules (scipy, python-control, numba, matplotlib) are imported; the model
+    imports no python-control (a process test: imports are per process)."""
+    import subprocess
+    import sys
+
+    from .._reliability import ROOT
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((CONFIGS / "controllers" / "cloc_pi_1.yaml").read_text()
+                   .replace("crossover_hz: 150", "crossover_hz: -150")
+                   .replace("plant: ../plant/spyder.yaml", f"plant: {PLANT}"))
+    code = f"""
+import sys
+from typer.testing import CliRunner
+from cloc_cli.cli import app
+for args in (["bode", {str(bad)!r}], ["bode", {str(PAPER_SPECS[0])!r}, "--harmonics", "0"]):
+    res = CliRunner().invoke(app, [*args, "--out", {str(tmp_path / "o")!r}])
+    assert res.exit_code == 2, res.output
+heavy = sorted(m for m in ("scipy", "control", "numba", "matplotlib") if m in sys.modules)
+assert not heavy, heavy
+import cloc_cli.model.controller, cloc_cli.model.plant, cloc_cli.analysis.loop
+assert "control" not in sys.modules
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT, env={**__import__("os").environ,
+                                                     "PYTHONPATH": str(ROOT)})
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
