@@ -1,0 +1,352 @@
+"""``cloc export`` as one library call: :func:`export` returns an :class:`ExportResult`.
+
+The controllers are discretised exactly as ``cloc simulate`` runs them
+(:func:`~cloc_cli.simulation.realisation.discrete_controller`), written as C99, JSON and MATLAB
+(:mod:`cloc_cli.io.export`), optionally measured in single precision over recorded closed-loop
+runs and compiled and checked sample by sample against the simulation kernel (``verify``).
+Nothing is written until :meth:`ExportResult.save` (``cloc export`` calls it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import AnalysisError, ParameterError, SpecError
+from ._result import ArtifactMap, Result, csv, text
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+if not CONFIGS.is_dir():
+    CONFIGS = Path("configs")
+#: The five paper controllers (the default ``specs``) and the default experiment.
+PAPER_SPECS = tuple(CONFIGS / "controllers" / f"{n}.yaml"
+                    for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2"))
+DEFAULT_EXPERIMENT = CONFIGS / "experiments" / "spyder.yaml"
+FORMATS = ("c", "json", "matlab")
+
+
+@dataclass(repr=False)
+class ControllerExport:
+    """One exported controller.
+
+    Attributes
+    ----------
+    name : str
+        File-safe name (its folder under ``OUT/export/``).
+    prefix : str
+        C and MATLAB identifier prefix.
+    controller : DiscreteController
+        The realisation written.
+    provenance : Provenance
+    files : dict of str to str
+        Generated file name -> text (``<prefix>.c``, ``<prefix>.h``, ``<prefix>.json``,
+        ``<prefix>_step.m``, as asked for by ``formats``).
+    code : CCode or None
+        The C pair (``"c"`` in ``formats``).
+    runs : list of RecordedRun or None
+        Closed-loop runs recorded for ``verify`` / single precision.
+    conditioning : ConditioningReport or None
+        Single-precision errors of every coordinate choice (``precision="single"``).
+    verification : Verification or None
+        The compiled C against the runs (``verify=True``).
+    row : dict
+        Its ``summary.csv`` row.
+    """
+
+    name: str
+    prefix: str
+    controller: object
+    provenance: object
+    files: dict
+    code: object = None
+    runs: list | None = None
+    conditioning: object = None
+    verification: object = None
+    row: dict = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        return (f"ControllerExport({self.controller.name!r}, {self.prefix}, "
+                f"{self.controller.n_states} states)")
+
+
+@dataclass(repr=False)
+class ExportResult(Result):
+    """What :func:`export` produced (see the module docstring).
+
+    Attributes
+    ----------
+    controllers : tuple of ControllerExport
+    precision, coordinates, discretisation : str
+    sample_rate_hz : float
+    formats : tuple of str
+    verify : bool
+    """
+
+    command = "export"
+    main_table = "summary.csv"
+
+    controllers: tuple = ()
+    precision: str = "double"
+    coordinates: str = "simulation"
+    discretisation: str = "tustin"
+    sample_rate_hz: float = 0.0
+    formats: tuple = FORMATS
+    verify: bool = False
+
+    def artifacts(self) -> ArtifactMap:
+        from ..io.formats.export import (
+            PRECISION_COLUMNS,
+            RUN_CHECK_COLUMNS,
+            SUMMARY_COLUMNS,
+            precision_rows,
+            verify_rows,
+        )
+
+        out = ArtifactMap("cloc export")
+        for c in self.controllers:
+            for fname, body in c.files.items():
+                out[f"{c.name}/{fname}"] = text(body)
+            if c.verification is not None:
+                out[f"{c.name}/verify.csv"] = csv(RUN_CHECK_COLUMNS, verify_rows(c.verification))
+            if c.conditioning is not None:
+                out[f"{c.name}/single_precision.csv"] = csv(PRECISION_COLUMNS,
+                                                            precision_rows(c.conditioning))
+        out["summary.csv"] = csv(SUMMARY_COLUMNS, [c.row for c in self.controllers])
+        return out
+
+    def plot(self, ax=None):
+        raise AnalysisError("expected a command with a figure; found cloc export, which writes "
+                            "code and tables only (see .rows() and .controllers)")
+
+    def _repr_fields(self) -> str:
+        names = ", ".join(c.prefix for c in self.controllers)
+        return (f"{len(self.controllers)} controllers [{names}], {self.discretisation}, "
+                f"{self.sample_rate_hz:g} Hz, {self.precision}, {self.coordinates}"
+                + (", verified" if self.verify else ""))
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def _experiment(experiment, sample_rate_hz, discretisation):
+    from ..arguments import check_sample_rate
+    from ..io.specs import load_experiment
+    from ..simulation.experiment import Experiment
+
+    exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
+    if sample_rate_hz is not None:
+        rate = check_sample_rate(sample_rate_hz, "sample_rate_hz")
+        if exp.noise_hold != 1:
+            raise ParameterError("sample_rate_hz", "expected an experiment whose noise is drawn "
+                                 "every sample to override its sample rate; found a noise hold "
+                                 f"of {exp.noise_hold} samples in {exp.source} (edit the "
+                                 "experiment spec instead)")
+        exp = dataclasses.replace(exp, sample_time=1.0 / rate)
+    if discretisation is not None:
+        if discretisation not in ("tustin", "zoh"):
+            raise ParameterError("discretisation", f"expected tustin or zoh; found "
+                                 f"{discretisation!r}")
+        exp = dataclasses.replace(exp, discretisation=discretisation)
+    return exp
+
+
+def _controllers(specs, plant):
+    """``[(file name, Controller, Plant or None)]`` from spec paths and/or Controllers."""
+    from ..io.artifacts import safe_name
+    from ..io.specs import load_controller, load_plant
+    from ..model.controller import Controller
+    from ..model.plant import Plant
+
+    if plant is not None and not isinstance(plant, Plant):
+        plant = load_plant(plant)
+    items = list(PAPER_SPECS if specs is None else
+                 [specs] if isinstance(specs, str | Path | Controller) else specs)
+    if not items:
+        raise ParameterError("specs", "expected at least one controller spec; found none")
+    controllers = [s if isinstance(s, Controller) else load_controller(s, plant=plant)
+                   for s in items]
+    names = [safe_name(c.name) for c in controllers]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise SpecError(f"expected distinct spec names; found {dupes} more than once",
+                        key_path="name")
+    return [(n, c, plant or c.plant) for n, c in zip(names, controllers, strict=True)]
+
+
+def export(specs: Sequence | str | Path | None = None, *, plant=None,
+           experiment=DEFAULT_EXPERIMENT, sample_rate_hz: float | None = None,
+           discretisation: str | None = None, formats: Sequence[str] | None = None,
+           precision: str = "double", coordinates: str = "simulation", verify: bool = False,
+           references: Sequence[str] | None = None, seed: int | None = None) -> ExportResult:
+    """Export controllers for a real-time target: C99 (+ header), JSON data, MATLAB function.
+
+    The library face of ``cloc export`` (same arguments, same files via ``.save(out)``).
+
+    Parameters
+    ----------
+    specs : path, Controller or sequence of them, optional
+        Controller specs (default: the five paper controllers, :data:`PAPER_SPECS`).
+    plant : path or Plant, optional
+        Plant overriding the specs' own (``--plant``): ``kp: auto`` is solved on it and the
+        runs use it.
+    experiment : path or Experiment
+        Sample rate, discretisation, saturation, references (``--experiment``).
+    sample_rate_hz : float, optional
+        Sample rate (Hz) overriding the experiment's (``--sample-rate``).
+    discretisation : {"tustin", "zoh"}, optional
+        Overrides the experiment's (``--discretisation``).
+    formats : sequence of {"c", "json", "matlab"}, optional
+        Default: all three (``--format``).
+    precision : {"double", "single"}
+    coordinates : {"simulation", "cascade"}
+        ``simulation``: the kernel's states (bit for bit); ``cascade``: the compiled blocks'
+        states (better conditioned in single precision).
+    verify : bool
+        Compile the C with the system compiler, drive it with recorded runs, compare sample by
+        sample (needs ``"c"`` in ``formats`` and a model plant).
+    references : sequence of str, optional
+        Runs for the single-precision bound and ``verify`` (default: Table II's 1, 2, 3,
+        steady).
+    seed : int, optional
+        Sensor-noise seed of the runs (default: the experiment spec's).
+
+    Returns
+    -------
+    ExportResult
+
+    Raises
+    ------
+    ParameterError
+        An argument out of its domain (named by the argument).
+    SpecError
+        A spec problem (file and key path).
+    AnalysisError
+        No C compiler for ``verify``, or the compiled C differs from the simulation.
+    """
+    from ..arguments import check_seed
+    from ..io.export.c import c_code
+    from ..io.export.common import Provenance, check_precision, identifier
+    from ..io.export.json import json_text
+    from ..io.export.matlab import matlab_code
+    from ..io.formats.export import summary_row
+    from ..simulation.realisation import (
+        COORDINATES,
+        TABLE2_REFERENCES,
+        conditioning,
+        discrete_controller,
+        record_runs,
+    )
+
+    formats = tuple(dict.fromkeys([formats] if isinstance(formats, str) else formats or FORMATS))
+    bad = [f for f in formats if f not in FORMATS]
+    if bad:
+        raise ParameterError("formats", f"expected one of {FORMATS}; found {bad[0]!r}")
+    check_precision(precision)
+    if coordinates not in COORDINATES:
+        raise ParameterError("coordinates", f"expected one of {COORDINATES}; found "
+                             f"{coordinates!r}")
+    if discretisation is not None and discretisation not in ("tustin", "zoh"):
+        raise ParameterError("discretisation", f"expected tustin or zoh; found "
+                             f"{discretisation!r}")
+    if seed is not None:
+        seed = check_seed(seed)
+    if verify and "c" not in formats:
+        raise ParameterError("verify", f"expected formats with c (it compiles the C); found "
+                             f"{list(formats)}")
+    compiler = None
+    if verify:
+        from ..io.export.verify import find_compiler
+
+        compiler = find_compiler()
+        if compiler is None:
+            raise AnalysisError("expected a C compiler for --verify ($CC, cc, gcc or clang); "
+                                "found none on PATH")
+    exp = _experiment(experiment, sample_rate_hz, discretisation)
+    refs = tuple(dict.fromkeys(references)) if references else TABLE2_REFERENCES
+    loaded = _controllers(specs, plant)
+    prefixes = [identifier(c.name) for _, c, _ in loaded]
+    dupes = sorted({p for p in prefixes if prefixes.count(p) > 1})
+    if dupes:
+        raise SpecError(f"expected controller names giving distinct identifiers; found {dupes} "
+                        "more than once", key_path="name")
+
+    warnings: list[str] = []
+    jobs = []
+    for (name, c, the_plant), prefix in zip(loaded, prefixes, strict=True):
+        shape = c.shape()
+        kp = c.gain(the_plant, shape)
+        system = shape.scaled(kp)
+        ctrl = discrete_controller(system, exp.sample_time, exp.discretisation,
+                                   exp.options.saturation, c.name, coordinates, kp, c.source)
+        prov = Provenance(c.name, c.source, the_plant.name if the_plant else None, exp.source)
+        runs = None
+        model = the_plant is not None and the_plant.system is not None
+        if (verify or precision == "single") and not model:
+            if verify:
+                raise SpecError("expected a model plant for --verify (it runs the loop); found "
+                                + ("a measured FRF" if the_plant else "none"), file=c.source,
+                                key_path="plant")
+            warnings.append(f"{c.name}: " + ("the plant is a measured FRF" if the_plant
+                                             else "no plant")
+                            + ", so the single-precision error bound was not measured (give a "
+                            "model plant with --plant)")
+        elif verify or precision == "single":
+            runs = record_runs(system, the_plant, exp, refs, seed)
+            for run in runs:
+                if run.diverged_at_s is not None:
+                    warnings.append(f"{c.name}: the loop diverged at t = "
+                                    f"{run.diverged_at_s:.6g} s on reference {run.reference}; "
+                                    f"its {run.samples} samples up to there are used")
+        jobs.append((name, prefix, ctrl, prov, runs))
+
+    exports = []
+    for name, prefix, ctrl, prov, runs in jobs:
+        rep = None
+        if precision == "single" and runs is not None:
+            rep = conditioning(ctrl.continuous, ctrl.sample_time, ctrl.discretisation, runs,
+                               coordinates, ctrl.saturation)
+            warnings.extend(_conditioning_warnings(ctrl.name, coordinates, rep))
+        files, code = {}, None
+        if "c" in formats:
+            code = c_code(ctrl, precision, prefix, prov)
+            files[code.header_name] = code.header
+            files[code.source_name] = code.source
+        if "json" in formats:
+            files[f"{prefix}.json"] = json_text(ctrl, precision, prefix, prov)
+        if "matlab" in formats:
+            fname, body = matlab_code(ctrl, precision, prefix, prov)
+            files[fname] = body
+        v = None
+        if verify:
+            from ..io.export.verify import verify as verify_code
+
+            v = verify_code(ctrl, code, runs, compiler=compiler)
+            if v.diagnostics:
+                raise AnalysisError(f"{ctrl.name}: the generated C compiled with diagnostics "
+                                    f"under {' '.join(v.flags)}: {v.diagnostics[:300]}")
+            if not v.passed:
+                bad_runs = [c.reference for c in v.checks if c.mismatches or c.reset_mismatches]
+                raise AnalysisError(f"{ctrl.name}: the compiled C differs from the "
+                                    f"{v.checks[0].against} on runs {bad_runs}; nothing written")
+        exports.append(ControllerExport(name, prefix, ctrl, prov, files, code, runs, rep, v,
+                                        summary_row(ctrl, prefix, precision, conditioning=rep,
+                                                    verification=v)))
+    return ExportResult(tuple(exports), precision, coordinates, exp.discretisation,
+                        1.0 / exp.sample_time, formats, bool(verify), warnings=warnings)
+
+
+def _conditioning_warnings(name: str, coordinates: str, rep) -> list[str]:
+    mine = rep.errors[coordinates]
+    alt = rep.errors[rep.better] if rep.better is not None else None
+    if rep.badly_conditioned:
+        advice = (f"--coordinates {rep.better} bounds it at {alt.max_abs:.3g} "
+                  f"({mine.max_abs / alt.max_abs:.2g}x smaller)" if alt is not None
+                  else "no other coordinates do better")
+        return [f"{name}: badly conditioned in single precision ({coordinates} coordinates: "
+                f"the output's terms reach {mine.cancellation:.3g}x the output); {advice}"]
+    if alt is not None:
+        return [f"{name}: --coordinates {rep.better} has a smaller single-precision error "
+                f"({alt.max_abs:.3g} against {mine.max_abs:.3g})"]
+    return []
