@@ -25,6 +25,18 @@ PAPER_SPECS = tuple(CONFIGS / "controllers" / f"{n}.yaml"
                     for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2"))
 DEFAULT_EXPERIMENT = CONFIGS / "experiments" / "spyder.yaml"
 FORMATS = ("c", "json", "matlab")
+#: Files of ``OUT/export/`` itself; a controller's folder (its file-safe name) may not equal one.
+TOP_FILES = ("summary.csv",)
+#: Most samples one recorded run may hold (the bound of ``cloc simulate --duration``).
+MAX_RUN_SAMPLES = 50_000_000
+#: Memory a recording may take (bytes), estimated as :data:`BYTES_PER_SAMPLE` per sample of the
+#: longest run (signals, simulation outputs, feedforward, noise) plus :data:`BYTES_KEPT` per
+#: sample of every run kept for the replay and the C.
+MAX_RECORD_BYTES = 2 * 1024**3
+BYTES_PER_SAMPLE = 130
+BYTES_KEPT = 25
+#: Measured cost of recording and replaying one sample (s), for the estimate in the refusal.
+SECONDS_PER_SAMPLE = 0.6e-6
 
 
 @dataclass(repr=False)
@@ -266,21 +278,41 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
     exp = _experiment(experiment, sample_rate_hz, discretisation)
     refs = tuple(dict.fromkeys(references)) if references else TABLE2_REFERENCES
     loaded = _controllers(specs, plant)
+    for name, c, _ in loaded:
+        if name.casefold() in {f.casefold() for f in TOP_FILES}:
+            raise SpecError(f"expected a name whose folder differs from the export's own files "
+                            f"{list(TOP_FILES)}; found {c.name!r}", file=c.source,
+                            key_path="name")
     prefixes = [identifier(c.name) for _, c, _ in loaded]
     dupes = sorted({p for p in prefixes if prefixes.count(p) > 1})
     if dupes:
         raise SpecError(f"expected controller names giving distinct identifiers; found {dupes} "
                         "more than once", key_path="name")
 
+    if verify or precision == "single":
+        _check_run_lengths(exp, refs, sample_rate_hz is not None, len(loaded))
+    opts = exp.options
+    loop_options = dict(anti_windup=opts.anti_windup, tracking_time=opts.tracking_time,
+                        blocks_reset=opts.saturation_blocks_reset)
     warnings: list[str] = []
     jobs = []
     for (name, c, the_plant), prefix in zip(loaded, prefixes, strict=True):
         shape = c.shape()
         kp = c.gain(the_plant, shape)
         system = shape.scaled(kp)
-        ctrl = discrete_controller(system, exp.sample_time, exp.discretisation,
-                                   exp.options.saturation, c.name, coordinates, kp, c.source)
-        prov = Provenance(c.name, c.source, the_plant.name if the_plant else None, exp.source)
+        warnings.extend(_rate_warnings(c, exp, sample_rate_hz is not None))
+        try:
+            ctrl = discrete_controller(system, exp.sample_time, exp.discretisation,
+                                       exp.options.saturation, c.name, coordinates, kp,
+                                       c.source, **loop_options)
+        except SpecError as err:  # anti-windup without an integrator: the experiment's key
+            raise err.located(file=exp.source) from None
+        _check_update(ctrl, exp, sample_rate_hz is not None)
+        units = {} if the_plant is None else dict(
+            output_unit=the_plant.output_unit, output_scale=the_plant.output_scale,
+            input_unit=the_plant.input_unit)
+        prov = Provenance(c.name, c.source, the_plant.name if the_plant else None, exp.source,
+                          **units)
         runs = None
         model = the_plant is not None and the_plant.system is not None
         if (verify or precision == "single") and not model:
@@ -306,7 +338,7 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
         rep = None
         if precision == "single" and runs is not None:
             rep = conditioning(ctrl.continuous, ctrl.sample_time, ctrl.discretisation, runs,
-                               coordinates, ctrl.saturation)
+                               coordinates, ctrl.saturation, loop_options=loop_options)
             warnings.extend(_conditioning_warnings(ctrl.name, coordinates, rep))
         files, code = {}, None
         if "c" in formats:
@@ -323,18 +355,86 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
             from ..io.export.verify import verify as verify_code
 
             v = verify_code(ctrl, code, runs, compiler=compiler)
-            if v.diagnostics:
-                raise AnalysisError(f"{ctrl.name}: the generated C compiled with diagnostics "
-                                    f"under {' '.join(v.flags)}: {v.diagnostics[:300]}")
             if not v.passed:
-                bad_runs = [c.reference for c in v.checks if c.mismatches or c.reset_mismatches]
-                raise AnalysisError(f"{ctrl.name}: the compiled C differs from the "
-                                    f"{v.checks[0].against} on runs {bad_runs}; nothing written")
-        exports.append(ControllerExport(name, prefix, ctrl, prov, files, code, runs, rep, v,
-                                        summary_row(ctrl, prefix, precision, conditioning=rep,
-                                                    verification=v)))
+                raise AnalysisError(f"{ctrl.name}: {v.failure()}")
+        exports.append(ControllerExport(
+            name, prefix, ctrl, prov, files, code, runs, rep, v,
+            summary_row(ctrl, prefix, precision, kp=prov.kp_per_output_unit(ctrl),
+                        kp_unit=prov.kp_unit, conditioning=rep,
+                        verification=v)))
     return ExportResult(tuple(exports), precision, coordinates, exp.discretisation,
                         1.0 / exp.sample_time, formats, bool(verify), warnings=warnings)
+
+
+def _rate_warnings(c, exp, overridden: bool) -> list[str]:
+    """A sentence when the sample rate puts Nyquist at or below the controller's crossover."""
+    rate = 1.0 / exp.sample_time
+    where = "--sample-rate" if overridden else f"sample_rate_hz of {exp.source}"
+    out = []
+    if c.crossover_hz is not None and rate / 2 <= c.crossover_hz:
+        out.append(f"{c.name}: the sample rate {rate:g} Hz ({where}) puts the Nyquist "
+                   f"frequency {rate / 2:g} Hz at or below the {c.crossover_hz:g} Hz crossover: "
+                   "the sampled loop cannot hold that bandwidth (a sampled loop needs about "
+                   f"{20 * c.crossover_hz:g} Hz or more)")
+    return out
+
+
+def _check_update(ctrl, exp, overridden: bool) -> None:
+    """Refuse a sample time so short that the discrete update rounds to the identity (the
+    controller would not move): ``PHI == I`` exactly while the continuous ``A`` is not 0."""
+    import numpy as np
+
+    n = ctrl.n_states
+    if n and np.any(ctrl.continuous.A != 0) and np.array_equal(ctrl.phi, np.eye(n)):
+        raise _rate_error(f"expected a sample rate at which the controller's update differs "
+                          f"from the identity; found PHI == I in double precision at "
+                          f"{ctrl.sample_rate_hz:g} Hz: lower the sample rate", exp, overridden)
+
+
+def _rate_error(message: str, exp, overridden: bool) -> Exception:
+    """The error for a sample rate: of ``--sample-rate`` or of the experiment spec's key."""
+    if overridden:
+        return ParameterError("sample_rate_hz", message)
+    return SpecError(message, file=exp.source, key_path="sample_rate_hz")
+
+
+def _check_run_lengths(exp, refs, overridden: bool, controllers: int = 1) -> None:
+    """Refuse, before simulating, runs shorter than 2 samples or longer than the bounds
+    (:data:`MAX_RUN_SAMPLES`, :data:`MAX_RECORD_BYTES`), with the estimate."""
+    from ..simulation.experiment import build_reference
+
+    missing = [k for k in refs if k not in exp.references]
+    if missing:
+        raise SpecError(f"expected references {list(refs)}; found {sorted(exp.references)}",
+                        file=exp.source)
+    T = exp.sample_time
+    coarse_T = max(T, 1e-4)  # sample each reference at most at 10 kHz to measure its length
+    coarse = dataclasses.replace(exp, sample_time=coarse_T)
+    lengths = {}
+    for key in refs:
+        try:
+            n = build_reference(coarse, key).t.size
+        except SpecError:  # shorter than 2 coarse samples
+            n = 1
+        lengths[key] = n * coarse_T / T
+    rate = 1.0 / T
+    short = [k for k, n in lengths.items() if n < 2 - 1e-9]
+    if short:
+        raise _rate_error(f"expected at least 2 samples per run; found run {short[0]!r} of "
+                          f"{lengths[short[0]] * T:.3g} s at {rate:g} Hz "
+                          f"({lengths[short[0]]:.3g} samples): raise the sample rate", exp,
+                          overridden)
+    longest = max(lengths, key=lengths.get)
+    total = sum(lengths.values())
+    need = BYTES_PER_SAMPLE * lengths[longest] + BYTES_KEPT * total * controllers
+    if lengths[longest] > MAX_RUN_SAMPLES or need > MAX_RECORD_BYTES:
+        raise _rate_error(f"expected runs within {MAX_RUN_SAMPLES:.0e} samples and "
+                          f"{MAX_RECORD_BYTES / 1024**3:g} GiB; found {total:.3g} samples "
+                          f"over {len(lengths)} runs at {rate:g} Hz (run {longest!r}: "
+                          f"{lengths[longest]:.3g}) for {controllers} controllers, about "
+                          f"{need / 1024**3:.3g} GiB and "
+                          f"{total * controllers * SECONDS_PER_SAMPLE:.0f} s: lower the sample "
+                          "rate or pick shorter runs (--reference step)", exp, overridden)
 
 
 def _conditioning_warnings(name: str, coordinates: str, rep) -> list[str]:

@@ -124,10 +124,11 @@ def test_cascade_is_the_same_controller(paper, experiments, name):
 
 
 def test_operation_count_and_coefficients(paper, experiments):
-    """Dense step: CLOC-PI 1 (8 states) needs (n+1) + n(n+1) = 81 multiplies and n+1 + n^2 = 73
-    additions per sample, n(n+1) = 72 multiplies more on a reset; PID (linear) none for reset."""
+    """Dense step: CLOC-PI 1 (8 states) needs (n+1) + n(n+1) = 81 multiplies and 1 + n+1 + n^2
+    = 74 additions per sample (the first the finiteness test e - e), 3 comparisons (that test
+    and the reset test), n(n+1) = 72 multiplies more on a reset; PID (linear) none for reset."""
     ops = _realise(paper, experiments, "cloc_pi_1", "tustin").operation_count()
-    assert (ops.multiplies, ops.additions, ops.comparisons) == (81, 73, 2)
+    assert (ops.multiplies, ops.additions, ops.comparisons) == (81, 74, 3)
     assert (ops.reset_multiplies, ops.reset_additions) == (72, 64)
     pid = _realise(paper, experiments, "pid", "tustin")
     assert pid.operation_count().reset_multiplies == 0 and pid.coefficients() == 9 + 3 + 3 + 1
@@ -235,7 +236,7 @@ def test_matlab_file_holds_the_realisation_exactly(paper, experiments):
 
     assert np.array_equal(numbers("PHI"), dc.phi.ravel())
     assert np.array_equal(numbers("R_E"), dc.reset_e)
-    assert "u = min(max(u, U_MIN), U_MAX);" in text
+    assert "u = min(max(v, U_MIN), U_MAX);" in text
     _, single = matlab_code(dc, "single")
     assert "PHI = single([" in single and "e = single(e);" in single
 
@@ -290,8 +291,10 @@ def test_c_single_within_printed_bound(paper, experiments, name):
         assert check.max_abs_vs_kernel == err.max_abs
 
 
-def _state_type(n, real):
-    fields = ([("x", real * n)] if n else []) + [("e_prev", real), ("reset", ctypes.c_int)]
+def _state_type(n, real, clipped=False):
+    fields = ([("x", real * n)] if n else []) + [
+        ("e_prev", real), ("u", real), ("faults", ctypes.c_ulong), ("reset", ctypes.c_int)] + (
+        [("clipped", ctypes.c_int)] if clipped else [])
     return type("State", (ctypes.Structure,), {"_fields_": fields})
 
 
@@ -302,7 +305,7 @@ def test_c_api_init_reset_step(paper, experiments):
     dc = _realise(paper, experiments, "cloc_pi_1", "tustin")
     lib = compile_c(c_code(dc), CC).library
     State = _state_type(dc.n_states, ctypes.c_double)
-    assert lib.cloc_verify_state_size() == ctypes.sizeof(State)
+    assert lib.Cloc_verify_state_size() == ctypes.sizeof(State)
     for fn in ("cloc_pi_1_step", "cloc_pi_1_step_ff"):
         getattr(lib, fn).restype = ctypes.c_double
     s, t = State(), State()
@@ -318,7 +321,7 @@ def test_c_api_init_reset_step(paper, experiments):
     expected = dc.reset_matrix @ x + dc.reset_e * 2e-6
     assert np.allclose(np.array(s.x[:]), expected, rtol=1e-12, atol=0)
     lib.cloc_pi_1_init(ctypes.byref(s))
-    assert list(s.x) == [0.0] * 8 and s.e_prev == 0.0 and s.reset == 0
+    assert list(s.x) == [0.0] * 8 and s.e_prev == 0.0 and s.reset == 0 and s.faults == 0
 
 
 @needs_cc

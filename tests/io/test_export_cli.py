@@ -42,7 +42,7 @@ def test_export_verify_files_and_determinism(tmp_path, runner, cli_app):
     assert check["against"] == "kernel" and check["mismatches"] == "0"
     assert int(check["resets"]) > 1000 and float(check["max_abs_vs_kernel"]) == 0.0
     row = _rows(tmp_path / "a" / "export" / "summary.csv")[0]
-    assert (row["n_states"], row["multiplies"], row["additions"]) == ("5", "36", "31")
+    assert (row["n_states"], row["multiplies"], row["additions"]) == ("5", "36", "32")
     assert row["verified"] == "1" and int(row["text_bytes"]) > 0
     assert "bit for bit" in res.output
 

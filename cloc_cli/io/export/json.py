@@ -13,15 +13,19 @@ import json as _json
 from .common import Provenance, check_precision, identifier, real_value
 
 FORMAT = "cloc-discrete-controller"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: anti-windup, blocked resets, non-finite inputs, K_p units
 
 STEP = (
-    "reset: if has_reset and (e == 0 or e * e_prev < 0) (e_prev = 0 at rest): "
-    "x <- A_R_d x + B_R_d e",
-    "output: u_fb = D_d e + sum_i C_d[i] x[i] (summed in index order); u = u_fb + u_ff; "
-    "if saturation: u = min(max(u, min), max)",
-    "update: x[i] <- B_d[i] e + sum_j A_d[i][j] x[j] (summed in index order, from the state "
-    "before the update); e_prev <- e",
+    "non-finite input: if e is NaN or infinite (e - e != 0): return the last command u "
+    "(0 at rest), keep x, e_prev and clipped, no reset, faults <- faults + 1",
+    "reset: if has_reset and (e == 0 or e * e_prev < 0) (e_prev = 0 at rest) and not "
+    "(blocks_reset and clipped): x <- A_R_d x + B_R_d e",
+    "output: u_fb = D_d e + sum_i C_d[i] x[i] (summed in index order); v = u_fb + u_ff; "
+    "u = v; if saturation: u = min(max(v, min), max)",
+    "update: x_new[i] = B_d[i] e + sum_j A_d[i][j] x[j] (summed in index order, from the state "
+    "before the update); if u != v, for each anti-windup state i with gain a: clamping: "
+    "x_new[i] = x[i] if (x_new[i] - x[i]) * a * (v - u) > 0; back_calculation: "
+    "x_new[i] = x_new[i] + a * (u - v); x <- x_new; clipped <- (u != v); e_prev <- e",
 )
 
 
@@ -47,14 +51,19 @@ def json_data(ctrl, precision: str = "double", prefix: str | None = None,
         "name": ctrl.name,
         "identifier": identifier(ctrl.name) if prefix is None else identifier(prefix),
         "provenance": {"spec": provenance.spec, "plant": provenance.plant,
-                       "experiment": provenance.experiment, "kp": ctrl.kp,
-                       "cloc_version": provenance.version},
+                       "experiment": provenance.experiment,
+                       "kp": provenance.kp_per_output_unit(ctrl),
+                       "kp_unit": provenance.kp_unit,
+                       "kp_per_m": ctrl.kp, "cloc_version": provenance.version},
         "sample_time_s": ctrl.sample_time,
         "sample_rate_hz": ctrl.sample_rate_hz,
         "discretisation": ctrl.discretisation,
         "coordinates": ctrl.coordinates,
         "precision": precision,
-        "units": {"input": "error e = r - y (m)", "output": "command u (plant input units)"},
+        "units": {"input": "error e = r - y (m)",
+                  "output": f"command u ({provenance.command_unit})",
+                  "plant_output_unit": provenance.output_unit,
+                  "m_per_plant_output_unit": provenance.output_scale},
         "n_states": ctrl.n_states,
         "A_d": _mat(ctrl.phi, precision),
         "B_d": _vec(ctrl.gam, precision),
@@ -70,7 +79,15 @@ def json_data(ctrl, precision: str = "double", prefix: str | None = None,
         "saturation": None if sat is None else {
             "min": real_value(sat[0], precision), "max": real_value(sat[1], precision),
             "applies_to": "u_fb + u_ff"},
-        "anti_windup": "none",
+        "anti_windup": {
+            "mode": ctrl.anti_windup,
+            "states": [int(i) for i in ctrl.aw_index],
+            "gains": _vec(ctrl.aw_gain, precision),
+            "tracking_time_s": ctrl.tracking_time,
+            "acts": "when the command is clipped (u != v), on the update x_new (see step)"},
+        "blocks_reset": ctrl.blocks_reset,
+        "nonfinite_input": "hold: the last command, the state and e_prev are kept, no reset, "
+                           "a fault is counted",
         "step": list(STEP),
         "operations_per_step": {"multiplies": ops.multiplies, "additions": ops.additions,
                                 "comparisons": ops.comparisons,

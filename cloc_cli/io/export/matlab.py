@@ -52,7 +52,8 @@ def matlab_code(ctrl, precision: str = "double", prefix: str | None = None,
         f"  state = {fn}() returns the controller state at rest.",
         f"  [u, state] = {fn}(state, e) runs one sample: e = r - y (m), u the command.",
         f"  [u, state] = {fn}(state, e, u_ff) adds a feedforward u_ff before the saturation.",
-        "  state.reset is true when the sample reset the state.",
+        "  state.reset is true when the sample reset the state; a NaN or infinite e returns",
+        "  state.u (the last command), keeps the state and counts state.faults.",
         "",
     ] + provenance.lines(ctrl, precision)
     out = [f"function [u, state] = {fn}(state, e, u_ff)"]
@@ -71,11 +72,14 @@ def matlab_code(ctrl, precision: str = "double", prefix: str | None = None,
     if ctrl.saturation is not None:
         out += [f"U_MIN = {typed(literal(ctrl.saturation[0], precision))};",
                 f"U_MAX = {typed(literal(ctrl.saturation[1], precision))};"]
+    m = ctrl.aw_index.size
+    if m:
+        out += [f"AW_GAIN = {typed(_vec(ctrl.aw_gain, precision))};"]
     out += [
         "",
         "if nargin == 0",
         f"    u = struct('x', zeros({n}, 1, {cls}), 'e_prev', zeros(1, 1, {cls}), "
-        "'reset', false);",
+        f"'u', zeros(1, 1, {cls}), 'faults', 0, 'reset', false, 'clipped', false);",
         "    return",
         "end",
         "if nargin < 3",
@@ -83,9 +87,18 @@ def matlab_code(ctrl, precision: str = "double", prefix: str | None = None,
         "end",
         f"e = {typed('e')};",
         f"u_ff = {typed('u_ff')};",
+        "% 0. a NaN or infinite e: hold the state and the last command, count a fault",
+        "if ~(e - e == 0)",
+        "    state.faults = state.faults + 1;",
+        "    state.reset = false;",
+        "    u = state.u;",
+        "    return",
+        "end",
         "x = state.x;",
-        "% 1. reset when e is zero or changed sign (before the output)",
-        "reset = HAS_RESET && (e == 0 || e * state.e_prev < 0);",
+        "% 1. reset when e is zero or changed sign (before the output)"
+        + (", unless the last command was clipped" if ctrl.blocks_reset else ""),
+        "reset = HAS_RESET && (e == 0 || e * state.e_prev < 0)"
+        + (" && ~state.clipped;" if ctrl.blocks_reset else ";"),
         "if reset",
         "    x_new = R_E * e;",
         f"    for j = 1:{n}",
@@ -100,12 +113,12 @@ def matlab_code(ctrl, precision: str = "double", prefix: str | None = None,
         f"for i = 1:{n}",
         "    u_fb = u_fb + C(i) * x(i);",
         "end",
-        "u = u_fb + u_ff;",
+        "v = u_fb + u_ff;",
+        "u = v;",
     ]
     if ctrl.saturation is not None:
-        out += ["u = min(max(u, U_MIN), U_MAX);"]
+        out += ["u = min(max(v, U_MIN), U_MAX);"]
     out += [
-        "% anti-windup: none",
         "% 3. update x <- PHI x + GAMMA e",
         "x_new = GAMMA * e;",
         f"for j = 1:{n}",
@@ -113,8 +126,25 @@ def matlab_code(ctrl, precision: str = "double", prefix: str | None = None,
         "        x_new(i) = x_new(i) + PHI(i, j) * x(j);",
         "    end",
         "end",
+    ]
+    if m:
+        out += [f"% anti-windup ({ctrl.anti_windup}) while the command is clipped",
+                "if u ~= v"]
+        for k, i in enumerate(int(i) for i in ctrl.aw_index):
+            if ctrl.anti_windup == "clamping":
+                out += [f"    if (x_new({i + 1}) - x({i + 1})) * AW_GAIN({k + 1}) * (v - u) > 0",
+                        f"        x_new({i + 1}) = x({i + 1});",
+                        "    end"]
+            else:
+                out += [f"    x_new({i + 1}) = x_new({i + 1}) + AW_GAIN({k + 1}) * (u - v);"]
+        out += ["end"]
+    else:
+        out += ["% anti-windup: none"]
+    out += [
         "state.x = x_new;",
         "state.e_prev = e;",
+        "state.u = u;",
+        "state.clipped = (u ~= v);",
         "state.reset = reset;",
         "end",
     ]

@@ -26,6 +26,16 @@ from ...errors import AnalysisError
 from .c import CCode
 
 WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-pedantic")
+#: Build folders: ``cloc-export-<host>-<pid>-<random>`` in the temporary folder; one whose
+#: process is gone (killed while compiling) is removed by the next build after
+#: :data:`STALE_BUILD_S` (another host's or an unnamed one after a day).
+BUILD_PREFIX = "cloc-export-"
+STALE_BUILD_S = 60.0
+STALE_BUILD_UNKNOWN_S = 86400.0
+#: Names of the verification driver: mixed case and a hyphen, which no generated identifier
+#: (lower-case prefix) or macro (upper case) and no generated file (``<prefix>.c``) can equal.
+DRIVER_FILE = "cloc-verify-driver.c"
+DRIVE, STATE_AT, STATE_SIZE = "Cloc_verify_drive", "Cloc_verify_state_at", "Cloc_verify_state_size"
 #: what the generated header asks for: no contraction into fused multiply-adds
 FP_FLAGS = ("-ffp-contract=off",)
 COMPILE_TIMEOUT_S = 120.0
@@ -89,24 +99,86 @@ class CompiledController:
                                 f"{e.size}, {ff.size}")
         u = np.empty(e.size, self.dtype)
         reset = np.zeros(e.size, np.uint8)
-        self.library.cloc_verify_drive(e.ctypes.data, ff.ctypes.data, u.ctypes.data,
-                                       reset.ctypes.data, e.size, int(use_ff))
+        getattr(self.library, DRIVE)(e.ctypes.data, ff.ctypes.data, u.ctypes.data,
+                                     reset.ctypes.data, e.size, int(use_ff))
         return u, reset.astype(bool)
+
+    def state_at(self, e, u_ff, k: int) -> tuple[np.ndarray, int]:
+        """The compiled state ``x`` at the start of sample ``k`` (after ``k`` steps from rest),
+        shape (n,), and the faults counted up to there."""
+        e = np.ascontiguousarray(np.asarray(e, dtype=float).reshape(-1), dtype=self.dtype)
+        ff = (np.zeros(e.size, self.dtype) if u_ff is None else
+              np.ascontiguousarray(np.asarray(u_ff, dtype=float).reshape(-1), self.dtype))
+        x = np.zeros(max(self.code.n_states, 1), self.dtype)
+        faults = getattr(self.library, STATE_AT)(e.ctypes.data, ff.ctypes.data, int(k),
+                                                 int(u_ff is not None), x.ctypes.data)
+        return x[:self.code.n_states], int(faults)
 
 
 def _driver(code: CCode) -> str:
     p, real = code.prefix, code.real
+    n = code.n_states
+    copy = (f"    for (i = 0; i < {n}; ++i) {{\n        x[i] = s.x[i];\n    }}\n" if n
+            else "    (void)x;\n")
     return (f"#include \"{code.header_name}\"\n\n"
-            f"long cloc_verify_drive(const {real} *e, const {real} *u_ff, {real} *u,\n"
+            f"long {DRIVE}(const {real} *e, const {real} *u_ff, {real} *u,\n"
             f"                       unsigned char *reset, long n, int use_ff);\n"
-            f"long cloc_verify_state_size(void);\n\n"
-            f"long cloc_verify_drive(const {real} *e, const {real} *u_ff, {real} *u,\n"
+            f"long {STATE_AT}(const {real} *e, const {real} *u_ff, long k, int use_ff,\n"
+            f"                          {real} *x);\n"
+            f"long {STATE_SIZE}(void);\n\n"
+            f"long {DRIVE}(const {real} *e, const {real} *u_ff, {real} *u,\n"
             f"                       unsigned char *reset, long n, int use_ff)\n{{\n"
             f"    {p}_state s;\n    long k;\n    {p}_init(&s);\n"
             f"    for (k = 0; k < n; ++k) {{\n"
             f"        u[k] = use_ff ? {p}_step_ff(&s, e[k], u_ff[k]) : {p}_step(&s, e[k]);\n"
             f"        reset[k] = (unsigned char)s.reset;\n    }}\n    return n;\n}}\n\n"
-            f"long cloc_verify_state_size(void)\n{{\n    return (long)sizeof({p}_state);\n}}\n")
+            f"long {STATE_AT}(const {real} *e, const {real} *u_ff, long k, int use_ff,\n"
+            f"                          {real} *x)\n{{\n"
+            f"    {p}_state s;\n    long j;\n" + ("    int i;\n" if n else "")
+            + f"    {p}_init(&s);\n"
+            f"    for (j = 0; j < k; ++j) {{\n"
+            f"        (void)(use_ff ? {p}_step_ff(&s, e[j], u_ff[j]) : {p}_step(&s, e[j]));\n"
+            f"    }}\n" + copy + "    return (long)s.faults;\n}\n\n"
+            f"long {STATE_SIZE}(void)\n{{\n    return (long)sizeof({p}_state);\n}}\n")
+
+
+def remove_stale_builds(folder: str | Path | None = None, now: float | None = None
+                        ) -> list[Path]:
+    """Remove build folders of killed ``--verify`` runs from ``folder`` (default: the
+    temporary folder); returns what was removed. A folder is removed only when its process is
+    gone: named for this host with a dead pid and older than :data:`STALE_BUILD_S`, or (another
+    host, or the unnamed form of older versions) older than :data:`STALE_BUILD_UNKNOWN_S`. A
+    concurrent run's folder is never touched."""
+    import re
+    import time
+
+    from ..artifacts import _HOST, _pid_alive
+
+    root = Path(folder or tempfile.gettempdir())
+    named = re.compile(rf"{re.escape(BUILD_PREFIX)}([0-9a-f]{{6}})-([0-9]+)-[a-z0-9_]+")
+    now = time.time() if now is None else now
+    removed = []
+    try:
+        candidates = list(root.glob(BUILD_PREFIX + "*"))
+    except OSError:
+        return removed
+    for path in candidates:
+        try:
+            st = path.lstat()
+        except OSError:
+            continue
+        if not path.is_dir() or path.is_symlink() or st.st_uid != os.getuid():
+            continue
+        m = named.fullmatch(path.name)
+        age = now - st.st_mtime
+        if m is not None and m.group(1) == _HOST:
+            stale = age > STALE_BUILD_S and not _pid_alive(int(m.group(2)))
+        else:
+            stale = age > STALE_BUILD_UNKNOWN_S
+        if stale:
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+    return removed
 
 
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
@@ -159,11 +231,14 @@ def compile_c(code: CCode, compiler: str | None = None, optimise: str = "-O2",
         raise AnalysisError("expected a C compiler for --verify ($CC, cc, gcc or clang); found "
                             "none on PATH")
     flags = WARNING_FLAGS + (optimise,) + FP_FLAGS + ("-fPIC",) + tuple(extra_flags)
-    with tempfile.TemporaryDirectory(prefix="cloc-export-") as tmp:
+    from ..artifacts import _HOST
+
+    remove_stale_builds()
+    with tempfile.TemporaryDirectory(prefix=f"{BUILD_PREFIX}{_HOST}-{os.getpid()}-") as tmp:
         work = Path(tmp)
         (work / code.header_name).write_text(code.header)
         (work / code.source_name).write_text(code.source)
-        (work / "cloc_verify_driver.c").write_text(_driver(code))
+        (work / DRIVER_FILE).write_text(_driver(code))
         obj = work / f"{code.prefix}.o"
         out = _run([cc, *flags, "-c", code.source_name, "-o", obj.name], work)
         if out.returncode != 0:
@@ -171,20 +246,22 @@ def compile_c(code: CCode, compiler: str | None = None, optimise: str = "-O2",
                                 f"{out.stderr.strip().splitlines()[-1:] or out.returncode}")
         diagnostics = out.stderr.strip()
         text, rodata = _sizes(obj, work)
-        drv = _run([cc, "-std=c99", optimise, *FP_FLAGS, "-fPIC", "-c", "cloc_verify_driver.c",
-                    "-o", "cloc_verify_driver.o"], work)
-        lib = work / f"lib{code.prefix}.so"
-        link = _run([cc, "-shared", "-o", lib.name, obj.name, "cloc_verify_driver.o"], work) \
+        drv = _run([cc, "-std=c99", optimise, *FP_FLAGS, "-fPIC", "-c", DRIVER_FILE,
+                    "-o", "cloc-verify-driver.o"], work)
+        lib = work / "cloc-verify.so"
+        link = _run([cc, "-shared", "-o", lib.name, obj.name, "cloc-verify-driver.o"], work) \
             if drv.returncode == 0 else drv
         if link.returncode != 0:
             raise AnalysisError(f"could not build the verification library ({cc}): "
                                 f"{link.stderr.strip()[-300:]}")
         library = ctypes.CDLL(str(lib))  # mapped: stays valid after the folder is removed
     ptr = ctypes.c_void_p
-    library.cloc_verify_drive.argtypes = [ptr, ptr, ptr, ptr, ctypes.c_long, ctypes.c_int]
-    library.cloc_verify_drive.restype = ctypes.c_long
-    library.cloc_verify_state_size.argtypes = []
-    library.cloc_verify_state_size.restype = ctypes.c_long
+    getattr(library, DRIVE).argtypes = [ptr, ptr, ptr, ptr, ctypes.c_long, ctypes.c_int]
+    getattr(library, DRIVE).restype = ctypes.c_long
+    getattr(library, STATE_AT).argtypes = [ptr, ptr, ctypes.c_long, ctypes.c_int, ptr]
+    getattr(library, STATE_AT).restype = ctypes.c_long
+    getattr(library, STATE_SIZE).argtypes = []
+    getattr(library, STATE_SIZE).restype = ctypes.c_long
     return CompiledController(code, cc, flags, diagnostics, text, rodata, library)
 
 
@@ -213,6 +290,8 @@ class RunCheck:
         Samples where the C code's reset decision differs from ``against``'s.
     max_abs_vs_kernel : float
         ``max |u_C - u_kernel|`` (command units; 0 for a bit-exact double export).
+    first : Mismatch or None
+        The first sample whose command or reset decision differs.
     """
 
     reference: str
@@ -222,12 +301,46 @@ class RunCheck:
     mismatches: int
     reset_mismatches: int
     max_abs_vs_kernel: float
+    first: Mismatch | None = None
 
     def row(self) -> dict:
         return {"reference": self.reference, "samples": self.samples, "resets": self.resets,
                 "against": self.against, "mismatches": self.mismatches,
                 "reset_mismatches": self.reset_mismatches,
                 "max_abs_vs_kernel": self.max_abs_vs_kernel}
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """The first differing sample of a run: what the C and its target did there.
+
+    Attributes
+    ----------
+    sample : int
+    e : float
+        The error fed to both (m).
+    u_c, u_target : float
+        Commands of the compiled C and of the target (kernel or replay).
+    reset_c, reset_target : bool
+    state_c, state_target : tuple of float
+        Controller states at the start of the sample (the C's, read through the driver; the
+        library replay's).
+    """
+
+    sample: int
+    e: float
+    u_c: float
+    u_target: float
+    reset_c: bool
+    reset_target: bool
+    state_c: tuple
+    state_target: tuple
+
+    def sentence(self) -> str:
+        return (f"first at sample {self.sample} (e = {self.e!r} m): C u = {self.u_c!r}, "
+                f"expected {self.u_target!r}; reset C {int(self.reset_c)}, expected "
+                f"{int(self.reset_target)}; state at the start of the sample: C "
+                f"{list(self.state_c)}, expected {list(self.state_target)}")
 
 
 RUN_CHECK_COLUMNS = ("reference", "samples", "resets", "against", "mismatches",
@@ -274,6 +387,20 @@ class Verification:
     def max_abs_vs_kernel(self) -> float:
         return max((c.max_abs_vs_kernel for c in self.checks), default=0.0)
 
+    def failure(self) -> str | None:
+        """One sentence on why the check failed (None when it passed)."""
+        if self.passed:
+            return None
+        if self.diagnostics:
+            return (f"the generated C compiled with diagnostics under {' '.join(self.flags)}: "
+                    f"{self.diagnostics[:300]}")
+        bad = [c for c in self.checks if c.first is not None]
+        what = ("the simulation kernel" if bad[0].against == "kernel"
+                else f"the library's {self.precision}-precision replay")
+        return (f"the compiled C differs from {what} on runs {[c.reference for c in bad]} "
+                f"({bad[0].mismatches} commands, {bad[0].reset_mismatches} reset decisions on "
+                f"run {bad[0].reference}); {bad[0].first.sentence()}; nothing written")
+
 
 def verify(ctrl, code: CCode, runs, compiled: CompiledController | None = None,
            compiler: str | None = None) -> Verification:
@@ -289,7 +416,7 @@ def verify(ctrl, code: CCode, runs, compiled: CompiledController | None = None,
         Already compiled ``code`` (else compiled here).
     compiler : str, optional
     """
-    from ...simulation.realisation import replay
+    from ...simulation.realisation import replay, state_at
 
     lib = compiled or compile_c(code, compiler)
     exact_kernel = code.precision == "double" and ctrl.coordinates == "simulation"
@@ -301,11 +428,22 @@ def verify(ctrl, code: CCode, runs, compiled: CompiledController | None = None,
         else:
             rep = replay(ctrl, run.e, run.u_ff, code.precision)
             target, target_reset = rep.u, rep.reset
-        mismatches = int(np.sum(_bits(u) != _bits(np.asarray(target, u.dtype))))
+        target = np.asarray(target, u.dtype)
+        differs = _bits(u) != _bits(target)
+        reset_differs = reset != target_reset
+        first = None
+        bad = np.flatnonzero(differs | reset_differs)
+        if bad.size:
+            k = int(bad[0])
+            x_c, _ = lib.state_at(run.e, run.u_ff, k)
+            x_t = state_at(ctrl, run.e, run.u_ff, k, code.precision)
+            first = Mismatch(k, float(run.e[k]), float(u[k]), float(target[k]),
+                             bool(reset[k]), bool(target_reset[k]),
+                             tuple(float(v) for v in x_c), tuple(float(v) for v in x_t))
         diff = np.abs(u.astype(float) - run.u)
         checks.append(RunCheck(run.reference, run.samples, int(run.reset.sum()),
-                               "kernel" if exact_kernel else "replay", mismatches,
-                               int(np.sum(reset != target_reset)),
-                               float(np.max(diff)) if diff.size else 0.0))
+                               "kernel" if exact_kernel else "replay", int(np.sum(differs)),
+                               int(np.sum(reset_differs)),
+                               float(np.nanmax(diff)) if diff.size else 0.0, first))
     return Verification(code.prefix, code.precision, ctrl.coordinates, lib.compiler, lib.flags,
                         lib.diagnostics, lib.text_bytes, lib.rodata_bytes, tuple(checks))

@@ -15,7 +15,8 @@ from ..export.verify import RUN_CHECK_COLUMNS
 
 SUMMARY_COLUMNS = (
     "name", "identifier", "n_states", "discretisation", "coordinates", "precision",
-    "sample_rate_hz", "kp", "coefficients", "multiplies", "additions", "comparisons",
+    "sample_rate_hz", "kp", "kp_unit", "anti_windup", "blocks_reset", "coefficients",
+    "multiplies", "additions", "comparisons",
     "reset_multiplies", "reset_additions", "text_bytes", "rodata_bytes", "verified",
     "verified_samples", "verified_resets", "single_max_abs_error", "single_relative_error",
     "single_cancellation", "better_coordinates", "better_max_abs_error")
@@ -26,8 +27,8 @@ __all__ = ["PRECISION_COLUMNS", "RUN_CHECK_COLUMNS", "SUMMARY_COLUMNS", "precisi
            "summary_row", "verify_rows"]
 
 
-def summary_row(ctrl, prefix: str, precision: str, kp=None, conditioning=None,
-                verification=None) -> dict:
+def summary_row(ctrl, prefix: str, precision: str, kp=None, kp_unit: str | None = None,
+                conditioning=None, verification=None) -> dict:
     """One row of ``summary.csv`` for an exported controller.
 
     Parameters
@@ -37,7 +38,9 @@ def summary_row(ctrl, prefix: str, precision: str, kp=None, conditioning=None,
         Its C/MATLAB identifier prefix.
     precision : {"double", "single"}
     kp : float, optional
-        The ``kp`` cell (default ``ctrl.kp``).
+        The ``kp`` cell (default ``ctrl.kp``, per metre), in ``kp_unit``.
+    kp_unit : str, optional
+        Command per plant output unit, e.g. ``"A/nm"`` (the unit of the controller specs).
     conditioning : ConditioningReport, optional
         Single-precision errors (``--precision single`` with a model plant).
     verification : Verification, optional
@@ -48,6 +51,8 @@ def summary_row(ctrl, prefix: str, precision: str, kp=None, conditioning=None,
            "discretisation": ctrl.discretisation, "coordinates": ctrl.coordinates,
            "precision": precision, "sample_rate_hz": ctrl.sample_rate_hz,
            "kp": ctrl.kp if kp is None else kp,
+           "kp_unit": kp_unit or "command/m", "anti_windup": ctrl.anti_windup,
+           "blocks_reset": ctrl.blocks_reset,
            "coefficients": ctrl.coefficients(), "multiplies": ops.multiplies,
            "additions": ops.additions, "comparisons": ops.comparisons,
            "reset_multiplies": ops.reset_multiplies, "reset_additions": ops.reset_additions}
