@@ -288,7 +288,7 @@ def build_reference(experiment: Experiment, name: str,
                     duration: float | None = None) -> ReferenceSignal:
     """Sample reference ``name`` of ``experiment`` (``duration`` overrides the spec, s)."""
     if name not in experiment.references:
-        raise ParameterError("name", "expected a reference one of "
+        raise ParameterError("reference", "expected a reference one of "
                              f"{sorted(experiment.references)}; found "
                              f"{name!r}")
     if duration is not None and not (math.isfinite(duration) and duration > 0):

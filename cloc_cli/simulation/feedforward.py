@@ -8,6 +8,7 @@ import math
 
 import control
 import numpy as np
+import scipy.signal
 
 from ..errors import AnalysisError, SpecError
 from ..model.plant import Plant
@@ -47,6 +48,37 @@ def inverse_feedforward(plant: Plant, poles_hz) -> control.TransferFunction:
     for w in poles:
         filt = np.polymul(filt, [1.0 / w, 1.0])
     return control.tf(den, np.polymul(num, filt))
+
+
+def filtered_feedforward(plant: Plant, poles_hz, r, sample_time: float) -> np.ndarray:
+    """The feedforward command ``F(s) r`` at the samples (:func:`inverse_feedforward`).
+
+    The continuous ``F`` is applied to the reference interpolated linearly between samples
+    (first-order-hold equivalent: exact for the piecewise-linear interpolant, error
+    ``O(T^2 r'')`` otherwise). The one home of this filter (``cloc simulate``, ``cloc table2``,
+    campaigns, and the periodic-reference runs of ``cloc predict``).
+
+    Parameters
+    ----------
+    plant : Plant
+        Minimum-phase model plant (the one the feedforward inverts).
+    poles_hz : sequence of float
+        Added real poles (Hz), see :func:`inverse_feedforward`.
+    r : array_like, shape (K,)
+        Reference at the samples (m).
+    sample_time : float
+        Sample time (s).
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Command (plant input units).
+    """
+    F = inverse_feedforward(plant, poles_hz)
+    num = np.atleast_1d(np.squeeze(F.num[0][0]))
+    den = np.atleast_1d(np.squeeze(F.den[0][0]))
+    num_d, den_d, _ = scipy.signal.cont2discrete((num, den), sample_time, "foh")
+    return scipy.signal.lfilter(np.ravel(num_d), np.ravel(den_d), np.asarray(r, dtype=float))
 
 
 def _plant_tf(plant: Plant) -> tuple[np.ndarray, np.ndarray]:

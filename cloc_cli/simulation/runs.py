@@ -5,16 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
-import scipy.signal
-import scipy.stats
 
 from ..model.closedloop import close_loop
 from ..model.plant import Plant
 from ..model.system import ResetSystem
 from .discrete import DiscreteLoop, discretise_loop
 from .experiment import Experiment, ReferenceSignal, sensor_noise
-from .feedforward import exact_feedforward, inverse_feedforward
+from .feedforward import exact_feedforward, filtered_feedforward
 from .loop import SimulationResult, simulate
 
 
@@ -25,13 +22,7 @@ def feedforward_signal(plant: Plant, experiment: Experiment, ref: ReferenceSigna
         return np.zeros(ref.t.size)
     if spec.type == "exact_inverse":
         return exact_feedforward(plant, ref.derivatives)
-    F = inverse_feedforward(plant, spec.poles_hz)
-    num = np.atleast_1d(np.squeeze(F.num[0][0]))
-    den = np.atleast_1d(np.squeeze(F.den[0][0]))
-    # the continuous F on the reference interpolated linearly between samples (first-order-hold
-    # equivalent: exact for the piecewise-linear interpolant, error O(T^2 r'') otherwise)
-    num_d, den_d, _ = scipy.signal.cont2discrete((num, den), experiment.sample_time, "foh")
-    return scipy.signal.lfilter(np.ravel(num_d), np.ravel(den_d), ref.r)
+    return filtered_feedforward(plant, spec.poles_hz, ref.r, experiment.sample_time)
 
 
 def _plant_key(plant: Plant) -> bytes:
@@ -108,21 +99,6 @@ class RunResult:
     reference: ReferenceSignal
     result: SimulationResult
     metrics: RunMetrics
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        """Time-series columns of :meth:`rows` (``u_demand`` only when the run saturates)."""
-        return SATURATED_TIMESERIES_COLUMNS if self.result.saturation is not None \
-            else TIMESERIES_COLUMNS
-
-    def rows(self):
-        """Time-series rows in :attr:`columns` order (SI units, reset 0/1)."""
-        s = self.result
-        cols = [s.t.tolist(), s.r.tolist(), s.y.tolist(), s.y_measured.tolist(),
-                s.e.tolist(), s.u.tolist(), s.reset.astype(int).tolist()]
-        if s.saturation is not None:
-            cols.append(s.u_demand.tolist())
-        return zip(*cols, strict=True)
 
 
 def run_controller(name: str, controller: ResetSystem, plant: Plant, experiment: Experiment,

@@ -37,7 +37,7 @@ PAPER_TABLE2 = {
 
 
 @dataclass(frozen=True)
-class Table2Result:
+class Table2Values:
     """Simulated Table II beside the paper's.
 
     Attributes
@@ -113,7 +113,7 @@ def table2_values(runs: dict) -> np.ndarray:
 
 def table2(controllers: list[tuple[str, str, ResetSystem, Plant]], experiment: Experiment,
            seed: int | None = None, truth: Plant | None = None, model: Plant | None = None,
-           references: dict | None = None, feedforward: dict | None = None) -> Table2Result:
+           references: dict | None = None, feedforward: dict | None = None) -> Table2Values:
     """Run every controller on references 1, 2, 3 and steady state; build Table II.
 
     Parameters
@@ -154,4 +154,8 @@ def table2(controllers: list[tuple[str, str, ResetSystem, Plant]], experiment: E
     paper = np.array([paper_row(lab) for lab in labels], dtype=float)
     taus = np.array([kendall_tau(simulated[:, j], paper[:, j])
                      for j in range(len(TABLE2_COLUMNS))])
-    return Table2Result(labels, simulated, paper, taus, runs)
+    return Table2Values(labels, simulated, paper, taus, runs)
+
+
+#: the old name of :class:`Table2Values` (campaigns and tests import it)
+Table2Result = Table2Values

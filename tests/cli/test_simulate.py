@@ -162,11 +162,12 @@ def test_sigint_swallowed_in_a_destructor_still_aborts(tmp_path, runner, cli_app
     """issue #10 item 13: a SIGINT whose KeyboardInterrupt is raised inside a destructor is
     swallowed by Python ("Exception ignored in ..."), and the command used to finish with exit
     0 and its artifacts. The guard remembers the signal: exit 130, nothing written."""
+    import importlib
     import os
     import signal
     import time
 
-    import cloc_cli.cli.simulate as cmd
+    cmd = importlib.import_module("cloc_cli.api.table2")
 
     class Swallows:
         def __del__(self):

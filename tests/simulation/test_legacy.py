@@ -60,24 +60,38 @@ def test_kernel_reproduces_the_frozen_kernel_bit_for_bit(delay):
             assert new.u_demand.tobytes() == new.u.tobytes()
 
 
-# SHA-256 of `cloc table2` / `cloc simulate --reference 3` outputs at commit d4e88e8 (before the
-# testbed), recorded on the project machine with the library versions below; floats are written
-# at full precision, so another BLAS/LAPACK build may round the last bit differently.
-RECORDED_WITH = {"numpy": "2", "scipy": "1", "machine": "x86_64"}
-TABLE2_DIGESTS = {
-    "table2.csv": "f5bae1474b13a35a387a0201ef7cdf6224f4a64352c669733b647f633558cf0e",
-    "table2_vs_paper.csv": "eb42f9ff5b5167cca99fd075467a3f5c941613feb8dec83f33238a569a26b932",
-    "kendall_tau.csv": "18ff0c85d9396ed14affc4b5d537a612ed0e0b4b8df19ebfe18b2e1372815139",
-    "metrics.csv": "68c38831c87e211c5e0910bb0aaac610f649ef3d4fc33beb223d91075d77d083",
-}
-SIMULATE3_DIGESTS = {
-    "PID.csv": "511400a7d20601b9efcfb95951d0f4577e52dda214c3501af54d291d20e27a74",
-    "CgLp-PID_GFORE.csv": "dbcd55df60f7eac1331ce572ed7715bf59392285b6b66a4afd23ec5fba37fd42",
-    "CgLp-PI_GSORE.csv": "acc47083ac92fccbd89b5f57c1623e929c03923c773c8ca54ce3570d0a92a411",
-    "CLOC-PI_1.csv": "9a2df865b4ab157963dfc69ec657dbb82ae5b50efaf5f0d6cf2fea7b20a60b8d",
-    "CLOC-PI_2.csv": "c3a8494d1feb14b5da44efcce582658a6364a2d5889264e4425f3b274cab9038",
-    "metrics.csv": "c606693577f82511b19532590694698560a7cd1b6837110290423254e735587e",
-}
+# SHA-256 of `cloc table2` / `cloc simulate --reference 3` outputs on the exact-model experiment,
+# per library build (floats are written at full precision, so another BLAS/LAPACK build may round
+# the last bit differently). The digests of commit d4e88e8 were taken on an earlier build and no
+# longer matched this machine's (numpy 2.4.6, scipy 1.17.1); the record below was taken there
+# from main at 7a22ea3, whose simulation code is that of ab71725 (/work/baseline_results of issue
+# 18, whose exact_model/table2 files these equal), before the api refactor: the refactor and
+# every later change of the kernel must reproduce it bit for bit.
+RECORDS = [
+    ({"numpy": "2.4.6", "scipy": "1.17.1"}, {
+        "table2.csv": "079db3303f912f0d784461ce340731fce8ca9584d5f6a97f748c9a1a81ff2591",
+        "table2_vs_paper.csv": "399e2eb9a44dad902affa07cb5891233c6cd31ccfe18a4404413939884a8efb5",
+        "kendall_tau.csv": "18ff0c85d9396ed14affc4b5d537a612ed0e0b4b8df19ebfe18b2e1372815139",
+        "metrics.csv": "a2f6adebb6b37f2d96ccf19346c074e39464e785f7eec2f19376e4d4c664cb57",
+    }, {
+        "PID.csv": "1e11d7d6fbb4f5b335b8fb69f5f357a0d7be090acc1a2fbebcf00b677309c140",
+        "CgLp-PID_GFORE.csv": "ed1d2a9c562c28551539d2a64e874622ceb022af2211b97a0d00c959d7562d85",
+        "CgLp-PI_GSORE.csv": "4804d49f28cbdfea4f8b6bb7956c4616d0be9b5b82a96b5694b9ca15f5b71861",
+        "CLOC-PI_1.csv": "3581a1e0ce773eb011e50eaa4e1e885e9bd5fc3df6606b20df13aea81e57c746",
+        "CLOC-PI_2.csv": "52fe1f399591a463b6e2121be7dc4ef4fabe3798e8297cff7298f206d4e184fa",
+        "metrics.csv": "5bce5178fbdf3956eeaac7c04f4add8c65392a991e0ad779523c0100bb862b02",
+    }),
+]
+
+
+def _record():
+    """The digests recorded with the installed numpy/scipy (x86_64), or None."""
+    if platform.machine() != "x86_64":
+        return None
+    for versions, table2_digests, simulate3_digests in RECORDS:
+        if (np.__version__ == versions["numpy"] and scipy.__version__ == versions["scipy"]):
+            return table2_digests, simulate3_digests
+    return None
 
 
 def _digest(data: bytes) -> str:
@@ -103,11 +117,9 @@ def _legacy_columns(text: str) -> bytes:
     return out.getvalue().encode()
 
 
-@pytest.mark.skipif(platform.machine() != RECORDED_WITH["machine"]
-                    or not np.__version__.startswith(RECORDED_WITH["numpy"])
-                    or not scipy.__version__.startswith(RECORDED_WITH["scipy"]),
-                    reason="digests recorded with another platform/library build")
+@pytest.mark.skipif(_record() is None, reason="no digests recorded for this library build")
 def test_cli_outputs_equal_the_recorded_ones(tmp_path, runner, cli_app):
+    TABLE2_DIGESTS, SIMULATE3_DIGESTS = _record()  # noqa: N806
     res = runner.invoke(cli_app, ["table2", "--experiment", str(EXACT), "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     folder = tmp_path / "table2"

@@ -1,0 +1,139 @@
+"""Tables of ``cloc simulate`` and ``cloc table2``: time series, metrics, Table II beside the
+paper, Kendall tau, command summaries (columns and rows; written by
+:class:`cloc_cli.io.artifacts.ArtifactSet` through the command's result)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...simulation.runs import (
+    METRIC_COLUMNS,
+    SATURATED_TIMESERIES_COLUMNS,
+    TIMESERIES_COLUMNS,
+    RunResult,
+)
+from ...simulation.table2 import TABLE2_COLUMNS, TABLE2_REFERENCES
+
+#: command columns of ``table2_commands.csv``
+COMMAND_COLUMNS = ("status", "peak_u", "rms_u", "saturated_fraction", "peak_slew_per_us")
+#: columns of the table ``cloc simulate`` prints
+SIMULATE_PRINT_COLUMNS = ("name", "reference", "status", "rms_error_nm", "max_error_nm",
+                          "resets", "diverged_at_s", "peak_u", "saturated_fraction")
+TABLE2_FILE_COLUMNS = ("controller",) + TABLE2_COLUMNS
+KENDALL_COLUMNS = ("column", "kendall_tau", "n_controllers", "note")
+
+
+# -------------------------------------------------------------------------------- simulate
+
+
+def timeseries_columns(run: RunResult) -> tuple[str, ...]:
+    """Columns of a run's time series (``u_demand`` only when the experiment saturates)."""
+    return SATURATED_TIMESERIES_COLUMNS if run.result.saturation is not None \
+        else TIMESERIES_COLUMNS
+
+
+def timeseries_rows(run: RunResult):
+    """Time-series rows in :func:`timeseries_columns` order (SI units, reset 0/1)."""
+    s = run.result
+    cols = [s.t.tolist(), s.r.tolist(), s.y.tolist(), s.y_measured.tolist(),
+            s.e.tolist(), s.u.tolist(), s.reset.astype(int).tolist()]
+    if s.saturation is not None:
+        cols.append(s.u_demand.tolist())
+    return list(zip(*cols, strict=True))
+
+
+def metrics_columns() -> tuple[str, ...]:
+    return METRIC_COLUMNS
+
+
+def metrics_rows(runs) -> list[dict]:
+    """One ``metrics.csv`` row per run (display names)."""
+    return [run.metrics.row() for run in runs]
+
+
+def simulate_print_rows(runs) -> list[list]:
+    """Rows of the table ``cloc simulate`` prints (:data:`SIMULATE_PRINT_COLUMNS`)."""
+    rows = metrics_rows(runs)
+    return [[row[k] for k in SIMULATE_PRINT_COLUMNS] for row in rows]
+
+
+# -------------------------------------------------------------------------------- table2
+
+
+def table2_rows(table) -> list[dict]:
+    """``table2.csv``: one row per controller, the seven Table II columns (nm)."""
+    return [{"controller": label, **{c: float(table.simulated[i, j])
+                                     for j, c in enumerate(TABLE2_COLUMNS)}}
+            for i, label in enumerate(table.controllers)]
+
+
+def table2_vs_paper_columns() -> tuple[str, ...]:
+    cols = ["controller"]
+    for c in TABLE2_COLUMNS:
+        cols += [c, f"paper_{c}"]
+    return tuple(cols)
+
+
+def table2_vs_paper_rows(table) -> list[dict]:
+    """``table2_vs_paper.csv``: each column beside the paper's value."""
+    rows = []
+    for i, label in enumerate(table.controllers):
+        row = {"controller": label}
+        for j, c in enumerate(TABLE2_COLUMNS):
+            row[c] = float(table.simulated[i, j])
+            row[f"paper_{c}"] = float(table.paper[i, j])
+        rows.append(row)
+    return rows
+
+
+def kendall_rows(table) -> list[dict]:
+    """``kendall_tau.csv``: tau per column, the number of controllers it is taken over, and why
+    it is undefined where it is."""
+    return [{"column": c, "kendall_tau": float(table.kendall_tau[j]),
+             "n_controllers": int(np.sum(np.isfinite(table.simulated[:, j])
+                                         & np.isfinite(table.paper[:, j]))),
+             "note": "" if np.isfinite(table.kendall_tau[j]) else
+             "undefined (a column is constant or has < 2 finite values)"}
+            for j, c in enumerate(TABLE2_COLUMNS)]
+
+
+def all_runs(table) -> list[RunResult]:
+    """Every run of a Table II, reference by reference."""
+    return [r for runs in table.runs.values() for r in runs]
+
+
+def command_rows(table) -> list[dict]:
+    """``table2_commands.csv``: per controller and reference, the command figures."""
+    out = []
+    for r in all_runs(table):
+        row = r.metrics.row()
+        out.append({"controller": r.label, "reference": r.metrics.reference,
+                    **{k: row[k] for k in COMMAND_COLUMNS}})
+    return out
+
+
+def table2_print_rows(table) -> list[list]:
+    """Rows of the printed Table II (``diverged`` where a run diverged)."""
+    def show(v):
+        return "diverged" if not np.isfinite(v) else float(v)
+
+    return [[lab] + [show(v) for v in table.simulated[i]]
+            for i, lab in enumerate(table.controllers)]
+
+
+def command_print_rows(table) -> list[list]:
+    """Per controller and reference: status, peak demand and clipped share (printed)."""
+    rows = []
+    for i, lab in enumerate(table.controllers):
+        row = [lab]
+        for key in TABLE2_REFERENCES:
+            m = table.runs[key][i].metrics
+            row.append(f"{m.status} {m.peak_u:.3g}" + (f" ({100 * m.saturated_fraction:.2g} %)"
+                                                        if m.saturated_fraction else ""))
+        rows.append(row)
+    return rows
+
+
+def paper_print_rows(table) -> list[list]:
+    return [[lab] + [float(v) for v in table.paper[i]]
+            for i, lab in enumerate(table.controllers)]
