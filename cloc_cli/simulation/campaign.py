@@ -616,13 +616,10 @@ class RankStatistics:
     tau_mean_columns: np.ndarray
 
 
-def _ranking_values(values: np.ndarray) -> np.ndarray:
-    return np.where(np.isfinite(values), values, np.inf)
-
-
 def rank_statistics(result: CampaignResult) -> RankStatistics:
-    """See the module docstring for the rules (diverged = worst, ties shared)."""
-    import scipy.stats
+    """Ranks, first places and Kendall tau by the one rule of :mod:`.ranking` (diverged =
+    worst, ties shared, paper rows without a value left out)."""
+    from . import ranking
 
     idx = result.ranked
     labels = tuple(result.campaign.controllers[i].label for i in idx)
@@ -634,15 +631,9 @@ def rank_statistics(result: CampaignResult) -> RankStatistics:
     tau = np.full((S, J), np.nan)
     for s in range(S):
         for j in range(J):
-            v = _ranking_values(t2[:, s, j])
-            ranks = scipy.stats.rankdata(v, method="average")
-            mean_rank[:, j] += ranks
-            best = v == np.min(v)
-            p_first[best, j] += 1.0 / best.sum()
-            ok = np.isfinite(paper[:, j])
-            if ok.sum() >= 2 and np.ptp(paper[ok, j]) > 0 and np.unique(v[ok]).size > 1:
-                tau[s, j] = round(float(scipy.stats.kendalltau(v[ok], paper[ok, j]).statistic),
-                                  12)
+            mean_rank[:, j] += ranking.ranks(t2[:, s, j])
+            p_first[:, j] += ranking.first_shares(t2[:, s, j])
+            tau[s, j] = ranking.kendall_tau(t2[:, s, j], paper[:, j])
     p_first /= S
     mean_rank /= S
     with np.errstate(invalid="ignore"):

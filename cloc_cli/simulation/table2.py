@@ -7,11 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.signal
-import scipy.stats
 
 from ..errors import SpecError
 from ..model.plant import Plant
 from ..model.system import ResetSystem
+from . import ranking
 from .experiment import Experiment, build_reference
 from .runs import RunResult, _plant_key, analyse_loop, feedforward_signal, run_controller
 
@@ -49,8 +49,9 @@ class Table2Result:
     paper : ndarray, shape (n, 7)
         The paper's values (NaN for a controller not in the paper).
     kendall_tau : ndarray, shape (7,)
-        Kendall tau-b between simulated and published values per column (NaN when undefined,
-        e.g. all published values tied).
+        Kendall tau-b between simulated and published values per column, by the rule of
+        :mod:`cloc_cli.simulation.ranking` (diverged = worst; NaN when undefined, e.g. all
+        published values tied).
     runs : dict of str to list of RunResult
         All runs, keyed by reference.
     """
@@ -68,12 +69,10 @@ class Table2Result:
 
 
 def kendall_tau(a: np.ndarray, b: np.ndarray) -> float:
-    """Kendall tau-b of two value vectors (NaN entries dropped; NaN if undefined)."""
-    ok = np.isfinite(a) & np.isfinite(b)
-    if ok.sum() < 2 or np.ptp(a[ok]) == 0 or np.ptp(b[ok]) == 0:
-        return float("nan")
-    # rounded: tau is a ratio of small integers; 12 digits keep -0.5 from printing as -0.49999...
-    return round(float(scipy.stats.kendalltau(a[ok], b[ok]).statistic), 12)
+    """Kendall tau-b of simulated values ``a`` against published values ``b`` by the one rule
+    of :mod:`cloc_cli.simulation.ranking` (a diverged run, NaN in ``a``, ranks worst; a NaN in
+    ``b`` is left out; NaN if undefined)."""
+    return ranking.kendall_tau(a, b)
 
 
 TABLE2_REFERENCES = ("1", "2", "3", "steady")
