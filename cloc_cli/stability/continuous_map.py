@@ -40,13 +40,13 @@ import scipy.linalg
 
 from ..errors import AnalysisError
 from ..model.closedloop import ClosedLoop
-from .sampled import (
-    VERIFY_MARGIN,
+from .reset_map_lmi import (
     Transition,
     _solve_lmi,
     _unit,
     default_rows,
 )
+from .sampled_check import VERIFY_MARGIN
 
 VERDICT_CONTINUOUS_MAP = "certified stable (continuous, reset-map LMI)"
 

@@ -14,7 +14,8 @@ from .evidence import SimulationEvidence, simulate_evidence
 from .frequency import FrequencyCheck, frequency_check
 from .hbeta import HbetaResult, hbeta_lmi
 from .reset_interval import ResetIntervalResult, reset_interval_condition
-from .sampled import VERDICT_SAMPLED, SampledAnalysis, SampledLoop, analyse_sampled
+from .sampled import VERDICT_SAMPLED, SampledLoop
+from .sampled_verdict import SampledAnalysis, analyse_sampled
 
 VERDICT_LINEAR = "certified stable (linear)"
 VERDICT_HBETA = "certified stable (H_beta)"

@@ -20,6 +20,7 @@ from cloc_cli.model.system import ResetSystem
 from cloc_cli.simulation.discrete import discretise_loop
 from cloc_cli.simulation.loop import LoopOptions, StepState, reference_step, simulate
 from cloc_cli.stability import sampled as ss
+from cloc_cli.stability import sampled_verdict as sv
 from cloc_cli.stability.report import VERDICT_HBETA, analyse_stability
 
 PLANT = plant_from_tf([1.0, 1.0], [1.0, 0.2, 0.0])
@@ -120,9 +121,9 @@ def test_clegg_on_unstable_base_loop_is_certified(certificates, gamma):
 
 def test_diverging_loop_is_never_certified():
     loop = ss.sampled_loop(PLANT, clegg(0.6), SAMPLE_TIME)
-    res = ss.analyse_sampled(loop, seed=0, n_runs=12)
+    res = sv.analyse_sampled(loop, seed=0, n_runs=12)
     assert res.certificate.diverged and not res.certificate.certified
-    assert res.verdict == ss.VERDICT_SAMPLED_UNSTABLE
+    assert res.verdict == sv.VERDICT_SAMPLED_UNSTABLE
 
 
 @pytest.mark.slow
@@ -205,8 +206,8 @@ def test_sign_row_refinement_keeps_valid_rows():
 def test_linear_controller_sampled_by_spectral_radius():
     plant = plant_from_tf([1.0], [1.0, 1.0])
     ctrl = ResetSystem([[0.0]], [1.0], [4.0], 0.0, [1.0], ("integrator",))
-    res = ss.analyse_sampled(ss.sampled_loop(plant, ctrl, 0.05))
-    assert res.certificate is None and res.verdict == ss.VERDICT_SAMPLED_LINEAR
+    res = sv.analyse_sampled(ss.sampled_loop(plant, ctrl, 0.05))
+    assert res.certificate is None and res.verdict == sv.VERDICT_SAMPLED_LINEAR
     assert res.base_spectral_radius < 1
 
 

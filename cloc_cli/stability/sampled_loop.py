@@ -1,0 +1,133 @@
+"""The sampled closed loop of a reset controller, exactly as ``cloc simulate`` runs it (``r = 0``,
+no quantisation, noise or saturation): ``x[k+1] = Phi x[k]`` between resets, ``x <- J x`` at a
+reset, ``e = c x`` (:mod:`cloc_cli.stability.sampled` for the certificate built on it)."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+# ----------------------------------------------------------------------------------------------
+# the loop
+# ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SampledLoop:
+    """The sampled closed loop with ``r = 0`` between and at resets.
+
+    Attributes
+    ----------
+    Phi : ndarray, shape (n, n)
+        One sample of the base linear loop, state ``[x_p; x_c]`` plus the past commands a
+        (whole or fractional) command delay needs (:meth:`DiscreteLoop.base_linear_matrix`).
+    J : ndarray, shape (n, n)
+        Reset at a sample (identity on ``x_p`` and ``u_prev``).
+    c : ndarray, shape (n,)
+        Error row, ``e = c x`` (m per state unit).
+    b_d : ndarray, shape (n,)
+        One sample of a disturbance held on the plant input (for pulse initial states).
+    sample_time : float
+        (s)
+    discretisation : str
+        ``"tustin"`` or ``"zoh"`` (controller).
+    delay : float
+        Command delay (samples).
+    n_plant, n_controller : int
+    has_reset : bool
+    """
+
+    Phi: np.ndarray
+    J: np.ndarray
+    c: np.ndarray
+    b_d: np.ndarray
+    sample_time: float
+    discretisation: str
+    delay: float
+    n_plant: int
+    n_controller: int
+    has_reset: bool
+
+    @property
+    def n(self) -> int:
+        return self.Phi.shape[0]
+
+    @classmethod
+    def from_discrete(cls, dl, discretisation: str, delay: float | None = None) -> SampledLoop:
+        """From a :class:`cloc_cli.simulation.discrete.DiscreteLoop` (the simulation's own
+        matrices); ``delay`` (samples) as requested, default the loop's whole delay."""
+        Phi = np.asarray(dl.base_linear_matrix(), dtype=float)
+        n_p, n_c = dl.c_p.size, dl.c_c.size
+        n = Phi.shape[0]
+        J = np.eye(n)
+        if dl.has_reset:
+            # x_c <- R x_c + r_e e with e = -c_p x_p (r = 0, no quantisation or noise)
+            J[n_p:n_p + n_c, n_p:n_p + n_c] = dl.reset_matrix
+            J[n_p:n_p + n_c, :n_p] = -np.outer(dl.reset_e, dl.c_p)
+        c = np.zeros(n)
+        c[:n_p] = -dl.c_p
+        b_d = np.zeros(n)
+        b_d[:n_p] = dl.gam_p
+        return cls(Phi, J, c, b_d, float(dl.sample_time), str(discretisation),
+                   float(dl.delay if delay is None else delay),
+                   int(n_p), int(n_c), bool(dl.has_reset))
+
+    def transformed(self, T: np.ndarray) -> SampledLoop:
+        """The same loop in coordinates ``z = T x``."""
+        Ti = np.linalg.inv(T)
+        return SampledLoop(T @ self.Phi @ Ti, T @ self.J @ Ti, self.c @ Ti, T @ self.b_d,
+                           self.sample_time, self.discretisation, self.delay, self.n_plant,
+                           self.n_controller, self.has_reset)
+
+
+def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
+                 discretisation: str = "tustin") -> SampledLoop:
+    """The loop ``cloc simulate`` runs (:func:`cloc_cli.simulation.discrete.discretise_loop`).
+
+    Parameters
+    ----------
+    plant : Plant
+        Model plant (SI output).
+    controller : ResetSystem
+        Compiled controller.
+    sample_time : float
+        (s)
+    delay : float
+        Command delay (samples, whole or fractional, as the experiment spec's
+        ``computation_delay_samples``).
+    discretisation : {"tustin", "zoh"}
+    """
+    from ..simulation.discrete import discretise_loop
+
+    dl = discretise_loop(plant, controller, sample_time, delay=delay, method=discretisation)
+    return SampledLoop.from_discrete(dl, discretisation, delay)
+
+
+def lyapunov_scaling(Phi: np.ndarray) -> np.ndarray:
+    """``T`` with ``z = T x``: diagonal balancing, then ``T = chol(X)'`` with
+    ``X = A' X A + I``, ``A = Phi_b / (1.01 rho(Phi))`` (REFERENCE.md, numerical notes)."""
+    n = Phi.shape[0]
+    _, (d, _) = scipy.linalg.matrix_balance(Phi, permute=False, separate=True)
+    Pb = Phi * d[None, :] / d[:, None]
+    rho = float(np.max(np.abs(np.linalg.eigvals(Pb))))
+    A = Pb / (1.01 * max(rho, 1e-300))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        X = scipy.linalg.solve_discrete_lyapunov(A.T, np.eye(n))
+    X = (X + X.T) / 2
+    L = np.linalg.cholesky(X)
+    return L.T / d[None, :]
+
+
+def spectral_radius_reset_maps(loop: SampledLoop, n_max: int) -> np.ndarray:
+    """``rho(J Phi^j)`` for ``j = 1..n_max`` (shape (n_max,)): a reset-interval condition that must
+    hold for every interval sequence in a range (Banos et al. 2011, sampled) needs
+    ``rho(J Phi^j) < 1`` for every ``j`` in the range (constant sequences)."""
+    out = np.empty(n_max)
+    M = np.eye(loop.n)
+    for j in range(n_max):
+        M = loop.Phi @ M
+        out[j] = np.max(np.abs(np.linalg.eigvals(loop.J @ M)))
+    return out

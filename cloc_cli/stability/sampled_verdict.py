@@ -1,0 +1,82 @@
+"""The sampled verdict of one loop: linear loops by ``rho(Phi)``, reset loops by the sampled
+certificate (never "certified" when a sampled simulation diverges)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .sampled import VERDICT_SAMPLED, SampledCertificate, sampled_certificate
+from .sampled_loop import SampledLoop
+
+# ----------------------------------------------------------------------------------------------
+# the sampled part of a stability report
+# ----------------------------------------------------------------------------------------------
+
+VERDICT_SAMPLED_LINEAR = "certified stable (sampled, linear)"
+VERDICT_SAMPLED_UNSTABLE = "unstable (sampled)"
+VERDICT_SAMPLED_DECAY = "not certified (sampled); all simulations decay"
+VERDICT_SAMPLED_INCONCLUSIVE = "not certified (sampled); simulations inconclusive"
+
+
+@dataclass(frozen=True)
+class SampledAnalysis:
+    """Stability of the sampled loop: linear loops by the spectral radius of ``Phi``, reset loops
+    by :func:`sampled_certificate`.
+
+    Attributes
+    ----------
+    loop : SampledLoop
+    base_spectral_radius : float
+        ``rho(Phi)`` (< 1: the sampled base linear loop is stable).
+    certificate : SampledCertificate or None
+        None for a controller without reset states.
+    verdict : str
+    where : str
+        Words on the plant and limits of the sampled loop (set by the caller), e.g. "on the
+        surrogate; +-10 V saturation not modelled".
+    """
+
+    loop: SampledLoop = field(repr=False)
+    base_spectral_radius: float
+    certificate: SampledCertificate | None
+    verdict: str
+    where: str = ""
+
+    @property
+    def sample_rate_hz(self) -> float:
+        return 1.0 / self.loop.sample_time
+
+    def describe(self) -> str:
+        """One sentence for the report."""
+        head = (f"sampled at {self.sample_rate_hz:.6g} Hz ({self.loop.discretisation}, delay "
+                f"{self.loop.delay:g}{', ' + self.where if self.where else ''}): ")
+        if self.certificate is None:
+            return head + (f"linear loop, rho(Phi) = {self.base_spectral_radius:.6g}")
+        c = self.certificate
+        rho = c.spectral_radius
+        above = np.flatnonzero(rho > 1) + 1
+        tail = ("; rho(J Phi^j) <= 1 for all j <= N" if above.size == 0 else
+                f"; rho(J Phi^j) > 1 for j = {above.min()}..{above.max()} (max {rho.max():.3g}),"
+                f" so no reset-interval condition without sign conditions can hold there")
+        return head + c.describe() + tail
+
+
+def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
+                    where: str = "") -> SampledAnalysis:
+    """The sampled verdict (never "certified" for a loop that diverges in simulation)."""
+    rho = float(np.max(np.abs(np.linalg.eigvals(loop.Phi)))) if loop.n else 0.0
+    if not loop.has_reset:
+        verdict = VERDICT_SAMPLED_LINEAR if rho < 1 else VERDICT_SAMPLED_UNSTABLE
+        return SampledAnalysis(loop, rho, None, verdict, where)
+    cert = sampled_certificate(loop, seed=seed, n_runs=n_runs)
+    if cert.certified:
+        verdict = VERDICT_SAMPLED
+    elif cert.diverged:
+        verdict = VERDICT_SAMPLED_UNSTABLE
+    elif cert.simulated_decay_rate > 0:
+        verdict = VERDICT_SAMPLED_DECAY
+    else:
+        verdict = VERDICT_SAMPLED_INCONCLUSIVE
+    return SampledAnalysis(loop, rho, cert, verdict, where)
