@@ -55,12 +55,14 @@ class CglpDesign:
     def system(self) -> ResetSystem:
         return self.block().compile()
 
-    def row(self) -> dict:
-        return dict(mode=self.mode, order=self.order, f_r_hz=self.f_r_hz,
-                    f_ralpha_hz=self.f_ralpha_hz, gamma=self.gamma, f_f_hz=self.f_f_hz,
-                    damping=self.damping, at_hz=self.at_hz, phase_lead_deg=self.phase_lead_deg,
-                    hf_gain_ratio=self.hf_gain_ratio, hf_phase_lead_deg=self.hf_phase_lead_deg,
-                    **_loop_row(self.loop))
+
+
+def cglp_row(d: CglpDesign) -> dict:
+    """The ``cglp.csv`` row of a design (columns :data:`CGLP_COLUMNS`)."""
+    return dict(mode=d.mode, order=d.order, f_r_hz=d.f_r_hz, f_ralpha_hz=d.f_ralpha_hz,
+                gamma=d.gamma, f_f_hz=d.f_f_hz, damping=d.damping, at_hz=d.at_hz,
+                phase_lead_deg=d.phase_lead_deg, hf_gain_ratio=d.hf_gain_ratio,
+                hf_phase_lead_deg=d.hf_phase_lead_deg, **_loop_row(d.loop))
 
 
 def _loop_row(s: LoopSummary | None) -> dict:

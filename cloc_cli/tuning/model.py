@@ -492,12 +492,6 @@ def _valid_numpy(model: SlopeModel, gammas: np.ndarray) -> np.ndarray:
     return np.all(np.abs(gammas) * model.rho_diag < 1 - RHO_MARGIN, axis=1)
 
 
-def objective_from_response(model: SlopeModel, G: np.ndarray) -> np.ndarray:
-    """``J`` of responses ``G`` (S, M) at the model's frequencies (numpy path), shape (S,)."""
-    return measures_from_response(G, model.mode, model.coef, model.log10_step, model.targets,
-                                  model.scales)[0]
-
-
 def _objective_of_responses(model: SlopeModel, G: np.ndarray, gammas, ok) -> BatchObjective:
     J, gs, ps = measures_from_response(G, model.mode, model.coef, model.log10_step,
                                        model.targets, model.scales)

@@ -27,15 +27,6 @@ class TunePoint:
     source: str  # "grid" | "refined" | "family" | "reference"
     measures: dict = field(default_factory=dict, compare=False)
 
-    def row(self) -> dict:
-        out = {f"gamma_{i + 1}": float(g) for i, g in enumerate(self.gammas)}
-        out.update(gain_slope_db_per_dec=self.gain_slope,
-                   phase_slope_deg_per_dec=self.phase_slope,
-                   objective=self.objective if math.isfinite(self.objective) else None,
-                   source=self.source)
-        out.update(self.measures)
-        return out
-
     def with_measures(self, measures: dict) -> TunePoint:
         return dataclasses.replace(self, measures=dict(measures))
 

@@ -9,6 +9,7 @@ from pydantic import Field
 
 from ..model.blocks import Block
 from ..schema import Finite, PositiveFloat, StrictModel
+from ..simulation.campaign import PerturbationsSpec
 from .objective import (
     CRITERIA,
     DEFAULT_WHERE,
@@ -48,6 +49,48 @@ class LoopSpec(StrictModel):
     blocks: list[Block] = Field(default_factory=list)
 
 
+Range = Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)]
+
+
+class DesignVariablesSpec(StrictModel):
+    """Ranges of the structural decision variables of a realisability-constrained design
+    (``[low, high]``; a variable left out keeps the filter's value). ``A_rho`` is always free."""
+
+    centre_hz: Range | None = Field(default=None, description="CRONE band centre sqrt(f_l f_h)")
+    decades: Range | None = Field(default=None, description="CRONE band width log10(f_h / f_l)")
+    nonreset_factor: Range | None = Field(default=None, description="Non-reset poles as a "
+                                          "multiple of f_h")
+    lowpass_hz: Range | None = Field(default=None, description="Corner of the loop's lowpass1")
+
+
+class DesignConstraintsSpec(StrictModel):
+    """Constraints of a design (DF and closed loop)."""
+
+    phase_margin_deg: Finite = 30.0
+    gain_margin_db: PositiveFloat | None = None
+    lower_gain_margin_db: PositiveFloat | None = None
+    phase_slope_deg_per_dec: Finite | None = Field(default=None, description="DF phase slope "
+                                                   "at crossover at least this (the target)")
+    validity_margin: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.05
+    clip_fraction: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.0
+    base_linear_stable: bool = False
+
+
+class DesignSpec(StrictModel):
+    """A realisability-constrained CLOC design (docs/tune.md, "Designing for the stage")."""
+
+    variables: DesignVariablesSpec = Field(default_factory=DesignVariablesSpec)
+    constraints: DesignConstraintsSpec = Field(default_factory=DesignConstraintsSpec)
+    objective: Literal["phase_slope", "low_frequency_gain", "table2_rms"] = "phase_slope"
+    low_frequency_hz: PositiveFloat = 10.0
+    structures: Annotated[int, Field(ge=1, le=4096)] = 48
+    a_rho_step: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.1
+    candidates: Annotated[int, Field(ge=1, le=256)] = 12
+    plants: Annotated[int, Field(ge=1, le=1025)] = 17
+    seed: Annotated[int, Field(ge=0)] = 0
+    perturbations: PerturbationsSpec | None = None
+
+
 class ClocTuneSpec(StrictModel):
     """Tuning spec of a CLOC filter (``kind: cloc``); see docs/tune.md."""
 
@@ -76,6 +119,10 @@ class ClocTuneSpec(StrictModel):
     choose: Literal[CRITERIA] | None = None  # type: ignore[valid-type]
     loop: LoopSpec | None = None
     constraints: ConstraintsSpec | None = None
+    experiment: str | None = Field(default=None, description="Experiment spec the design will "
+                                   "run on (relative to this file; default: the testbed "
+                                   "configs/experiments/spyder.yaml)")
+    design: DesignSpec | None = None
 
 
 class CglpTuneSpec(StrictModel):

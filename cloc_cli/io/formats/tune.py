@@ -1,4 +1,5 @@
-"""Output formats built from results: CSV rows, npz bytes, ``tuned.yaml`` text."""
+"""Formats of ``cloc tune``: CSV columns and rows, npz bytes, ``tuned.yaml`` text (CLOC tuning,
+CgLp design and the realisability-constrained design)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import zipfile
 import numpy as np
 import yaml
 
-from ...tuning.cglp_design import CglpDesign
+from ...tuning.cglp_design import CGLP_COLUMNS, CglpDesign, cglp_row  # noqa: F401
 from ...tuning.problem import TWO_PI, ClocProblem, TuneLoop
 from ...tuning.run import LOOP_COLUMNS, MEASURE_COLUMNS, TuneResult
 from ..specs import load_yaml
@@ -33,7 +34,16 @@ def best_rows(result: TuneResult) -> list[dict]:
     pts = ([result.chosen] if result.chosen is not None else []) + list(result.best)
     if result.reference is not None:
         pts.append(result.reference)
-    return [p.row() for p in pts]
+    return [_point_row(p) for p in pts]
+
+
+def _point_row(p) -> dict:
+    """One reported point: gammas, its objective's slopes, objective, source, measures."""
+    out = {f"gamma_{i + 1}": float(g) for i, g in enumerate(p.gammas)}
+    out.update(gain_slope_db_per_dec=p.gain_slope, phase_slope_deg_per_dec=p.phase_slope,
+               objective=p.objective if math.isfinite(p.objective) else None, source=p.source)
+    out.update(p.measures)
+    return out
 
 
 def _cell(v):
@@ -56,8 +66,10 @@ def family_rows(result: TuneResult) -> list[dict]:
 SUMMARY_COLUMNS = ("quantity", "value")
 
 
-def summary_rows(result: TuneResult) -> list[tuple[str, object]]:
-    """Key figures of a tuning run (deterministic: no timings)."""
+def summary_rows(result: TuneResult, stage=None, warnings=None) -> list[tuple[str, object]]:
+    """Key figures of a tuning run (deterministic: no timings): the run, the tuned and reference
+    points, their loops, the stage checks (``stage``, :class:`~cloc_cli.tuning.stage.StageChecks`)
+    and the warnings (default: the computation's)."""
     p = result.problem
     g, ph = p.target_slopes
     obj = p.slope_objective(result.model.omega.size if p.slope_objective().how != "local"
@@ -103,8 +115,16 @@ def summary_rows(result: TuneResult) -> list[tuple[str, object]]:
                  (f"{label}_loop_gain_margin_db", s.gain_margin_db),
                  (f"{label}_loop_lower_gain_margin_db", s.lower_gain_margin_db),
                  (f"{label}_loop_third_harmonic_db", s.third_harmonic_ratio_db)]
-    rows += [(f"warning_{i + 1}", w) for i, w in enumerate(result.warnings)]
+    if stage is not None:
+        rows += stage.rows()
+    warnings = result.warnings if warnings is None else warnings
+    rows += [(f"warning_{i + 1}", w) for i, w in enumerate(warnings)]
     return rows
+
+
+def cglp_rows(design: CglpDesign) -> list[dict]:
+    """Rows of ``cglp.csv``: the chosen design first, then every other candidate evaluated."""
+    return [cglp_row(design)] + [dict(c) for c in getattr(design, "candidates", ())]
 
 
 def _npy_bytes(arr: np.ndarray) -> bytes:
