@@ -325,7 +325,10 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
                             + ", so the single-precision error bound was not measured (give a "
                             "model plant with --plant)")
         elif verify or precision == "single":
-            runs = record_runs(system, the_plant, exp, refs, seed)
+            try:
+                runs = record_runs(system, the_plant, exp, refs, seed)
+            except SpecError as err:
+                raise _feedforward_error(err, exp, the_plant, plant is not None) from None
             for run in runs:
                 if run.diverged_at_s is not None:
                     warnings.append(f"{c.name}: the loop diverged at t = "
@@ -379,16 +382,39 @@ def _rate_warnings(c, exp, overridden: bool) -> list[str]:
     return out
 
 
+def _feedforward_error(err: SpecError, exp, plant, overridden: bool) -> SpecError:
+    """A feedforward problem of the experiment for this plant, with the file and what to do
+    (the message of :mod:`cloc_cli.simulation.feedforward` names neither)."""
+    if not (err.key_path or "").startswith("feedforward"):
+        return err.located(file=exp.source)
+    source = "--plant" if overridden else "the controller spec's plant:"
+    return SpecError(f"{err.detail}, for the plant {plant.name} ({source}): the experiment's "
+                     "feedforward does not fit this plant; add poles to feedforward.poles_hz "
+                     "(one more than the plant's relative degree, above the crossover), set "
+                     "feedforward.type: none, or give an experiment for this plant with "
+                     "--experiment", file=exp.source, key_path=err.key_path)
+
+
 def _check_update(ctrl, exp, overridden: bool) -> None:
-    """Refuse a sample time so short that the discrete update rounds to the identity (the
-    controller would not move): ``PHI == I`` exactly while the continuous ``A`` is not 0."""
+    """Refuse a sample time so short that the discrete update rounds to the identity: a pole
+    ``lambda != 0`` of the controller with ``|lambda| T`` below 16 units of double precision's
+    roundoff (``z = 1 + lambda T`` rounds to 1, so that state would not move)."""
     import numpy as np
 
-    n = ctrl.n_states
-    if n and np.any(ctrl.continuous.A != 0) and np.array_equal(ctrl.phi, np.eye(n)):
-        raise _rate_error(f"expected a sample rate at which the controller's update differs "
-                          f"from the identity; found PHI == I in double precision at "
-                          f"{ctrl.sample_rate_hz:g} Hz: lower the sample rate", exp, overridden)
+    A = ctrl.continuous.A
+    if not A.size:
+        return
+    lam = np.abs(np.linalg.eigvals(A))
+    nonzero = lam > 1e-9 * lam.max() if lam.max() > 0 else lam > 0
+    if np.any(nonzero):
+        slowest = float(lam[nonzero].min())
+        step = slowest * ctrl.sample_time
+        if step < 16 * np.finfo(float).eps:
+            raise _rate_error(f"expected a sample rate at which the controller's update differs "
+                              f"from the identity; found its pole at "
+                              f"{slowest / (2 * np.pi):.3g} Hz moving by {step:.2g} per sample "
+                              f"at {ctrl.sample_rate_hz:g} Hz, below double precision (PHI "
+                              "rounds to I): lower the sample rate", exp, overridden)
 
 
 def _rate_error(message: str, exp, overridden: bool) -> Exception:

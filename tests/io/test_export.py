@@ -16,7 +16,7 @@ import re
 import numpy as np
 import pytest
 
-from cloc_cli.errors import AnalysisError, SpecError
+from cloc_cli.errors import AnalysisError, ParameterError, SpecError
 from cloc_cli.io.export import c_code, identifier
 from cloc_cli.io.export.common import literal
 from cloc_cli.io.export.json import json_data
@@ -33,6 +33,7 @@ from cloc_cli.simulation.realisation import (
     record_runs,
     replay,
     replay_reference,
+    state_at,
 )
 
 from ..conftest import CONFIGS
@@ -347,3 +348,236 @@ def test_c_edge_cases(paper, experiments):
     dc = discrete_controller(ctrl.compile(), 1e-4, "tustin", (-0.2, 0.2), ctrl.name)
     v = verify(dc, c_code(dc), runs, compiler=CC)
     assert v.passed and v.diagnostics == ""
+
+
+# --------------------------------------------------------------------------------------------
+# issue 19.3 / 22.11 / 22.13: anti-windup, blocked resets, non-finite errors (voice-coil stage)
+
+AW_CASES = {"clamping": dict(anti_windup="clamping"),
+            "back_calculation": dict(anti_windup="back_calculation", tracking_time=2e-3),
+            "blocks_reset": dict(saturation_blocks_reset=True)}
+
+
+@pytest.fixture(scope="module")
+def voicecoil():
+    """The voice-coil CLOC-PI on the 3 um step with a 20 mA limit (the step then clips most
+    samples) and divergence bounds opened (the stage's nm-scaled state exceeds the spec's
+    default bound: issue 19.2, not this one)."""
+    from .. import _voicecoil as vc
+
+    exp = load_experiment(vc.EXPERIMENT)
+    exp = dataclasses.replace(exp, options=dataclasses.replace(
+        exp.options, saturation=(-0.02, 0.02), max_state=1e300, max_error=1.0))
+    return load_controller(vc.CLOC_PI), exp
+
+
+def _aw_experiment(exp, case):
+    return dataclasses.replace(exp, options=dataclasses.replace(exp.options, **AW_CASES[case]))
+
+
+def _aw_controller(ctrl, exp, coordinates="simulation"):
+    o = exp.options
+    return discrete_controller(ctrl.compile(), exp.sample_time, exp.discretisation,
+                               o.saturation, ctrl.name, coordinates, ctrl.gain(), ctrl.source,
+                               anti_windup=o.anti_windup, tracking_time=o.tracking_time,
+                               blocks_reset=o.saturation_blocks_reset)
+
+
+@pytest.mark.parametrize("case", list(AW_CASES))
+def test_anti_windup_replay_is_the_kernels(voicecoil, case):
+    """Every anti-windup mode of the simulation: the replay of the exported realisation is the
+    kernel's command and reset decisions bit for bit, and the mode changes the command (so an
+    export without it, as before, would differ)."""
+    ctrl, base = voicecoil
+    exp = _aw_experiment(base, case)
+    run = record_runs(ctrl.compile(), ctrl.plant, exp, ("step",))[0]
+    plain = record_runs(ctrl.compile(), ctrl.plant, base, ("step",))[0]
+    assert run.diverged_at_s is None and np.sum(np.abs(run.u) == 0.02) > 100
+    assert not np.array_equal(run.u, plain.u)
+    dc = _aw_controller(ctrl, exp)
+    assert (dc.anti_windup, dc.blocks_reset) == ((exp.options.anti_windup, case == "blocks_reset"))
+    for fn in (replay, replay_reference):
+        rep = fn(dc, run.e, run.u_ff)
+        assert np.array_equal(_bits(rep.u), _bits(run.u)) and np.array_equal(rep.reset, run.reset)
+    assert np.array_equal(_bits(replay(dc, run.e, run.u_ff, "single").u),
+                          _bits(replay_reference(dc, run.e, run.u_ff, "single").u))
+
+
+@needs_cc
+@pytest.mark.parametrize("case", list(AW_CASES))
+def test_anti_windup_c_is_the_kernels(voicecoil, case):
+    """The generated C of each mode against the kernel (verify.csv 'against kernel'), and the
+    single-precision C against the single replay; the header names the mode."""
+    ctrl, base = voicecoil
+    exp = _aw_experiment(base, case)
+    runs = record_runs(ctrl.compile(), ctrl.plant, exp, ("step",))
+    dc = _aw_controller(ctrl, exp)
+    code = c_code(dc)
+    v = verify(dc, code, runs, compiler=CC)
+    assert v.passed and v.checks[0].against == "kernel", v.failure()
+    assert (f"anti-windup: {exp.options.anti_windup.replace('_', '-')}" in code.header
+            or case == "blocks_reset")
+    if case == "blocks_reset":
+        assert "not after a clipped command" in code.header and "!s->clipped" in code.source
+    single = c_code(dc, "single")
+    assert verify(dc, single, runs, compiler=CC).passed
+
+
+def test_anti_windup_needs_simulation_coordinates(voicecoil):
+    ctrl, base = voicecoil
+    exp = _aw_experiment(base, "clamping")
+    with pytest.raises(ParameterError, match="simulation coordinates") as err:
+        _aw_controller(ctrl, exp, "cascade")
+    assert err.value.parameter == "coordinates"
+    blocked = _aw_controller(ctrl, _aw_experiment(base, "blocks_reset"), "cascade")
+    assert blocked.blocks_reset  # a reset decision: the same in any coordinates
+
+
+def test_nonfinite_error_holds_state_and_command(paper, experiments):
+    """HELPERS.md's rule: a NaN or infinite e leaves the state, e_prev and the command those of
+    the previous sample. Checked independently of the step's code: the replay with bad samples
+    inserted equals the replay without them, each bad sample repeating the previous command."""
+    dc = dataclasses.replace(_realise(paper, experiments, "cglp_pid", "tustin"),
+                             saturation=(-0.3, 0.3))
+    rng = np.random.default_rng(5)
+    clean = 2e-6 * np.sin(np.arange(300) * 0.07) + 2e-7 * rng.standard_normal(300)
+    bad_at = [0, 40, 41, 150, 299]
+    e = clean.copy()
+    for k, v in zip(bad_at, [np.nan, np.inf, -np.inf, np.nan, np.nan], strict=True):
+        e = np.insert(e, k, v)
+    bad = ~np.isfinite(e)
+    for precision in ("double", "single"):
+        ref = replay(dc, clean, None, precision)
+        for fn in (replay, replay_reference):
+            rep = fn(dc, e, None, precision)
+            assert rep.faults == len(bad_at) and np.array_equal(rep.fault, bad)
+            assert np.array_equal(_bits(rep.u[~bad]), _bits(ref.u))
+            assert np.array_equal(rep.reset[~bad], ref.reset) and not rep.reset[bad].any()
+            prev = np.concatenate([[0.0], rep.u[:-1]]).astype(rep.u.dtype)
+            assert np.array_equal(_bits(rep.u[bad]), _bits(prev[bad]))
+
+
+@needs_cc
+def test_nonfinite_error_c_equals_replay(paper, experiments):
+    """The generated C holds like the replay (bit for bit), counts the faults in s->faults, and
+    its state after the bad samples is the replay's."""
+    dc = _realise(paper, experiments, "cloc_pi_1", "tustin")
+    run = _runs(paper, experiments, "cloc_pi_1", "tustin")[0]
+    e = run.e[:600].copy()
+    e[[3, 100, 101, 400]] = [np.nan, np.inf, -np.inf, np.nan]
+    lib = compile_c(c_code(dc), CC)
+    u, reset = lib.run(e, run.u_ff[:600])
+    rep = replay(dc, e, run.u_ff[:600])
+    assert np.array_equal(_bits(u), _bits(rep.u)) and np.array_equal(reset, rep.reset)
+    x_c, faults = lib.state_at(e, run.u_ff[:600], 500)
+    assert faults == 4
+    assert np.array_equal(_bits(x_c), _bits(state_at(dc, e, run.u_ff[:600], 500)))
+
+
+@needs_cc
+def test_failed_verify_names_the_first_sample(paper, experiments):
+    """A C that differs (one coefficient changed in its last bit) is refused with the first
+    differing sample, both commands and both states."""
+    dc = _realise(paper, experiments, "cglp_pid", "tustin")
+    runs = _runs(paper, experiments, "cglp_pid", "tustin")
+    code = c_code(dc)
+    d = literal(dc.d, "double")
+    wrong = repr(float(np.nextafter(dc.d, np.inf)))
+    assert code.source.count(f"_D = {d};") == 1
+    bad = dataclasses.replace(code, source=code.source.replace(f"_D = {d};", f"_D = {wrong};"))
+    v = verify(dc, bad, runs, compiler=CC)
+    assert not v.passed
+    first = v.checks[0].first
+    assert first is not None and first.u_c != first.u_target
+    text = v.failure()
+    for needle in (f"first at sample {first.sample}", repr(first.u_c), repr(first.u_target),
+                   "state at the start of the sample"):
+        assert needle in text, text
+    assert len(first.state_c) == dc.n_states
+
+
+@needs_cc
+def test_no_trigraphs_in_comments(tmp_path):
+    """A name ending in ??/ (a trigraph for a backslash: it would splice the comment line) compiles
+    under -Wtrigraphs -Werror (the code before: a warning, so -Werror builds broke)."""
+    gain = ResetSystem(np.zeros((0, 0)), [], [], 2.0, [])
+    dc = discrete_controller(gain, 1e-4, "tustin", None, "stage ??= x ??/")
+    code = c_code(dc)
+    assert "??" not in code.header + code.source
+    lib = compile_c(code, CC, extra_flags=("-Wtrigraphs", "-Werror"))
+    assert lib.diagnostics == ""
+
+
+@needs_cc
+def test_controller_named_like_the_driver(paper, experiments):
+    """Identifiers and files of the verification driver cannot collide with a controller's."""
+    dc = dataclasses.replace(_realise(paper, experiments, "pid", "tustin"),
+                             name="cloc verify driver")
+    runs = _runs(paper, experiments, "pid", "tustin")
+    for name in ("cloc verify driver", "cloc verify", "Cloc verify drive"):
+        v = verify(dataclasses.replace(dc, name=name), c_code(dataclasses.replace(dc, name=name)),
+                   runs, compiler=CC)
+        assert v.passed, v.failure()
+
+
+def test_stale_build_folders_removed(tmp_path):
+    """Build folders of a dead process (this host) go after a minute; a live process's and
+    another host's young folder stay."""
+    import os
+    import subprocess
+    import time
+
+    from cloc_cli.io.artifacts import _HOST
+    from cloc_cli.io.export.verify import remove_stale_builds
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    paths = {tag: tmp_path / f"cloc-export-{host}-{pid}-abcd1234"
+             for tag, host, pid in (("dead", _HOST, dead.pid), ("live", _HOST, os.getpid()),
+                                    ("other", "ffffff", dead.pid))}
+    for p in paths.values():
+        (p / "sub").mkdir(parents=True)
+        (p / "sub" / "x.o").write_bytes(b"0")
+    old = time.time() - 120
+    for p in paths.values():
+        os.utime(p, (old, old))
+    assert remove_stale_builds(tmp_path) == [paths["dead"]]
+    assert not paths["dead"].exists() and paths["live"].exists() and paths["other"].exists()
+    assert remove_stale_builds(tmp_path, now=time.time() + 2 * 86400) == [paths["other"]]
+
+
+@needs_cc
+def test_killed_compile_leaves_nothing_for_long(tmp_path):
+    """--verify killed (SIGKILL) while compiling leaves its build folder; the next build
+    removes it (issue 22.2)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from cloc_cli.io.export.verify import remove_stale_builds
+
+    slow = tmp_path / "slowcc"
+    slow.write_text("#!/bin/sh\nsleep 60\n")
+    slow.chmod(0o755)
+    env = dict(os.environ, TMPDIR=str(tmp_path))
+    script = ("import numpy as np\nfrom cloc_cli.model.system import ResetSystem\n"
+              "from cloc_cli.simulation.realisation import discrete_controller\n"
+              "from cloc_cli.io.export.c import c_code\n"
+              "from cloc_cli.io.export.verify import compile_c\n"
+              "g = ResetSystem(np.zeros((0, 0)), [], [], 2.0, [])\n"
+              f"compile_c(c_code(discrete_controller(g, 1e-4)), {str(slow)!r})\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env)
+    try:
+        deadline = time.time() + 60
+        while not list(tmp_path.glob("cloc-export-*")) and time.time() < deadline:
+            time.sleep(0.1)
+        left = list(tmp_path.glob("cloc-export-*"))
+        assert len(left) == 1
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert left[0].exists()  # killed: nothing could clean up
+    assert remove_stale_builds(tmp_path, now=time.time() + 61) == left
+    assert not left[0].exists()

@@ -4,6 +4,7 @@ single-precision report, and bad input (exit 2, one line, nothing written)."""
 from __future__ import annotations
 
 import csv
+import re
 
 import numpy as np
 import pytest
@@ -155,3 +156,150 @@ def test_identifier_collision(tmp_path, runner, cli_app):
                                   "--out", str(tmp_path)])
     assert res.exit_code == 2 and "distinct identifiers" in res.output
     assert not (tmp_path / "export").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# the voice-coil stage (issues 19 and 22): a user's plant in nm and A, 8 kHz, +-3 A
+
+
+def _vc_experiment(tmp_path, **saturation):
+    """The voice-coil experiment spec with another saturation section, paths made absolute."""
+    from .. import _voicecoil as vc
+
+    text = vc.EXPERIMENT.read_text().replace("../../references.yaml",
+                                             str(CONFIGS / "references.yaml"))
+    text = text.replace("truth: plant.yaml", f"truth: {vc.PLANT}").replace(
+        "model: plant.yaml", f"model: {vc.PLANT}")
+    lines = "".join(f"  {k}: {v}\n" for k, v in saturation.items())
+    text = text.replace("  anti_windup: none\n  blocks_reset: false\n", lines)
+    path = tmp_path / "experiment.yaml"
+    path.write_text(text)
+    return path
+
+
+@needs_cc
+def test_voicecoil_anti_windup_exported_or_refused(tmp_path, runner, cli_app):
+    """anti_windup: clamping on the voice-coil stage: the header says so (it said "none"
+    before), --verify is bit for bit; cascade coordinates are refused naming the option."""
+    from .. import _voicecoil as vc
+
+    exp = _vc_experiment(tmp_path, anti_windup="clamping", blocks_reset="true")
+    res = runner.invoke(cli_app, ["export", str(vc.PID), "--experiment", str(exp), "--verify",
+                                  "--reference", "step", "--out", str(tmp_path / "a")])
+    assert res.exit_code == 0, res.output
+    header = (tmp_path / "a" / "export" / "VC_PID" / "vc_pid.h").read_text()
+    header = re.sub(r"\n \*\s+", " ", header)  # unwrap the comment lines
+    assert "anti-windup: clamping of the integrator states" in header
+    assert "anti-windup: none" not in header
+    row = _rows(tmp_path / "a" / "export" / "summary.csv")[0]
+    assert row["anti_windup"] == "clamping" and row["verified"] == "1"
+    res = runner.invoke(cli_app, ["export", str(vc.PID), "--experiment", str(exp),
+                                  "--coordinates", "cascade", "--out", str(tmp_path / "b")])
+    lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert res.exit_code == 2 and len(lines) == 1 and "--coordinates" in lines[0], res.output
+    assert not (tmp_path / "b").exists()
+
+
+def test_voicecoil_units_in_the_first_lines(tmp_path, runner, cli_app):
+    """K_p per the plant's output unit (A/nm) and e's unit in the header's first lines; the
+    summary's kp is the library's gain (A/m) times 1e-9."""
+    from cloc_cli.io.specs import load_controller
+
+    from .. import _voicecoil as vc
+
+    res = runner.invoke(cli_app, ["export", str(vc.PID), "--experiment", str(vc.EXPERIMENT),
+                                  "--format", "c", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    head = (tmp_path / "export" / "VC_PID" / "vc_pid.h").read_text().splitlines()[:6]
+    assert any("input e = r - y in m (metres)" in ln and "output unit is nm" in ln
+               for ln in head), head
+    row = _rows(tmp_path / "export" / "summary.csv")[0]
+    kp_m = load_controller(vc.PID).gain()
+    assert row["kp_unit"] == "A/nm" and float(row["kp"]) == kp_m * 1e-9
+    assert f"K_p: {kp_m * 1e-9!r} A per nm" in (tmp_path / "export" / "VC_PID" /
+                                                 "vc_pid.c").read_text()
+
+
+def test_voicecoil_feedforward_message_says_what_to_change(tmp_path, runner, cli_app):
+    """--plant with a relative-degree-4 model and the stage's 3 feedforward poles: one line
+    naming the experiment file, the key and what to change."""
+    from .. import _voicecoil as vc
+
+    plant = tmp_path / "reldeg4.yaml"
+    plant.write_text("name: reldeg4\nplant:\n  type: transfer_function\n  num: [1.0e+10]\n"
+                     "  den: [3.127197e-8, 7.270041e-6, 1.000816e+0, 6.457718e+0, "
+                     "2.467401e+4]\n  output_unit: nm\n  input_unit: A\n")
+    res = runner.invoke(cli_app, ["export", str(vc.PID), "--plant", str(plant), "--experiment",
+                                  str(vc.EXPERIMENT), "--verify", "--out", str(tmp_path / "o")])
+    lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert res.exit_code == 2 and len(lines) == 1, res.output
+    for needle in ("experiment.yaml", "feedforward.poles_hz", "at least 5", "--experiment",
+                   "feedforward.type: none"):
+        assert needle in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("args,code,needle", [
+    (["--sample-rate", "1"], 0, "warning: VC PID: the sample rate 1 Hz (--sample-rate) puts "
+     "the Nyquist frequency 0.5 Hz at or below the 80 Hz crossover"),
+    (["--sample-rate", "1", "--verify"], 2, "error: --sample-rate: expected at least 2 samples"),
+    (["--sample-rate", "1e300"], 2, "error: --sample-rate: expected a sample rate"),
+    (["--sample-rate", "1e7", "--verify"], 2, "GiB and"),
+])
+def test_sample_rate_bounds(tmp_path, runner, cli_app, args, code, needle):
+    """Issue 22.17 / 22.6: below crossover warned; too few samples and too many refused up
+    front, naming --sample-rate (the last with the estimate, before any allocation)."""
+    from .. import _voicecoil as vc
+
+    res = runner.invoke(cli_app, ["export", str(vc.PID), "--experiment", str(vc.EXPERIMENT),
+                                  "--format", "c", *args, "--out", str(tmp_path)])
+    assert res.exit_code == code and needle in res.output, res.output
+    assert (tmp_path / "export").exists() == (code == 0)
+
+
+def test_update_rounding_to_identity_refused():
+    """A sample time so short that PHI rounds to I (the experiment's own rate: 1e300 Hz)."""
+    import dataclasses
+
+    from cloc_cli.api.export import export
+    from cloc_cli.errors import SpecError
+    from cloc_cli.io.specs import load_experiment
+
+    from .. import _voicecoil as vc
+
+    exp = dataclasses.replace(load_experiment(vc.EXPERIMENT), sample_time=1e-300)
+    with pytest.raises(SpecError, match="PHI rounds to I") as err:
+        export(vc.PID, experiment=exp, formats="json")
+    assert err.value.key_path == "sample_rate_hz"
+
+
+def test_name_like_an_export_file(tmp_path, runner, cli_app):
+    """`name: summary.csv` (its folder would replace summary.csv): refused up front, naming the
+    spec's name, nothing written."""
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: summary.csv\ncontroller:\n  kp: 1.0\n  blocks:\n    - type: clegg\n")
+    res = runner.invoke(cli_app, ["export", str(spec), "--out", str(tmp_path / "o")])
+    lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert res.exit_code == 2 and len(lines) == 1 and "name" in lines[0], res.output
+    assert "summary.csv" in lines[0] and "folder there" not in lines[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_library_equals_cli(tmp_path, runner, cli_app):
+    """cloc_cli.api.export.export(...) gives the CLI's files (bytes) and rows."""
+    from cloc_cli.api.export import export
+
+    from .. import _voicecoil as vc
+
+    res = runner.invoke(cli_app, ["export", str(vc.CGLP_PID), "--experiment",
+                                  str(vc.EXPERIMENT), "--out", str(tmp_path / "cli")])
+    assert res.exit_code == 0, res.output
+    result = export([vc.CGLP_PID], experiment=vc.EXPERIMENT)
+    paths = result.save(tmp_path / "lib")
+    assert len(paths) == 5 and f"wrote {len(paths)} files" in res.output
+    cli_root, lib_root = tmp_path / "cli" / "export", tmp_path / "lib" / "export"
+    files = sorted(p.relative_to(cli_root) for p in cli_root.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(lib_root) for p in lib_root.rglob("*") if p.is_file())
+    for f in files:
+        assert (cli_root / f).read_bytes() == (lib_root / f).read_bytes(), f
+    assert result.rows()[0]["identifier"] == "vc_cglp_pid"
+    assert "vc_cglp_pid" in repr(result)

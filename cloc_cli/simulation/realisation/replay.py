@@ -111,7 +111,7 @@ def _steps(ctrl: DiscreteController, e, u_ff, dtype):
     u_last, u_fb_last, terms_last, clipped_prev = zero, zero, zero, False
     for k in range(e.size):
         ek = e[k]
-        if not ek - ek == 0:  # NaN or inf: hold everything, count a fault
+        if not np.isfinite(ek):  # NaN or inf (the kernel: e - e != 0): hold, count a fault
             yield x, (u_last, u_fb_last, terms_last, False, True)
             continue
         reset = has_reset and (ek == 0 or ek * e_prev < 0) and not (block and clipped_prev)
