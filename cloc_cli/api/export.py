@@ -134,7 +134,8 @@ class ExportResult(Result):
 
     def _repr_fields(self) -> str:
         names = ", ".join(c.prefix for c in self.controllers)
-        return (f"{len(self.controllers)} controllers [{names}], {self.discretisation}, "
+        n = len(self.controllers)
+        return (f"{n} controller{'s' if n != 1 else ''} [{names}], {self.discretisation}, "
                 f"{self.sample_rate_hz:g} Hz, {self.precision}, {self.coordinates}"
                 + (", verified" if self.verify else ""))
 

@@ -581,3 +581,16 @@ def test_killed_compile_leaves_nothing_for_long(tmp_path):
     assert left[0].exists()  # killed: nothing could clean up
     assert remove_stale_builds(tmp_path, now=time.time() + 61) == left
     assert not left[0].exists()
+
+
+@needs_cc
+@pytest.mark.parametrize("case", ["clamping", "back_calculation"])
+def test_anti_windup_c_is_warning_free(voicecoil, case):
+    """The new branches (hold, anti-windup, blocked resets) compile under -Wconversion -Werror in
+    both precisions."""
+    ctrl, base = voicecoil
+    exp = _aw_experiment(_aw_experiment(base, case), "blocks_reset")
+    dc = _aw_controller(ctrl, exp)
+    for precision in ("double", "single"):
+        lib = compile_c(c_code(dc, precision), CC, extra_flags=("-Wconversion", "-Werror"))
+        assert lib.diagnostics == ""
