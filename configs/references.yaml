@@ -46,3 +46,9 @@ references:
     type: constant
     description: steady state at 0 with sensor noise on (paper, Table II last column)
     value_um: 0
+  sine:
+    type: sine
+    description: 10 um sine at 20 Hz, 20 periods (a periodic reference, as cloc predict uses)
+    amplitude_um: 10
+    frequency_hz: 20
+    cycles: 20

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..arguments import check_seed
 from ..errors import ParameterError, SpecError
 from ._result import ArtifactMap, Result, csv, png
@@ -37,16 +39,48 @@ MAX_SAMPLES = 5e7
 # ------------------------------------------------------------------------------ inputs
 
 
-def load_experiment_arg(experiment):
+def load_experiment_arg(experiment, reference=None):
     """``experiment`` as an :class:`~cloc_cli.simulation.experiment.Experiment` (a path, an
-    Experiment, or None for :data:`DEFAULT_EXPERIMENT`)."""
-    from ..simulation.experiment import Experiment
+    Experiment, or None for :data:`DEFAULT_EXPERIMENT`), with the samples of its ``samples``
+    references read; a ``reference`` that names a CSV file (``*.csv``) is added as a samples
+    reference named by the file's stem (feedforward on, sensor noise off).
 
-    if isinstance(experiment, Experiment):
-        return experiment
-    from ..io.specs import load_experiment
+    Returns
+    -------
+    (Experiment, reference key)
+    """
+    from dataclasses import replace
 
-    return load_experiment(DEFAULT_EXPERIMENT if experiment is None else experiment)
+    from ..io.formats.simulate import read_reference_csv
+    from ..simulation.experiment import Experiment, SamplesSpec
+
+    if not isinstance(experiment, Experiment):
+        from ..io.specs import load_experiment
+
+        experiment = load_experiment(DEFAULT_EXPERIMENT if experiment is None else experiment)
+    refs = dict(experiment.references)
+    samples = dict(experiment.reference_samples)
+    key = reference
+    if isinstance(reference, Path) or (isinstance(reference, str)
+                                       and reference.lower().endswith(".csv")):
+        path = Path(reference)
+        key = path.stem
+        if key in refs:
+            raise ParameterError("reference", f"expected a CSV whose name is not a reference "
+                                 f"of the experiment; found {path.name} (reference {key!r} "
+                                 "exists): rename the file")
+        refs[key] = SamplesSpec(type="samples", file=str(path.resolve()),
+                                description=f"samples of {path.name}")
+    base = Path(experiment.references_source).parent if experiment.references_source \
+        else Path.cwd()
+    for name, spec in refs.items():
+        if isinstance(spec, SamplesSpec) and name not in samples:
+            if name != key and reference is not None:
+                continue  # read only the reference this run uses
+            samples[name] = read_reference_csv(base / spec.file)
+    if refs != experiment.references or samples != experiment.reference_samples:
+        experiment = replace(experiment, references=refs, reference_samples=samples)
+    return experiment, key
 
 
 def _same(a, b) -> bool:
@@ -148,8 +182,7 @@ def run_warnings(runs) -> list[str]:
             clip = (f"; the command was clipped in {100 * m.saturated_fraction:.3g} % of the "
                     "samples before" if m.saturated_fraction else "")
             out.append(f"{run.label}: diverged at t = {m.diverged_at_s:.6g} s on reference "
-                       f"{m.reference} (a bound of the experiment spec was exceeded{clip}); "
-                       "not written")
+                       f"{m.reference}: {m.divergence_text()}{clip}; not written")
         elif m.status == "saturated":
             out.append(f"{run.label}: the command saturated on reference {m.reference} "
                        f"({100 * m.saturated_fraction:.3g} % of the samples clipped; peak "
@@ -158,6 +191,33 @@ def run_warnings(runs) -> list[str]:
             out.append(f"{run.label}: on reference {m.reference} the position never left its "
                        "start (the error equals the reference throughout): no control action "
                        "reached the encoder; check kp, the plant and its units")
+    return out
+
+
+def demand_warnings(exp, refs, plants) -> list[str]:
+    """A sentence per reference that the actuator cannot follow on a design model: the
+    command it needs at rest or along the move against the limit, and by how much."""
+    from ..simulation.runs import reference_demand
+
+    out, seen = [], set()
+    for plant in plants:
+        if plant is None or id(plant) in seen or plant.system is None:
+            continue
+        seen.add(id(plant))
+        unit = plant.input_unit if getattr(plant, "input_unit", "") else "command units"
+        for ref in refs:
+            d = reference_demand(plant, exp, ref)
+            if not d.infeasible:
+                continue
+            if d.at_rest > d.limit:
+                what = (f"holding {float(np.max(np.abs(ref.r))) * 1e6:.4g} um at rest needs "
+                        f"|u| = {d.at_rest:.4g} {unit}, {d.at_rest / d.limit:.3g} x the limit")
+            else:
+                what = (f"the model inverse needs a peak |u| = {d.peak:.4g} {unit} along the "
+                        f"move, {d.peak / d.limit:.3g} x the limit")
+            out.append(f"reference {ref.name} is infeasible for the actuator limit "
+                       f"{d.limit:.4g} {unit} on {plant.name}: {what} (the command clips "
+                       "whatever the controller; lower the move or raise the limit)")
     return out
 
 
@@ -203,6 +263,7 @@ class SimulateResult(Result):
     experiment: Any = None
     runs: list = field(default_factory=list)
     where: str = ""
+    command_unit: str = ""
 
     @property
     def folder(self) -> str:
@@ -245,7 +306,8 @@ class SimulateResult(Result):
         spec = self.reference_spec
         return plot_tracking(self.runs, axes=ax, title=(
             f"Tracking error r - y_q, reference {self.reference}, {self.where}\n"
-            f"{spec.description or spec.type} ({self.experiment.name})"))
+            f"{spec.description or spec.type} ({self.experiment.name})"),
+            command_unit=self.command_unit or None)
 
     def plot_step_responses(self, ax=None):
         """Step responses (paper Fig. 8; ``step_responses.png`` for a step reference)."""
@@ -265,8 +327,11 @@ def check_file_names(names: Sequence[str], reserved: Sequence[str], owner: str) 
     m = ArtifactMap(owner)
     for r in reserved:
         m[r] = None  # type: ignore[assignment]
-    for n in names:
-        m[f"{n}.csv"] = None  # type: ignore[assignment]
+    try:
+        for n in names:
+            m[f"{n}.csv"] = None  # type: ignore[assignment]
+    except ParameterError as err:
+        raise ParameterError("controllers", err.detail) from None
 
 
 def simulate(controllers: Sequence | None = None, *, reference: str, duration: float | None = None,
@@ -277,10 +342,11 @@ def simulate(controllers: Sequence | None = None, *, reference: str, duration: f
     ----------
     controllers : sequence of (path or Controller), optional
         Controller specs or objects (default: the five paper controllers).
-    reference : str
+    reference : str or path
         A reference of the experiment (``--reference``): a key of the references file the
-        experiment names (``"1"``, ``"2"``, ``"3"``, ``"step"``, ``"steady"`` in the shipped
-        one).
+        experiment names (``"1"``, ``"2"``, ``"3"``, ``"step"``, ``"steady"``, ``"sine"`` in the
+        shipped one), or a CSV file of samples (columns ``t_s`` and ``r_m``/``r_um``/``r_nm``;
+        linear between samples, held after the last; feedforward on, sensor noise off).
     duration : float, optional
         Run length (s; ``--duration``); default from the experiment spec or the trajectory.
     seed : int, optional
@@ -304,10 +370,11 @@ def simulate(controllers: Sequence | None = None, *, reference: str, duration: f
 
     if seed is not None:
         seed = check_seed(seed)
-    exp = load_experiment_arg(experiment)
+    if not isinstance(reference, str | Path):
+        raise ParameterError("reference", f"expected a reference name or a CSV file; found "
+                             f"{reference!r}")
+    exp, reference = load_experiment_arg(experiment, reference)
     duration = check_duration(duration, exp)
-    if not isinstance(reference, str):
-        raise ParameterError("reference", f"expected a reference name; found {reference!r}")
     ref = build_reference(exp, reference, duration)
     entries, warnings, override = load_loop_controllers(controllers, plant, exp)
     check_file_names([e[0] for e in entries], ["metrics.csv"], "cloc simulate")
@@ -315,5 +382,10 @@ def simulate(controllers: Sequence | None = None, *, reference: str, duration: f
     runs = [run_controller(name, system, truth if truth is not None else p, exp, ref, seed,
                            label, model=model if model is not None else p)
             for name, label, system, p in entries]
+    warnings += demand_warnings(exp, [ref], [model] if model is not None
+                                else [e[3] for e in entries])
+    sim_plant = truth if truth is not None else entries[0][3]
+    unit = getattr(sim_plant, "input_unit", "")
     return SimulateResult(reference=reference, experiment=exp, runs=runs,
-                          where=plant_text(exp, truth), warnings=warnings + run_warnings(runs))
+                          where=plant_text(exp, truth), warnings=warnings + run_warnings(runs),
+                          command_unit="" if unit in ("", "command") else unit)

@@ -17,6 +17,7 @@ from typing import Any
 from ..arguments import check_seed
 from ._result import ArtifactMap, Result, csv, png
 from .simulate import (
+    demand_warnings,
     load_experiment_arg,
     load_loop_controllers,
     loop_plants,
@@ -120,10 +121,13 @@ def table2(controllers: Sequence | None = None, *, experiment=None, seed: int | 
 
     if seed is not None:
         seed = check_seed(seed)
-    exp = load_experiment_arg(experiment)
+    exp, _ = load_experiment_arg(experiment)
     entries, warnings, override = load_loop_controllers(controllers, plant, exp)
     truth, model = loop_plants(exp, override, entries)
     table = t2.table2(entries, exp, seed, truth=truth, model=model)
     runs = [r for rs in table.runs.values() for r in rs]
+    refs = [rs[0].reference for rs in table.runs.values()]
+    plants = [model] if model is not None else [e[3] for e in entries]
     return Table2Result(table=table, experiment=exp, where=plant_text(exp, truth),
-                        warnings=warnings + run_warnings(runs))
+                        warnings=warnings + run_warnings(runs)
+                        + demand_warnings(exp, refs, plants))

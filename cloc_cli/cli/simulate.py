@@ -46,7 +46,8 @@ def simulate_cmd(
                                        "controllers)."),
     reference: str = typer.Option(..., "--reference", help="Reference: a key of the "
                                   "references file the experiment names (the shipped "
-                                  "configs/references.yaml: 1, 2, 3, step, steady)."),
+                                  "configs/references.yaml: 1, 2, 3, step, steady, sine), or "
+                                  "a CSV of samples (columns t_s and r_m, r_um or r_nm)."),
     duration: float | None = typer.Option(None, "--duration", help="Run length (s); default "
                                           "from the experiment spec / trajectory."),
     seed: int | None = SEED_OPTION,

@@ -31,62 +31,115 @@ def _run_note(run: RunResult) -> str:
     return note
 
 
-def plot_tracking(runs: list[RunResult], axes=None, title: str | None = None):
-    """Error ``r - y_q`` (nm) over time (ms), one panel per controller with a shared y axis,
-    under the reference (um) when it moves.
+#: error units of the tracking figure: (name, metres per unit), smallest first
+ERROR_UNITS = (("nm", 1e-9), ("um", 1e-6), ("mm", 1e-3), ("m", 1.0))
+
+
+def error_unit(peak_m: float) -> tuple[str, float]:
+    """The unit in which ``peak_m`` (m) reads as at most 4 digits before the point."""
+    for name, scale in ERROR_UNITS:
+        if peak_m < 1e4 * scale:
+            return name, scale
+    return ERROR_UNITS[-1]
+
+
+def plot_tracking(runs: list[RunResult], axes=None, title: str | None = None,
+                  command_unit: str | None = None):
+    """Error ``r - y_q`` over time (ms), one panel per controller with a shared y axis, under
+    the reference (um) when it moves, above the commands.
 
     Parameters
     ----------
     runs : list of RunResult
-        Runs on the same reference; diverged runs are drawn up to their divergence (a dashed
-        line marks it) and do not set the shared error scale.
+        Runs on the same reference. A diverged run is drawn up to the sample where it diverged
+        (a cross marks the end) and does not set the shared error scale.
     axes : sequence of Axes, optional
-        ``len(runs)`` error axes, plus a first reference axes when the reference moves.
+        A reference axes when the reference moves, ``len(runs)`` error axes, one command axes.
     title : str, optional
         Figure title (say which plant and reference).
+    command_unit : str, optional
+        The plant's input unit (command axis label).
+
+    Notes
+    -----
+    The error unit (nm, um, mm, m) is chosen so that the largest error of the runs that did not
+    diverge reads with at most 4 digits. The command panel draws each run's applied command,
+    its demanded command (thin, dashed) where the saturation clipped it, the clipped samples as
+    dots and the actuator limits as dashed lines.
     """
     ref = runs[0].reference if runs else None
     moving = ref is not None and bool(np.ptp(ref.r) > 0)
-    n = len(runs) + (1 if moving else 0)
+    n = len(runs) + (1 if moving else 0) + 1
     if axes is None:
-        fig, axes = plt.subplots(max(n, 1), 1, figsize=(9, 1.2 + 1.45 * max(n, 1)), sharex=True,
-                                 squeeze=False)
+        fig, axes = plt.subplots(n, 1, figsize=(9, 1.6 + 1.45 * n), sharex=True, squeeze=False)
         axes = list(axes[:, 0])
-        if moving:
-            for ax in axes[2:]:
-                ax.sharey(axes[1])
-        else:
-            for ax in axes[1:]:
-                ax.sharey(axes[0])
+        first_err = 1 if moving else 0
+        for ax in axes[first_err + 1:-1]:
+            ax.sharey(axes[first_err])
     else:
         axes = list(np.ravel(axes))
         fig = axes[0].figure
     if moving:
-        ax_r, err_axes = axes[0], axes[1:]
+        ax_r, err_axes, ax_u = axes[0], axes[1:-1], axes[-1]
         ax_r.plot(ref.t * 1e3, ref.r * 1e6, color="k", lw=1.0)
         ax_r.set_ylabel("reference [um]")
         ax_r.set_title(f"reference {ref.name}", fontsize=9, loc="left")
         ax_r.grid(True, alpha=0.3)
     else:
-        err_axes = axes
-    ok = [run.result.e for run in runs if not run.result.diverged]
+        err_axes, ax_u = axes[:-1], axes[-1]
+    ok = [run.result.e for run in runs if not run.result.diverged and run.result.e.size]
+    peak = max((float(np.max(np.abs(e))) for e in ok), default=0.0)
+    if not ok:
+        peak = max((float(np.max(np.abs(run.result.e))) for run in runs if run.result.e.size
+                    and np.all(np.isfinite(run.result.e))), default=0.0)
+    unit, scale = error_unit(peak)
     for i, (run, ax) in enumerate(zip(runs, err_axes, strict=False)):
         s = run.result
-        ax.plot(s.t * 1e3, s.e * 1e9, lw=0.6, color=f"C{i % 10}")
-        if s.diverged:
-            ax.axvline(s.diverged_at * 1e3, color="k", ls="--", lw=0.8)
+        color = f"C{i % 10}"
+        ax.plot(s.t * 1e3, s.e / scale, lw=0.6, color=color)
+        if s.diverged and s.t.size:
+            shown = float(np.clip(s.e[-1] / scale, -1.1 * max(peak / scale, 1.0),
+                                  1.1 * max(peak / scale, 1.0))) if ok else s.e[-1] / scale
+            ax.plot([s.t[-1] * 1e3], [shown], "x", color="k", ms=7, mew=1.5)
         ax.set_title(f"{run.label}: {_run_note(run)}", fontsize=9, loc="left")
-        ax.set_ylabel("error [nm]")
+        ax.set_ylabel(f"error [{unit}]")
         ax.grid(True, alpha=0.3)
-    if ok and len(ok) < len(runs):  # keep diverged runs from setting the shared scale
-        hi = max(float(np.max(np.abs(e))) for e in ok) * 1e9
-        pad = max(hi, 1.0) * 1.15
+    if ok and len(ok) < len(runs) and err_axes:  # keep diverged runs from setting the scale
+        pad = max(peak / scale, 1.0) * 1.15
         err_axes[0].set_ylim(-pad, pad)
+    _plot_commands(runs, ax_u, command_unit)
     axes[-1].set_xlabel("time [ms]")
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def _plot_commands(runs: list[RunResult], ax, unit: str | None = None) -> None:
+    """Applied commands, clipped samples and the actuator limits on ``ax``."""
+    sat = next((run.result.saturation for run in runs if run.result.saturation is not None),
+               None)
+    for i, run in enumerate(runs):
+        s = run.result
+        color = f"C{i % 10}"
+        ax.plot(s.t * 1e3, s.u, lw=0.7, color=color, label=run.label)
+        clipped = s.clipped
+        if np.any(clipped):
+            v = np.where(clipped, s.u_demand, np.nan)
+            ax.plot(s.t * 1e3, v, lw=0.5, ls="--", color=color, alpha=0.6)
+            ax.plot(s.t[clipped] * 1e3, s.u[clipped], ".", ms=2.5, color=color)
+    if sat is not None:
+        for lim in sat:
+            ax.axhline(lim, color="r", ls="--", lw=0.9)
+        lo, hi = sat
+        span = hi - lo
+        ax.set_ylim(lo - 0.15 * span, hi + 0.15 * span)  # demands beyond the limits run off
+        ax.set_title(f"command (applied; dashed red: the limits [{lo:g}, {hi:g}]; dots: "
+                     "clipped samples, thin dashed: the demand there)", fontsize=9, loc="left")
+    else:
+        ax.set_title("command (no actuator limit in this experiment)", fontsize=9, loc="left")
+    ax.set_ylabel(f"command [{unit}]" if unit else "command")
+    ax.grid(True, alpha=0.3)
 
 
 def plot_step_responses(runs: list[RunResult], ax=None, title: str | None = None):

@@ -17,7 +17,9 @@ from .trajectory import (
     Bounds,
     Trajectory,
     constant_reference,
+    sampled_reference,
     scan_reference,
+    sine_reference,
     solve_bounds,
     step_reference,
 )
@@ -57,7 +59,33 @@ class ConstantSpec(StrictModel):
     description: str = ""
 
 
-ReferenceSpec = Annotated[ScanSpec | StepSpec | ConstantSpec, Field(discriminator="type")]
+class SineSpec(StrictModel):
+    type: Literal["sine"]
+    amplitude_um: Finite
+    frequency_hz: PositiveFloat
+    offset_um: Finite = 0.0
+    phase_deg: Finite = 0.0
+    start_ms: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    cycles: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)] = Field(
+        default=10.0, description="run length in periods after start_ms (runs.<key>.duration_s "
+        "overrides it)")
+    description: str = ""
+
+
+class SamplesSpec(StrictModel):
+    type: Literal["samples"]
+    file: str = Field(description="CSV of samples, relative to the references file: columns "
+                      "t_s and one of r_m, r_um, r_nm (linear between samples, held after)")
+    description: str = ""
+
+
+ReferenceSpec = Annotated[ScanSpec | StepSpec | ConstantSpec | SineSpec | SamplesSpec,
+                          Field(discriminator="type")]
+
+
+#: most samples one run may hold: 9 float64 series of 5e7 samples are about 3.4 GiB; a longer
+#: run is a typo (a duration or a sample rate), refused with its estimate before allocating
+MAX_RUN_SAMPLES = 5e7
 
 
 class ReferencesFile(StrictModel):
@@ -107,9 +135,32 @@ class FeedforwardSpec(StrictModel):
 
 
 class DivergenceSpec(StrictModel):
-    max_error_um: PositiveFloat = 1000.0
-    max_command: PositiveFloat = 1e6
-    max_state: PositiveFloat = 1e12
+    """When a run counts as diverged: each quantity against its own scale
+    (:mod:`cloc_cli.simulation.divergence`), optionally capped by absolute bounds."""
+
+    error_factor: PositiveFloat = Field(
+        default=10.0, description="|r - y_q| bound as a multiple of the error scale (peak |r|, "
+        "encoder resolution, noise amplitude)")
+    command_factor: PositiveFloat = Field(
+        default=1e4, description="feedback-command bound as a multiple of the command scale "
+        "(actuator range, else feedforward peak or error scale x controller gain)")
+    state_factor: PositiveFloat = Field(
+        default=1e6, description="bound on the loop state in reachability coordinates (1 = "
+        "what inputs within their scales can reach over the run)")
+    max_error_um: PositiveFloat | None = Field(default=None, description="absolute cap (um)")
+    max_command: PositiveFloat | None = Field(default=None, description="absolute cap on the "
+                                              "feedback command (plant input units)")
+    max_state: Finite | None = Field(default=None, description="refused (see the validator)")
+
+    @model_validator(mode="after")
+    def _no_raw_state_bound(self):
+        if self.max_state is not None:
+            raise ValueError(
+                "expected state_factor (a bound on the loop state in reachability coordinates, "
+                "the same for any units or realisation); found max_state, a bound on raw state "
+                "components whose scale depends on the units (a nm plant reads 1e9 times a m "
+                "one): remove it, or give state_factor")
+        return self
 
 
 class RunSpec(StrictModel):
@@ -130,7 +181,7 @@ class ExperimentFile(StrictModel):
     saturation: SaturationSpec | None = None
     feedforward: FeedforwardSpec = FeedforwardSpec()
     seed: Annotated[int, Field(ge=0)] = 0
-    divergence: DivergenceSpec = DivergenceSpec()
+    divergence: DivergenceSpec = field(default_factory=DivergenceSpec)
     runs: dict[str, RunSpec] = Field(default_factory=dict)
     plant: PlantsSpec = PlantsSpec()
 
@@ -144,7 +195,9 @@ class Experiment:
     name : str
     sample_time : float (s)
     options : LoopOptions
-        Quantisation, saturation, divergence bounds (SI).
+        Quantisation, saturation, anti-windup; the absolute divergence caps (inf without). The
+        bounds of a run are set from ``divergence`` and the run's scales
+        (:func:`run_options`).
     noise_distribution : "uniform" | "gaussian"
     noise_amplitude : float
         Half-width (uniform) or standard deviation (gaussian) of the sensor noise (m).
@@ -178,7 +231,10 @@ class Experiment:
     runs: dict
     noise_hold: int = 1
     discretisation: str = "tustin"
+    divergence: DivergenceSpec = field(default_factory=DivergenceSpec)
     source: str | None = field(default=None, compare=False)
+    references_source: str | None = field(default=None, compare=False)
+    reference_samples: dict = field(default_factory=dict, compare=False)
     truth: Plant | None = field(default=None, compare=False)
     model: Plant | None = field(default=None, compare=False)
 
@@ -210,11 +266,11 @@ def experiment_from_spec(spec: ExperimentFile, refs: dict, name: str, file: str 
             raise SpecError(f"expected a reference defined in {references_file} (one of "
                             f"{sorted(refs)}); found {key!r}", file=file,
                             key_path=f"runs.{key}")
-        if not isinstance(refs[key], ScanSpec) and run.duration_s is None:
-            raise SpecError("expected duration_s for a step or constant reference; found none",
+        if not isinstance(refs[key], ScanSpec | SamplesSpec | SineSpec) and run.duration_s is None:
+            raise SpecError(f"expected duration_s for a {refs[key].type} reference; found none",
                             file=file, key_path=f"runs.{key}.duration_s")
     for key, ref in refs.items():
-        if not isinstance(ref, ScanSpec) and key not in spec.runs:
+        if not isinstance(ref, ScanSpec | SamplesSpec | SineSpec) and key not in spec.runs:
             raise SpecError(f"expected a runs.{key}.duration_s entry for the {ref.type} "
                             f"reference {key!r}; found none", file=file, key_path="runs")
     sat = spec.saturation
@@ -236,8 +292,9 @@ def experiment_from_spec(spec: ExperimentFile, refs: dict, name: str, file: str 
     options = LoopOptions(
         quantum=spec.encoder_resolution_nm * 1e-9,
         saturation=None if sat is None else (sat.min, sat.max),
-        max_error=div.max_error_um * 1e-6, max_command=div.max_command,
-        max_state=div.max_state,
+        max_error=math.inf if div.max_error_um is None else div.max_error_um * 1e-6,
+        max_command=math.inf if div.max_command is None else div.max_command,
+        max_state=math.inf,
         anti_windup="none" if sat is None else sat.anti_windup,
         tracking_time=None if sat is None or sat.tracking_time_ms is None
         else sat.tracking_time_ms * 1e-3,
@@ -246,7 +303,8 @@ def experiment_from_spec(spec: ExperimentFile, refs: dict, name: str, file: str 
                       spec.sensor_noise.distribution, spec.sensor_noise.amplitude_um * 1e-6,
                       delay, spec.feedforward, spec.seed, dict(refs),
                       dict(spec.runs), noise_hold=hold,
-                      discretisation=spec.controller_discretisation, source=file,
+                      discretisation=spec.controller_discretisation, divergence=div, source=file,
+                      references_source=references_file,
                       truth=truth if truth is not None else model, model=model)
 
 
@@ -295,6 +353,7 @@ def build_reference(experiment: Experiment, name: str,
         raise ParameterError("duration", f"expected a positive duration; found {duration!r}")
     ref = experiment.references[name]
     run = experiment.run_spec(name)
+    given = duration is not None
     duration = duration if duration is not None else run.duration_s
     bounds = None
     if isinstance(ref, ScanSpec):
@@ -307,16 +366,57 @@ def build_reference(experiment: Experiment, name: str,
     elif isinstance(ref, StepSpec):
         traj = step_reference(ref.amplitude_um * 1e-6, ref.at_ms * 1e-3, duration)
         window = ref.at_ms * 1e-3
+    elif isinstance(ref, SineSpec):
+        if duration is None:
+            duration = ref.start_ms * 1e-3 + ref.cycles / ref.frequency_hz
+        traj = sine_reference(ref.amplitude_um * 1e-6, ref.frequency_hz, duration,
+                              ref.offset_um * 1e-6, math.radians(ref.phase_deg),
+                              ref.start_ms * 1e-3)
+        window = ref.start_ms * 1e-3
+    elif isinstance(ref, SamplesSpec):
+        if name not in experiment.reference_samples:
+            raise ParameterError("reference", f"expected the samples of reference {name!r} "
+                                 f"(file {ref.file}) loaded into the experiment "
+                                 "(cloc_cli.api.simulate.load_experiment_arg does); found none")
+        t_s, r_s = experiment.reference_samples[name]
+        traj = sampled_reference(t_s, r_s)
+        window = 0.0
+        duration = duration if duration is not None else traj.duration
     else:
         traj = constant_reference(ref.value_um * 1e-6, duration)
         window = 0.0
     n = int(round(duration / experiment.sample_time))
+    if n > MAX_RUN_SAMPLES:
+        text = (f"expected at most {MAX_RUN_SAMPLES:.0e} samples in a run (the run's time "
+                f"series would take about {n * 8 * 9 / 2**30:.3g} GiB); found {n:.3g} samples "
+                f"({duration:.6g} s at {1 / experiment.sample_time:.6g} Hz) for reference "
+                f"{name!r}")
+        if given:
+            raise ParameterError("duration", text)
+        raise SpecError(text + ": lower sample_rate_hz or the run's duration",
+                        file=experiment.source, key_path="sample_rate_hz")
     if n < 2:
         raise SpecError(f"expected a duration of at least 2 samples; found {duration!r} s",
                         key_path="duration_s")
     t = np.arange(n) * experiment.sample_time
     return ReferenceSignal(name, t, traj.evaluate(t), traj, min(window, t[-1]), bounds,
                            run.feedforward, run.sensor_noise)
+
+
+def run_options(experiment: Experiment, loop, ref: ReferenceSignal,
+                u_ff: np.ndarray | None) -> LoopOptions:
+    """The loop options of one run: the experiment's, with the scale-free divergence bounds of
+    this loop and reference (:func:`cloc_cli.simulation.divergence.divergence_options`)."""
+    from .divergence import divergence_options
+
+    div = experiment.divergence
+    opts = experiment.options
+    return divergence_options(
+        opts, loop, ref.r, u_ff, experiment.noise_amplitude if ref.sensor_noise else 0.0,
+        error_factor=div.error_factor, command_factor=div.command_factor,
+        state_factor=div.state_factor,
+        max_error=None if math.isinf(opts.max_error) else opts.max_error,
+        max_command=None if math.isinf(opts.max_command) else opts.max_command)
 
 
 def sensor_noise(experiment: Experiment, n: int, seed: int) -> np.ndarray:

@@ -16,16 +16,21 @@ from ..errors import AnalysisError
 from ..model.plant import Plant
 from ..model.system import ResetSystem
 from .discrete import discretise_loop
+from .divergence import divergence_options
 from .feedforward import filtered_feedforward
 from .loop import LoopOptions, SimulationResult, simulate
 
 #: Highest sample rate of an ideal run (Hz): the 1 MHz validation runs with room to spare.
 MAX_IDEAL_RATE_HZ = 1e8
 
-#: The ideal loop's options: no quantisation, no saturation; a run counts as diverged only when
-#: the loop state grows without bound (scale-free, see :class:`LoopOptions`) or turns
-#: non-finite, never because an error or command passes a unit-dependent number.
-IDEAL_OPTIONS = LoopOptions(quantum=0.0, max_error=1e300, max_command=1e300, max_state=1e300)
+#: The ideal loop's options: no quantisation, no saturation; its divergence bounds are set per
+#: run, scale-free (:func:`~cloc_cli.simulation.divergence.divergence_options` with
+#: :data:`IDEAL_FACTORS`), never from a unit-dependent number.
+IDEAL_OPTIONS = LoopOptions(quantum=0.0, max_error=float("inf"), max_command=float("inf"),
+                            max_state=float("inf"))
+#: error, command and state factors of an ideal run (loose: a reference solution must only
+#: stop when the loop really runs away)
+IDEAL_FACTORS = {"error_factor": 1e6, "command_factor": 1e6, "state_factor": 1e6}
 
 
 def simulate_ideal(plant: Plant, controller: ResetSystem, r, sample_rate_hz: float, *,
@@ -71,9 +76,12 @@ def simulate_ideal(plant: Plant, controller: ResetSystem, r, sample_rate_hz: flo
         ff = filtered_feedforward(plant, feedforward_poles_hz, r, 1.0 / fs)
         extra = ff if extra is None else extra + ff
     loop = discretise_loop(plant, controller, 1.0 / fs, delay, method)
-    res = simulate(loop, r, extra, None, IDEAL_OPTIONS)
+    options = divergence_options(IDEAL_OPTIONS, loop, r, extra, 0.0, **IDEAL_FACTORS)
+    res = simulate(loop, r, extra, None, options)
     if res.diverged:
-        raise AnalysisError(f"{what} diverged at t = {res.diverged_at:.6g} s ({fs:.6g} Hz)")
+        raise AnalysisError(f"{what} diverged at t = {res.diverged_at:.6g} s ({fs:.6g} Hz): "
+                            f"the {res.diverged_by} bound {res.diverged_bound:.4g} was exceeded "
+                            f"({res.diverged_value:.4g})")
     return res
 
 

@@ -9,12 +9,17 @@ an exported controller step must follow to reproduce these results bit for bit):
 2. controller error ``e = r[k] - y_m``; a reset ``x_c <- R x_c + r_e e`` (``A_R`` in the
    discretisation's coordinates) when ``e = 0`` or ``e`` has the opposite sign of the previous
    sample's error, except, with ``block_reset``, when the command of sample ``k - 1`` was
-   clipped by the saturation;
+   clipped by the saturation. **A non-finite ``e``** (a NaN or infinite measurement) makes the
+   controller hold: no reset, its state, its feedback command and its applied command stay those
+   of the previous sample (0 before the first), the sign memory (``e`` of the last finite sample)
+   and the clipped flag are kept, the plant still advances under the held command, and the
+   count of such samples is returned (``nonfinite_inputs``; steps 3 and 5 are skipped);
 3. demanded command ``v = D_c e + C_c x_c + u_ff[k]`` (``D_c e`` first, then the states in
    index order, then the feedforward); applied command ``u = min(max(v, u_min), u_max)`` with
    saturation, else ``u = v``;
 4. divergence check on ``|r[k] - y_q|`` and the feedback command ``v - u_ff[k]`` (then, after
-   the update, on the Euclidean norm of the state);
+   the update, on the weighted norm ``sqrt(sum_i (w_i x_i)^2)`` of the state ``[x_c; x_p]``,
+   summed over the controller states, then the plant states; ``w = 1``: the Euclidean norm);
 5. controller update ``x_c' = Phi_c x_c + Gamma_c e`` (``Gamma_c e`` first, then the columns of
    ``Phi_c`` in index order); then, only when ``u != v``, anti-windup on the integrator states
    ``i`` (``aw_index``), each with its gain ``a_i`` (``aw_gain``):
@@ -45,8 +50,8 @@ AW_NONE, AW_CLAMPING, AW_BACK_CALCULATION = 0, 1, 2
 @njit(cache=True)
 def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, reset_t,
              reset_e, r, u_ff, noise, q, delay, fractional, saturate, u_min, u_max, aw_mode,
-             aw_index, aw_gain, block_reset, max_error, max_command, max_state,
-             y_out, ym_out, e_out, u_out, v_out, reset_out):  # pragma: no cover - compiled
+             aw_index, aw_gain, block_reset, max_error, max_command, max_state, state_w,
+             y_out, ym_out, e_out, u_out, v_out, reset_out, info_out):  # pragma: no cover
     """Simulate ``K = r.size`` samples; write outputs in place.
 
     Parameters
@@ -78,10 +83,17 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
     block_reset : bool
         No reset at a sample that follows a clipped command.
     max_error, max_command, max_state : float
-        Divergence bounds on ``|r - y_q|`` (m), the feedback command and ``||[x_p; x_c]||_2``.
+        Divergence bounds on ``|r - y_q|`` (m), the feedback command and the weighted state
+        norm.
+    state_w : (n_c + n_p,)
+        Weights of the state norm (controller states first); ones give ``||[x_c; x_p]||_2``.
     y_out, ym_out, e_out, u_out, v_out : (K,) float arrays; reset_out : (K,) uint8 array
         Outputs: true position, measured position, error ``r - y_q``, applied command,
         demanded command, reset flag.
+    info_out : (3,) float array
+        Written: which bound was exceeded (0 none, 1 error, 2 command, 3 state), the value that
+        exceeded it (``|r - y_q|``, ``|v - u_ff|`` or the weighted state norm) and the number of
+        samples whose controller input was not finite.
 
     Returns
     -------
@@ -104,6 +116,13 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
     u_prev = 0.0
     e_prev = 0.0
     clipped_prev = False
+    u_hold = 0.0  # applied, demanded and feedback command of the last sample (held on faults)
+    v_hold = 0.0
+    fb_hold = 0.0
+    nonfinite = 0
+    info_out[0] = 0.0
+    info_out[1] = 0.0
+    info_out[2] = 0.0
     for k in range(r.size):
         y = 0.0
         for i in range(n_p):
@@ -113,52 +132,73 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
         yq = q * np.floor(y / q + 0.5) if q > 0.0 else y
         ym = yq + noise[k]
         e = r[k] - ym
-        reset = has_reset and (e == 0.0 or e * e_prev < 0.0)
-        if reset and block_reset and clipped_prev:
+        fault = not (e - e == 0.0)  # NaN or inf: the controller holds (module docstring)
+        if fault:
+            nonfinite += 1
             reset = False
-        if reset:
-            for i in range(n_c):
-                xc_new[i] = reset_e[i] * e
-            for j in range(n_c):
-                xj = xc[j]
+            u_fb = fb_hold
+            v = v_hold
+            u = u_hold
+            clipped = clipped_prev
+        else:
+            reset = has_reset and (e == 0.0 or e * e_prev < 0.0)
+            if reset and block_reset and clipped_prev:
+                reset = False
+            if reset:
                 for i in range(n_c):
-                    xc_new[i] += reset_t[j, i] * xj
+                    xc_new[i] = reset_e[i] * e
+                for j in range(n_c):
+                    xj = xc[j]
+                    for i in range(n_c):
+                        xc_new[i] += reset_t[j, i] * xj
+                for i in range(n_c):
+                    xc[i] = xc_new[i]
+            u_fb = d_c * e
             for i in range(n_c):
-                xc[i] = xc_new[i]
-        u_fb = d_c * e
-        for i in range(n_c):
-            u_fb += c_c[i] * xc[i]
-        v = u_fb + u_ff[k]
-        u = v
-        if saturate:
-            u = min(max(v, u_min), u_max)
-        clipped = u != v
+                u_fb += c_c[i] * xc[i]
+            v = u_fb + u_ff[k]
+            u = v
+            if saturate:
+                u = min(max(v, u_min), u_max)
+            clipped = u != v
         y_out[k] = y
         ym_out[k] = ym
         e_out[k] = r[k] - yq
         u_out[k] = u
         v_out[k] = v
         reset_out[k] = 1 if reset else 0
-        if not (abs(r[k] - yq) <= max_error and abs(u_fb) <= max_command):
+        if not abs(r[k] - yq) <= max_error:
+            info_out[0] = 1.0
+            info_out[1] = abs(r[k] - yq)
+            info_out[2] = nonfinite
+            return k
+        if not abs(u_fb) <= max_command:
+            info_out[0] = 2.0
+            info_out[1] = abs(u_fb)
+            info_out[2] = nonfinite
             return k
         # column-oriented products (phi_*_t are transposed, C-contiguous): the inner loops run
         # over independent accumulators and vectorise without reassociating sums. Written out
         # three times (reset, controller, plant) on purpose: a shared njit helper measured 2x
         # slower (6.4-7.5 vs 12-16 M steps/s on bench_simulate)
-        for i in range(n_c):
-            xc_new[i] = gam_c[i] * e
-        for j in range(n_c):
-            xj = xc[j]
+        if fault:
             for i in range(n_c):
-                xc_new[i] += phi_c_t[j, i] * xj
-        if clipped and aw_mode != 0:
-            for m in range(n_aw):
-                i = aw_index[m]
-                if aw_mode == 1:
-                    if (xc_new[i] - xc[i]) * aw_gain[m] * (v - u) > 0.0:
-                        xc_new[i] = xc[i]
-                else:
-                    xc_new[i] += aw_gain[m] * (u - v)
+                xc_new[i] = xc[i]
+        else:
+            for i in range(n_c):
+                xc_new[i] = gam_c[i] * e
+            for j in range(n_c):
+                xj = xc[j]
+                for i in range(n_c):
+                    xc_new[i] += phi_c_t[j, i] * xj
+            if clipped and aw_mode != 0:
+                for m in range(n_aw):
+                    i = aw_index[m]
+                    if aw_mode == 1:
+                        if (xc_new[i] - xc[i]) * aw_gain[m] * (v - u) > 0.0:
+                            xc_new[i] = xc[i]
+                    else:
+                        xc_new[i] += aw_gain[m] * (u - v)
         if not fractional and delay == 0:  # the common cases without the ring buffer
             u_a = u
         elif not fractional and delay == 1:
@@ -177,15 +217,25 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
             xj = xp[j]
             for i in range(n_p):
                 xp_new[i] += phi_p_t[j, i] * xj
-        worst = 0.0  # ||x||^2: no branch per state; NaN and inf propagate
+        worst = 0.0  # weighted ||x||^2: no branch per state; NaN and inf propagate
         for i in range(n_c):
             xc[i] = xc_new[i]
-            worst += xc[i] * xc[i]
+            wx = state_w[i] * xc[i]
+            worst += wx * wx
         for i in range(n_p):
             xp[i] = xp_new[i]
-            worst += xp[i] * xp[i]
+            wx = state_w[n_c + i] * xp[i]
+            worst += wx * wx
         if not worst <= max_state_sq:  # False for NaN or inf
+            info_out[0] = 3.0
+            info_out[1] = np.sqrt(worst)
+            info_out[2] = nonfinite
             return k
-        e_prev = e
-        clipped_prev = clipped
+        if not fault:
+            e_prev = e
+            clipped_prev = clipped
+            fb_hold = u_fb
+            v_hold = v
+            u_hold = u
+    info_out[2] = nonfinite
     return -1

@@ -26,7 +26,8 @@ class LoopOptions:
     max_command : float
         Divergence bound on the feedback command.
     max_state : float
-        Divergence bound on the Euclidean norm of the loop state ``[x_p; x_c]``.
+        Divergence bound on the weighted norm ``sqrt(sum_i (w_i x_i)^2)`` of the loop state
+        ``[x_c; x_p]`` (``w = state_weights``; the Euclidean norm without weights).
     anti_windup : {"none", "clamping", "back_calculation"}
         What the integrator states do while the command is clipped (see
         :mod:`cloc_cli.simulation.kernel`, step 5).
@@ -34,6 +35,12 @@ class LoopOptions:
         Back-calculation tracking time constant ``T_t`` (s).
     saturation_blocks_reset : bool
         No reset at a sample that follows a clipped command.
+    state_weights : tuple of float or None
+        Per-state weights of the state norm, controller states first (``n_c + n_p``), e.g. the
+        scale-free ones of :func:`cloc_cli.simulation.divergence.divergence_options`; None: 1.
+    error_scale, command_scale : float or None
+        The scales the error and command bounds were set from (reported in divergence
+        messages; None when the bounds are absolute).
     """
 
     quantum: float = 0.0
@@ -44,6 +51,9 @@ class LoopOptions:
     anti_windup: str = "none"
     tracking_time: float | None = None
     saturation_blocks_reset: bool = False
+    state_weights: tuple | None = None
+    error_scale: float | None = None
+    command_scale: float | None = None
 
     def __post_init__(self):
         if self.anti_windup not in ANTI_WINDUP:
@@ -98,6 +108,14 @@ class SimulationResult:
     u_demand : command before the saturation (equal to ``u`` without one).
     saturation : (u_min, u_max) or None
         The limits the run had.
+    diverged_by : {"error", "command", "state"} or None
+        Which divergence bound was exceeded.
+    diverged_value, diverged_bound : float or None
+        The value that exceeded it and the bound (m for the error; plant input units for the
+        command; the weighted state norm, see :class:`LoopOptions`).
+    nonfinite_inputs : int
+        Samples whose controller input was not finite (the controller held; see
+        :mod:`cloc_cli.simulation.kernel`).
     """
 
     t: np.ndarray
@@ -110,6 +128,10 @@ class SimulationResult:
     diverged_index: int | None = None
     u_demand: np.ndarray | None = None
     saturation: tuple[float, float] | None = None
+    diverged_by: str | None = None
+    diverged_value: float | None = None
+    diverged_bound: float | None = None
+    nonfinite_inputs: int = 0
 
     @property
     def clipped(self) -> np.ndarray:
@@ -136,9 +158,10 @@ def _check_signals(r, u_ff, noise) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if u_ff.size != K or noise.size != K:
         raise SpecError(f"expected reference, feedforward and noise of equal length; found "
                         f"{K}, {u_ff.size}, {noise.size}")
-    for name, v in (("reference", r), ("feedforward", u_ff), ("noise", noise)):
+    for name, v in (("reference", r), ("feedforward", u_ff)):
         if not np.all(np.isfinite(v)):
             raise SpecError(f"expected a finite {name} signal; found NaN or inf")
+    # a non-finite noise sample is a faulted measurement: the controller holds at that sample
     return r, u_ff, noise
 
 
@@ -154,7 +177,8 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     u_ff : array_like, shape (K,), optional
         Feedforward command added to the controller output.
     noise : array_like, shape (K,), optional
-        Sensor noise added after quantisation (m).
+        Sensor noise added after quantisation (m); a NaN or infinite sample is a faulted
+        measurement (the controller holds, see :mod:`cloc_cli.simulation.kernel`).
     options : LoopOptions
 
     Returns
@@ -171,6 +195,8 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     sat = options.saturation
     aw_mode, aw_index, aw_gain = anti_windup_gains(loop, options)
     gam_prev = loop.gam_p_prev if loop.gam_p_prev is not None else np.zeros(loop.c_p.size)
+    weights = state_weights(loop, options)
+    info = np.zeros(3)
     k_div = run_loop(loop.phi_p, loop.gam_p, gam_prev, loop.c_p, loop.phi_c, loop.gam_c,
                      loop.c_c, loop.d_c, loop.has_reset,
                      np.ascontiguousarray(loop.reset_matrix.T), loop.reset_e, r, u_ff, noise,
@@ -178,15 +204,42 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
                      sat is not None, sat[0] if sat else 0.0, sat[1] if sat else 0.0,
                      aw_mode, aw_index, aw_gain, bool(options.saturation_blocks_reset),
                      float(options.max_error), float(options.max_command),
-                     float(options.max_state), y, ym, e, u, v, reset)
-    return _result(loop, r, y, ym, e, u, reset.astype(bool), int(k_div), v, sat)
+                     float(options.max_state), weights, y, ym, e, u, v, reset, info)
+    return _result(loop, r, y, ym, e, u, reset.astype(bool), int(k_div), v, sat, info, options)
 
 
-def _result(loop, r, y, ym, e, u, reset, k_div: int, v=None, sat=None) -> SimulationResult:
+def state_weights(loop: DiscreteLoop, options: LoopOptions) -> np.ndarray:
+    """The kernel's state weights (controller states first), shape (n_c + n_p,)."""
+    n = loop.c_c.size + loop.c_p.size
+    if options.state_weights is None:
+        return np.ones(n)
+    w = np.ascontiguousarray(options.state_weights, dtype=float).reshape(-1)
+    if w.size != n or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise SpecError(f"expected {n} finite non-negative state weights (controller states "
+                        f"first); found {w.size}")
+    return w
+
+
+#: which bound the kernel's ``info[0]`` names
+_DIVERGED_BY = (None, "error", "command", "state")
+
+
+def _result(loop, r, y, ym, e, u, reset, k_div: int, v=None, sat=None, info=None,
+            options: LoopOptions | None = None) -> SimulationResult:
     K = r.size if k_div < 0 else k_div + 1
     t = np.arange(K) * loop.sample_time
+    by = value = bound = None
+    faults = 0
+    if info is not None:
+        faults = int(info[2])
+        if k_div >= 0:
+            by = _DIVERGED_BY[int(info[0])]
+            value = float(info[1])
+            bound = {"error": options.max_error, "command": options.max_command,
+                     "state": options.max_state}[by]
     return SimulationResult(t, r[:K].copy(), y[:K], ym[:K], e[:K], u[:K], reset[:K],
-                            None if k_div < 0 else k_div, None if v is None else v[:K], sat)
+                            None if k_div < 0 else k_div, None if v is None else v[:K], sat,
+                            by, value, bound, faults)
 
 
 @dataclass
@@ -199,6 +252,10 @@ class StepState:
     e_prev: float = 0.0
     history: list = field(default_factory=list)  # applied commands, newest last
     clipped_prev: bool = False
+    held: tuple = (0.0, 0.0, 0.0)  # (u_fb, v, u) of the last finite sample, held on faults
+    nonfinite: int = 0
+    diverged_by: str | None = None
+    diverged_value: float | None = None
 
 
 def _columns(M: np.ndarray, x: np.ndarray, start: np.ndarray, ordered: bool) -> np.ndarray:
@@ -231,33 +288,47 @@ def reference_step(loop: DiscreteLoop, options: LoopOptions, state: StepState, r
     yq = q * float(np.floor(y / q + 0.5)) if q > 0 else y
     ym = yq + noise_k
     e_ctrl = r_k - ym
-    reset = loop.has_reset and (e_ctrl == 0.0 or e_ctrl * state.e_prev < 0.0)
-    if reset and options.saturation_blocks_reset and state.clipped_prev:
+    fault = not math.isfinite(e_ctrl)
+    if fault:  # the controller holds (kernel docstring, step 2)
+        state.nonfinite += 1
         reset = False
-    if reset:
-        state.xc = _columns(loop.reset_matrix, state.xc, loop.reset_e * e_ctrl, ordered)
-    if ordered:
-        u_fb = loop.d_c * e_ctrl
-        for i in range(state.xc.size):
-            u_fb += loop.c_c[i] * state.xc[i]
+        u_fb, v, u = state.held
+        clipped = state.clipped_prev
     else:
-        u_fb = float(loop.c_c @ state.xc) + loop.d_c * e_ctrl
-    v = u_fb + u_ff_k
-    u = v
-    if options.saturation is not None:
-        u = min(max(v, options.saturation[0]), options.saturation[1])
-    clipped = u != v
+        reset = loop.has_reset and (e_ctrl == 0.0 or e_ctrl * state.e_prev < 0.0)
+        if reset and options.saturation_blocks_reset and state.clipped_prev:
+            reset = False
+        if reset:
+            state.xc = _columns(loop.reset_matrix, state.xc, loop.reset_e * e_ctrl, ordered)
+        if ordered:
+            u_fb = loop.d_c * e_ctrl
+            for i in range(state.xc.size):
+                u_fb += loop.c_c[i] * state.xc[i]
+        else:
+            u_fb = float(loop.c_c @ state.xc) + loop.d_c * e_ctrl
+        v = u_fb + u_ff_k
+        u = v
+        if options.saturation is not None:
+            u = min(max(v, options.saturation[0]), options.saturation[1])
+        clipped = u != v
     out = (y, ym, r_k - yq, u, reset, v)
-    if not (abs(r_k - yq) <= options.max_error and abs(u_fb) <= options.max_command):
+    if not abs(r_k - yq) <= options.max_error:
+        state.diverged_by, state.diverged_value = "error", abs(r_k - yq)
         return out, True
-    xc_new = _columns(loop.phi_c, state.xc, loop.gam_c * e_ctrl, ordered)
-    if clipped:
-        mode, index, gain = anti_windup_gains(loop, options)
-        for i, a in zip(index.tolist(), gain.tolist(), strict=True):
-            if mode == 1 and (xc_new[i] - state.xc[i]) * a * (v - u) > 0.0:
-                xc_new[i] = state.xc[i]
-            elif mode == 2:
-                xc_new[i] += a * (u - v)
+    if not abs(u_fb) <= options.max_command:
+        state.diverged_by, state.diverged_value = "command", abs(u_fb)
+        return out, True
+    if fault:
+        xc_new = state.xc.copy()
+    else:
+        xc_new = _columns(loop.phi_c, state.xc, loop.gam_c * e_ctrl, ordered)
+        if clipped:
+            mode, index, gain = anti_windup_gains(loop, options)
+            for i, a in zip(index.tolist(), gain.tolist(), strict=True):
+                if mode == 1 and (xc_new[i] - state.xc[i]) * a * (v - u) > 0.0:
+                    xc_new[i] = state.xc[i]
+                elif mode == 2:
+                    xc_new[i] += a * (u - v)
     state.xc = xc_new
     state.history.append(u)
     del state.history[:-(loop.delay + 2)]
@@ -269,10 +340,19 @@ def reference_step(loop: DiscreteLoop, options: LoopOptions, state: StepState, r
         start = start + loop.gam_p_prev * u_b
     state.u_prev = u
     state.xp = _columns(loop.phi_p, state.xp, start, ordered)
-    state.e_prev = e_ctrl
-    state.clipped_prev = clipped
-    norm_sq = float(state.xc @ state.xc + state.xp @ state.xp)
-    return out, not norm_sq <= options.max_state * options.max_state  # inf, not an error
+    if not fault:
+        state.e_prev = e_ctrl
+        state.clipped_prev = clipped
+        state.held = (u_fb, v, u)
+    w = state_weights(loop, options)
+    wx = w * np.concatenate([state.xc, state.xp])
+    norm_sq = 0.0
+    for x in wx.tolist():  # the kernel's order
+        norm_sq += x * x
+    if not norm_sq <= options.max_state * options.max_state:  # inf, not an error
+        state.diverged_by, state.diverged_value = "state", math.sqrt(norm_sq)
+        return out, True
+    return out, False
 
 
 def simulate_reference(loop: DiscreteLoop, r, u_ff=None, noise=None,
@@ -293,5 +373,7 @@ def simulate_reference(loop: DiscreteLoop, r, u_ff=None, noise=None,
         if bad:
             k_div = k
             break
+    code = (None, "error", "command", "state").index(state.diverged_by) if k_div >= 0 else 0
+    info = np.array([code, state.diverged_value or 0.0, state.nonfinite], dtype=float)
     return _result(loop, r, cols[:, 0], cols[:, 1], cols[:, 2], cols[:, 3], reset, k_div,
-                   cols[:, 4], options.saturation)
+                   cols[:, 4], options.saturation, info, options)

@@ -355,3 +355,95 @@ def constant_reference(value: float, duration: float) -> Trajectory:
                         f"{duration!r}")
     return Trajectory(np.array([0.0, float(duration)]), np.array([[float(value), 0, 0, 0]]),
                       np.zeros(1), np.array([0.0]), 0.0)
+
+
+@dataclass(frozen=True)
+class SineTrajectory:
+    """``r(t) = offset + A sin(2 pi f (t - t0) + phi)`` for ``t >= t0`` (``offset + A sin(phi)``
+    before ``t0``), over ``duration`` (s); SI.
+
+    Attributes
+    ----------
+    amplitude : float (m)
+    frequency : float (Hz)
+    offset : float (m)
+    phase : float (rad)
+    start : float (s)
+    duration : float (s)
+    """
+
+    amplitude: float
+    frequency: float
+    offset: float
+    phase: float
+    start: float
+    duration: float
+
+    def evaluate(self, t, order: int = 4) -> np.ndarray:
+        """Position and its first ``order`` derivatives at ``t``, shape (order + 1, K)."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        w = 2 * math.pi * self.frequency
+        arg = w * np.clip(t - self.start, 0.0, None) + self.phase
+        moving = t >= self.start
+        rows = [self.offset + self.amplitude * np.sin(arg)]
+        for k in range(1, order + 1):  # d^k/dt^k sin = w^k sin(arg + k pi / 2)
+            rows.append(np.where(moving, self.amplitude * w**k * np.sin(arg + k * math.pi / 2),
+                                 0.0))
+        return np.array(rows)
+
+
+@dataclass(frozen=True)
+class SampledTrajectory:
+    """A reference given as samples ``(t_i, r_i)``, linearly interpolated (held before the
+    first and after the last sample). Derivatives are not defined (``evaluate`` returns NaN
+    rows for them): feedforward from analytic derivatives refuses it.
+
+    Attributes
+    ----------
+    t : ndarray, shape (m,) (s), strictly increasing
+    r : ndarray, shape (m,) (m)
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    def evaluate(self, t, order: int = 4) -> np.ndarray:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        out = np.full((order + 1, t.size), np.nan)
+        out[0] = np.interp(t, self.t, self.r)
+        return out
+
+
+def sine_reference(amplitude: float, frequency: float, duration: float, offset: float = 0.0,
+                   phase: float = 0.0, start: float = 0.0) -> SineTrajectory:
+    """A sine reference (SI); checks its arguments."""
+    for name, v in (("amplitude", amplitude), ("offset", offset), ("phase", phase)):
+        if not math.isfinite(v):
+            raise SpecError(f"expected a finite sine {name}; found {v!r}")
+    if not (math.isfinite(frequency) and frequency > 0):
+        raise SpecError(f"expected a positive sine frequency; found {frequency!r}")
+    if not (math.isfinite(start) and 0 <= start < duration):
+        raise SpecError(f"expected 0 <= start < duration; found {start!r}, {duration!r}")
+    return SineTrajectory(float(amplitude), float(frequency), float(offset), float(phase),
+                          float(start), float(duration))
+
+
+def sampled_reference(t, r) -> SampledTrajectory:
+    """A reference from samples (s, m): at least 2, finite, times increasing from >= 0."""
+    t = np.asarray(t, dtype=float).reshape(-1)
+    r = np.asarray(r, dtype=float).reshape(-1)
+    if t.size < 2 or t.size != r.size:
+        raise SpecError(f"expected at least 2 (time, value) samples of equal count; found "
+                        f"{t.size} times and {r.size} values")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(r))):
+        bad = int(np.flatnonzero(~(np.isfinite(t) & np.isfinite(r)))[0])
+        raise SpecError(f"expected finite samples; found {t[bad]!r}, {r[bad]!r} at row {bad + 1}")
+    if t[0] < 0 or np.any(np.diff(t) <= 0):
+        bad = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 2 if t[0] >= 0 else 1
+        raise SpecError(f"expected times from 0 on, strictly increasing; found a time out of "
+                        f"order at row {bad}")
+    return SampledTrajectory(t, r)

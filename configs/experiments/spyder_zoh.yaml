@@ -16,10 +16,12 @@ feedforward:
   type: filtered_inverse         # plant model inverted, made strictly proper (paper)
   poles_hz: [1500, 1500, 1500]   # (1 + s/w_f)^-3, w_f = 10 w_c: G^-1 has relative degree -2
 seed: 0                          # sensor-noise seed (overridden by --seed)
-divergence:                      # a run beyond any bound is reported as diverged, not written
-  max_error_um: 1000             # |r - y| (10x the scan range)
-  max_command: 1.0e+6            # |feedback command|
-  max_state: 1.0e+12             # norm of the loop state [x_p; x_c]
+divergence:                      # a run is diverged (reported, not written) when a quantity leaves
+                                 #   its own scale (docs/simulate.md "Divergence"):
+  error_factor: 10               # |r - y_q| > 10 x (peak |r|, encoder step, noise amplitude)
+  command_factor: 1.0e+4         # |feedback command| > 1e4 x the actuator range (else the
+                                 #   feedforward peak / error scale x controller gain)
+  state_factor: 1.0e+6           # loop state > 1e6 in reachability coordinates (units-free)
 runs:                            # per reference; duration_s defaults to the trajectory's length
   "1": {feedforward: true, sensor_noise: false}
   "2": {feedforward: true, sensor_noise: false}

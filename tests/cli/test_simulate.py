@@ -185,3 +185,39 @@ def test_sigint_swallowed_in_a_destructor_still_aborts(tmp_path, runner, cli_app
     assert res.exit_code == 130, res.output
     assert not (tmp_path / "table2").exists()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_reference_help_is_truthful(runner, cli_app):
+    """issue 19 item 9: --reference names the experiment's own references file, sine and CSV."""
+    res = runner.invoke(cli_app, ["simulate", "--help"])
+    text = " ".join(res.output.split())
+    assert "references file the experiment names" in text and "sine" in text
+    assert "CSV of samples" in text
+
+
+def test_spec_named_metrics_is_one_error_line_and_nothing_written(tmp_path, runner, cli_app):
+    """issue 22 item 1: `name: metrics` used to replace metrics.csv with its time series."""
+    spec = tmp_path / "m.yaml"
+    spec.write_text(f"name: metrics\nplant: {CONFIGS / 'plant' / 'spyder.yaml'}\n"
+                    "controller:\n  kp: auto\n  crossover_hz: 150\n  blocks:\n"
+                    "    - {type: pi, f_i_hz: 15}\n")
+    res = runner.invoke(cli_app, ["simulate", str(spec), "--reference", "step", "--experiment",
+                                  EXACT, "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2, res.output
+    errors = [line for line in res.output.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "metrics.csv" in errors[0] and "twice" in errors[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_gigahertz_experiment_is_one_error_line(tmp_path, runner, cli_app):
+    text = (CONFIGS / "experiments" / "spyder_exact.yaml").read_text()
+    text = text.replace("references: ../references.yaml",
+                        f"references: {CONFIGS / 'references.yaml'}")
+    path = tmp_path / "ghz.yaml"
+    path.write_text(text.replace("sample_rate_hz: 10000", "sample_rate_hz: 1.0e+9"))
+    res = runner.invoke(cli_app, ["table2", PID, "--experiment", str(path), "--out",
+                                  str(tmp_path / "out")])
+    assert res.exit_code == 2, res.output
+    errors = [line for line in res.output.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "sample_rate_hz" in errors[0] and "GiB" in errors[0]
+    assert str(path) in errors[0]

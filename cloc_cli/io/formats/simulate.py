@@ -137,3 +137,55 @@ def command_print_rows(table) -> list[list]:
 def paper_print_rows(table) -> list[list]:
     return [[lab] + [float(v) for v in table.paper[i]]
             for i, lab in enumerate(table.controllers)]
+
+
+# -------------------------------------------------------------------------------- references
+
+#: value columns a reference CSV may have, with their factor to metres
+REFERENCE_VALUE_COLUMNS = {"r_m": 1.0, "r_um": 1e-6, "r_nm": 1e-9}
+#: largest reference CSV read (bytes): 5e7 rows of two numbers
+MAX_REFERENCE_CSV_BYTES = 2 * 2**30
+
+
+def read_reference_csv(path) -> tuple[np.ndarray, np.ndarray]:
+    """Samples of a reference from a CSV file: a ``t_s`` column (s) and one value column
+    ``r_m``, ``r_um`` or ``r_nm`` (a UTF-8 BOM is accepted).
+
+    Returns
+    -------
+    t : ndarray, shape (m,) (s); r : ndarray, shape (m,) (m)
+    """
+    import csv as _csv
+    from pathlib import Path
+
+    from ...errors import SpecError
+
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(f"expected an existing reference CSV file; found no {path}")
+    if path.stat().st_size > MAX_REFERENCE_CSV_BYTES:
+        raise SpecError(f"expected a reference CSV of at most {MAX_REFERENCE_CSV_BYTES:.3g} "
+                        f"bytes; found {path.stat().st_size}", file=str(path))
+    with path.open(newline="", encoding="utf-8-sig") as fh:
+        reader = _csv.reader(fh)
+        header = [h.strip() for h in next(reader, [])]
+        values = [c for c in header if c in REFERENCE_VALUE_COLUMNS]
+        if "t_s" not in header or len(values) != 1:
+            raise SpecError(f"expected columns t_s and one of {list(REFERENCE_VALUE_COLUMNS)}; "
+                            f"found {header}", file=str(path))
+        it, ir = header.index("t_s"), header.index(values[0])
+        t, r = [], []
+        for n, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            try:
+                tv, rv = float(row[it]), float(row[ir])
+            except (ValueError, IndexError):
+                raise SpecError(f"expected numbers in columns t_s and {values[0]}; found "
+                                f"{row!r}", file=str(path), key_path=f"row {n}") from None
+            if not (np.isfinite(tv) and np.isfinite(rv)):
+                raise SpecError(f"expected finite numbers; found {row!r}", file=str(path),
+                                key_path=f"row {n}")
+            t.append(tv)
+            r.append(rv)
+    return np.array(t), np.array(r) * REFERENCE_VALUE_COLUMNS[values[0]]
