@@ -204,20 +204,27 @@ def demand_warnings(exp, refs, plants) -> list[str]:
         if plant is None or id(plant) in seen or plant.system is None:
             continue
         seen.add(id(plant))
-        unit = plant.input_unit if getattr(plant, "input_unit", "") else "command units"
+        unit = getattr(plant, "input_unit", "")
+        unit = "" if unit in ("", "command") else unit
         for ref in refs:
             d = reference_demand(plant, exp, ref)
-            if not d.infeasible:
+            # along the move only when the run feeds the inverse forward (an unfiltered step
+            # has no finite demand of its own)
+            if d.limit is None or not (d.at_rest > d.limit or (
+                    ref.feedforward and d.peak is not None and d.peak > d.limit)):
                 continue
             if d.at_rest > d.limit:
                 what = (f"holding {float(np.max(np.abs(ref.r))) * 1e6:.4g} um at rest needs "
-                        f"|u| = {d.at_rest:.4g} {unit}, {d.at_rest / d.limit:.3g} x the limit")
+                        f"|u| = {d.at_rest:.4g}{' ' + unit if unit else ''}, "
+                        f"{d.at_rest / d.limit:.3g} x the limit")
             else:
-                what = (f"the model inverse needs a peak |u| = {d.peak:.4g} {unit} along the "
-                        f"move, {d.peak / d.limit:.3g} x the limit")
+                what = (f"its feedforward (the model inverse) needs a peak |u| = {d.peak:.4g}"
+                        f"{' ' + unit if unit else ''} along the move, "
+                        f"{d.peak / d.limit:.3g} x the limit")
             out.append(f"reference {ref.name} is infeasible for the actuator limit "
-                       f"{d.limit:.4g} {unit} on {plant.name}: {what} (the command clips "
-                       "whatever the controller; lower the move or raise the limit)")
+                       f"{d.limit:.4g}{' ' + unit if unit else ''} on {plant.name}: {what} "
+                       "(the command clips whatever the controller; lower or slow the move, or "
+                       "raise the limit)")
     return out
 
 

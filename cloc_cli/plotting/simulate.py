@@ -36,9 +36,9 @@ ERROR_UNITS = (("nm", 1e-9), ("um", 1e-6), ("mm", 1e-3), ("m", 1.0))
 
 
 def error_unit(peak_m: float) -> tuple[str, float]:
-    """The unit in which ``peak_m`` (m) reads as at most 4 digits before the point."""
+    """The unit in which ``peak_m`` (m) reads with at most 3 digits before the point."""
     for name, scale in ERROR_UNITS:
-        if peak_m < 1e4 * scale:
+        if peak_m < 1e3 * scale:
             return name, scale
     return ERROR_UNITS[-1]
 
@@ -63,9 +63,8 @@ def plot_tracking(runs: list[RunResult], axes=None, title: str | None = None,
     Notes
     -----
     The error unit (nm, um, mm, m) is chosen so that the largest error of the runs that did not
-    diverge reads with at most 4 digits. The command panel draws each run's applied command,
-    its demanded command (thin, dashed) where the saturation clipped it, the clipped samples as
-    dots and the actuator limits as dashed lines.
+    diverge reads with at most 3 digits before the point. The command panel draws each run's
+    applied command, the clipped samples as dots and the actuator limits as dashed lines.
     """
     ref = runs[0].reference if runs else None
     moving = ref is not None and bool(np.ptp(ref.r) > 0)
@@ -125,8 +124,6 @@ def _plot_commands(runs: list[RunResult], ax, unit: str | None = None) -> None:
         ax.plot(s.t * 1e3, s.u, lw=0.7, color=color, label=run.label)
         clipped = s.clipped
         if np.any(clipped):
-            v = np.where(clipped, s.u_demand, np.nan)
-            ax.plot(s.t * 1e3, v, lw=0.5, ls="--", color=color, alpha=0.6)
             ax.plot(s.t[clipped] * 1e3, s.u[clipped], ".", ms=2.5, color=color)
     if sat is not None:
         for lim in sat:
@@ -134,8 +131,8 @@ def _plot_commands(runs: list[RunResult], ax, unit: str | None = None) -> None:
         lo, hi = sat
         span = hi - lo
         ax.set_ylim(lo - 0.15 * span, hi + 0.15 * span)  # demands beyond the limits run off
-        ax.set_title(f"command (applied; dashed red: the limits [{lo:g}, {hi:g}]; dots: "
-                     "clipped samples, thin dashed: the demand there)", fontsize=9, loc="left")
+        ax.set_title(f"command applied (dashed red: the limits [{lo:g}, {hi:g}]; dots: clipped "
+                     "samples, where the demand was beyond the limit)", fontsize=9, loc="left")
     else:
         ax.set_title("command (no actuator limit in this experiment)", fontsize=9, loc="left")
     ax.set_ylabel(f"command [{unit}]" if unit else "command")

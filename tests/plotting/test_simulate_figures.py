@@ -145,4 +145,5 @@ def test_tracking_error_axis_reads_in_a_readable_unit():
     assert error_unit(2.5e-4) == ("um", 1e-6)
     assert error_unit(78e-9) == ("nm", 1e-9)
     assert error_unit(0.02) == ("mm", 1e-3)
-    assert error_unit(9.9e-6) == ("nm", 1e-9)  # 9900 nm: four digits
+    assert error_unit(3e-6) == ("um", 1e-6)  # 3 um, not 3000 nm
+    assert error_unit(999e-9) == ("nm", 1e-9)
