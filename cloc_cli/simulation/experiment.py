@@ -163,10 +163,41 @@ class DivergenceSpec(StrictModel):
         return self
 
 
+class FloorVibrationSpec(StrictModel):
+    criterion: Literal["VC-A", "VC-B", "VC-C", "VC-D", "VC-E"] = Field(
+        description="generic vibration criterion curve of the floor (one-third-octave band RMS "
+        "velocity, constant from 1 to 80 Hz)")
+    band_hz: list[PositiveFloat] = Field(default=[1.0, 80.0], min_length=2, max_length=2)
+    provenance: str = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _band(self):
+        if not self.band_hz[0] < self.band_hz[1]:
+            raise ValueError(f"expected band_hz [low, high] with low < high; found "
+                             f"{self.band_hz}")
+        return self
+
+
+class CommandNoiseSpec(StrictModel):
+    quantum: PositiveFloat = Field(description="DAC step (command units); white uniform noise "
+                                   "in [-q/2, q/2] per sample")
+    provenance: str = Field(min_length=1)
+
+
+class DisturbanceSpec(StrictModel):
+    """Disturbances at the plant input (:mod:`cloc_cli.simulation.disturbance`), each with its
+    provenance; seeded by the run's seed."""
+
+    floor_vibration: FloorVibrationSpec | None = None
+    command_noise: CommandNoiseSpec | None = None
+
+
 class RunSpec(StrictModel):
     duration_s: PositiveFloat | None = None
     feedforward: bool = True
     sensor_noise: bool = False
+    disturbance: bool = Field(default=True, description="the experiment's disturbances act in "
+                              "this run (when it has any)")
 
 
 class ExperimentFile(StrictModel):
@@ -184,6 +215,7 @@ class ExperimentFile(StrictModel):
     divergence: DivergenceSpec = field(default_factory=DivergenceSpec)
     runs: dict[str, RunSpec] = Field(default_factory=dict)
     plant: PlantsSpec = PlantsSpec()
+    disturbance: DisturbanceSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -235,6 +267,7 @@ class Experiment:
     source: str | None = field(default=None, compare=False)
     references_source: str | None = field(default=None, compare=False)
     reference_samples: dict = field(default_factory=dict, compare=False)
+    disturbance: DisturbanceSpec | None = None
     truth: Plant | None = field(default=None, compare=False)
     model: Plant | None = field(default=None, compare=False)
 
@@ -304,7 +337,7 @@ def experiment_from_spec(spec: ExperimentFile, refs: dict, name: str, file: str 
                       delay, spec.feedforward, spec.seed, dict(refs),
                       dict(spec.runs), noise_hold=hold,
                       discretisation=spec.controller_discretisation, divergence=div, source=file,
-                      references_source=references_file,
+                      references_source=references_file, disturbance=spec.disturbance,
                       truth=truth if truth is not None else model, model=model)
 
 
@@ -326,6 +359,8 @@ class ReferenceSignal:
         Move bounds of a scan (from :func:`~cloc_cli.simulation.trajectory.solve_bounds`).
     feedforward, sensor_noise : bool
         Whether this run uses feedforward and sensor noise.
+    disturbance : bool
+        Whether the experiment's disturbances act in this run.
     """
 
     name: str
@@ -336,6 +371,7 @@ class ReferenceSignal:
     bounds: Bounds | None
     feedforward: bool
     sensor_noise: bool
+    disturbance: bool = True
 
     @property
     def r(self) -> np.ndarray:
@@ -400,7 +436,7 @@ def build_reference(experiment: Experiment, name: str,
                         key_path="duration_s")
     t = np.arange(n) * experiment.sample_time
     return ReferenceSignal(name, t, traj.evaluate(t), traj, min(window, t[-1]), bounds,
-                           run.feedforward, run.sensor_noise)
+                           run.feedforward, run.sensor_noise, run.disturbance)
 
 
 def run_options(experiment: Experiment, loop, ref: ReferenceSignal,

@@ -32,8 +32,10 @@ an exported controller step must follow to reproduce these results bit for bit):
 
 6. plant update with the applied command delayed by ``n + f`` samples (integer ``n``
    = ``delay``, fraction ``0 < f < 1`` when ``fractional``):
-   ``x_p <- Gamma_a u[k - n] (+ Gamma_b u[k - n - 1]) + Phi_p x_p`` (commands before ``k = 0``
-   are 0): over ``[kT, kT + fT)`` the plant still sees ``u[k - n - 1]``, then ``u[k - n]``.
+   ``x_p <- Gamma_a u[k - n] (+ Gamma_b u[k - n - 1]) (+ Gamma_d d[k]) + Phi_p x_p`` (commands
+   before ``k = 0`` are 0): over ``[kT, kT + fT)`` the plant still sees ``u[k - n - 1]``, then
+   ``u[k - n]``; a disturbance ``d`` at the plant input acts at once (``Gamma_d`` the plain
+   ZOH input vector).
 
 :func:`cloc_cli.simulation.loop.reference_step` is the same step in plain Python (for tests).
 """
@@ -51,6 +53,7 @@ AW_NONE, AW_CLAMPING, AW_BACK_CALCULATION = 0, 1, 2
 def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, reset_t,
              reset_e, r, u_ff, noise, q, delay, fractional, saturate, u_min, u_max, aw_mode,
              aw_index, aw_gain, block_reset, max_error, max_command, max_state, state_w,
+             has_dist, gam_d, dist,
              y_out, ym_out, e_out, u_out, v_out, reset_out, info_out):  # pragma: no cover
     """Simulate ``K = r.size`` samples; write outputs in place.
 
@@ -87,6 +90,9 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
         norm.
     state_w : (n_c + n_p,)
         Weights of the state norm (controller states first); ones give ``||[x_c; x_p]||_2``.
+    has_dist : bool; gam_d : (n_p,); dist : (K,)
+        A disturbance ``dist[k]`` at the plant input, held over the sample without delay
+        (``x_p += gam_d dist[k]`` after the command's terms, before ``Phi_p x_p``).
     y_out, ym_out, e_out, u_out, v_out : (K,) float arrays; reset_out : (K,) uint8 array
         Outputs: true position, measured position, error ``r - y_q``, applied command,
         demanded command, reset flag.
@@ -213,6 +219,10 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
             u_b = hist[(k - delay - 1) % hist_len] if k >= delay + 1 else 0.0
             for i in range(n_p):
                 xp_new[i] += gam_p_prev[i] * u_b
+        if has_dist:
+            dk = dist[k]
+            for i in range(n_p):
+                xp_new[i] += gam_d[i] * dk
         for j in range(n_p):
             xj = xp[j]
             for i in range(n_p):

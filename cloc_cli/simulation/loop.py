@@ -166,7 +166,7 @@ def _check_signals(r, u_ff, noise) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
-             options: LoopOptions = LoopOptions()) -> SimulationResult:
+             options: LoopOptions = LoopOptions(), disturbance=None) -> SimulationResult:
     """Run the sampled-data reset loop with the numba kernel.
 
     Parameters
@@ -180,6 +180,9 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
         Sensor noise added after quantisation (m); a NaN or infinite sample is a faulted
         measurement (the controller holds, see :mod:`cloc_cli.simulation.kernel`).
     options : LoopOptions
+    disturbance : array_like, shape (K,), optional
+        A disturbance at the plant input (command units; after the saturation, without the
+        command's delay), e.g. :func:`cloc_cli.simulation.disturbance.disturbance_signal`.
 
     Returns
     -------
@@ -196,6 +199,7 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     aw_mode, aw_index, aw_gain = anti_windup_gains(loop, options)
     gam_prev = loop.gam_p_prev if loop.gam_p_prev is not None else np.zeros(loop.c_p.size)
     weights = state_weights(loop, options)
+    dist, gam_d = _disturbance(loop, disturbance, K)
     info = np.zeros(3)
     k_div = run_loop(loop.phi_p, loop.gam_p, gam_prev, loop.c_p, loop.phi_c, loop.gam_c,
                      loop.c_c, loop.d_c, loop.has_reset,
@@ -204,8 +208,22 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
                      sat is not None, sat[0] if sat else 0.0, sat[1] if sat else 0.0,
                      aw_mode, aw_index, aw_gain, bool(options.saturation_blocks_reset),
                      float(options.max_error), float(options.max_command),
-                     float(options.max_state), weights, y, ym, e, u, v, reset, info)
+                     float(options.max_state), weights, dist is not None,
+                     gam_d, dist if dist is not None else np.zeros(1), y, ym, e, u, v, reset,
+                     info)
     return _result(loop, r, y, ym, e, u, reset.astype(bool), int(k_div), v, sat, info, options)
+
+
+def _disturbance(loop: DiscreteLoop, disturbance, K: int):
+    """(signal or None, its input vector ``Gamma_d``) for the kernel."""
+    gam_d = loop.gam_p + (loop.gam_p_prev if loop.fractional else 0.0)
+    if disturbance is None:
+        return None, np.ascontiguousarray(gam_d)
+    d = np.ascontiguousarray(disturbance, dtype=float).reshape(-1)
+    if d.size != K or not np.all(np.isfinite(d)):
+        raise SpecError(f"expected a finite disturbance of {K} samples; found {d.size} "
+                        "samples or a NaN/inf")
+    return d, np.ascontiguousarray(gam_d)
 
 
 def state_weights(loop: DiscreteLoop, options: LoopOptions) -> np.ndarray:
@@ -271,7 +289,8 @@ def _columns(M: np.ndarray, x: np.ndarray, start: np.ndarray, ordered: bool) -> 
 
 
 def reference_step(loop: DiscreteLoop, options: LoopOptions, state: StepState, r_k: float,
-                   u_ff_k: float, noise_k: float, ordered: bool = True) -> tuple[tuple, bool]:
+                   u_ff_k: float, noise_k: float, ordered: bool = True,
+                   d_k: float | None = None) -> tuple[tuple, bool]:
     """One sample of the loop in plain numpy (the specification of the numba kernel).
 
     ``ordered`` sums the products in the kernel's order (bit-for-bit comparisons); ``False``
@@ -338,6 +357,8 @@ def reference_step(loop: DiscreteLoop, options: LoopOptions, state: StepState, r
     if loop.fractional:
         u_b = state.history[-2 - d] if len(state.history) > d + 1 else 0.0
         start = start + loop.gam_p_prev * u_b
+    if d_k is not None:
+        start = start + (loop.gam_p + (loop.gam_p_prev if loop.fractional else 0.0)) * d_k
     state.u_prev = u
     state.xp = _columns(loop.phi_p, state.xp, start, ordered)
     if not fault:
@@ -356,18 +377,20 @@ def reference_step(loop: DiscreteLoop, options: LoopOptions, state: StepState, r
 
 
 def simulate_reference(loop: DiscreteLoop, r, u_ff=None, noise=None,
-                       options: LoopOptions = LoopOptions(), ordered: bool = True
-                       ) -> SimulationResult:
+                       options: LoopOptions = LoopOptions(), ordered: bool = True,
+                       disturbance=None) -> SimulationResult:
     """:func:`simulate` as a Python loop over :func:`reference_step` (slow; tests, benchmarks)."""
     r, u_ff, noise = _check_signals(r, u_ff, noise)
     K = r.size
+    dist, _ = _disturbance(loop, disturbance, K)
     cols = np.empty((K, 5))
     reset = np.zeros(K, dtype=bool)
     state = StepState(np.zeros(loop.c_p.size), np.zeros(loop.c_c.size))
     k_div = -1
     for k in range(K):
         (y, ym, e, u, res, v), bad = reference_step(loop, options, state, r[k], u_ff[k],
-                                                    noise[k], ordered)
+                                                    noise[k], ordered,
+                                                    None if dist is None else dist[k])
         cols[k] = (y, ym, e, u, v)
         reset[k] = res
         if bad:

@@ -136,7 +136,8 @@ class RunResult:
 def run_controller(name: str, controller: ResetSystem, plant: Plant, experiment: Experiment,
                    ref: ReferenceSignal, seed: int | None = None, label: str | None = None,
                    u_ff: np.ndarray | None = None, model: Plant | None = None,
-                   loop: DiscreteLoop | None = None) -> RunResult:
+                   loop: DiscreteLoop | None = None,
+                   disturbance_only: str | None = None) -> RunResult:
     """Simulate ``controller`` on ``plant`` for reference ``ref``.
 
     Parameters
@@ -161,6 +162,8 @@ def run_controller(name: str, controller: ResetSystem, plant: Plant, experiment:
     loop : LoopAnalysis, optional
         Precomputed :func:`analyse_loop` of ``plant``, ``controller`` and ``experiment`` (the
         same for every reference of a controller).
+    disturbance_only : str, optional
+        Only this source of the experiment's disturbances (error budgets).
     """
     seed = experiment.seed if seed is None else int(seed)
     if loop is None:
@@ -170,7 +173,13 @@ def run_controller(name: str, controller: ResetSystem, plant: Plant, experiment:
     K = ref.t.size
     noise = sensor_noise(experiment, K, seed) if ref.sensor_noise else np.zeros(K)
     options = run_options(experiment, loop.discrete, ref, u_ff)
-    result = simulate(loop.discrete, ref.r, u_ff, noise, options)
+    dist = None
+    if ref.disturbance and experiment.disturbance is not None:
+        from .disturbance import disturbance_signal
+
+        dist = disturbance_signal(experiment.disturbance, plant, K, experiment.sample_time,
+                                  seed, only=disturbance_only)
+    result = simulate(loop.discrete, ref.r, u_ff, noise, options, dist)
     # CSVs carry the display name (as every command's do); ``name`` is for file names only
     metrics = compute_metrics(label or name, ref, result, loop.base_linear_stable,
                               loop.spectral_radius, options)

@@ -128,8 +128,9 @@ def command_print_rows(table) -> list[list]:
         row = [lab]
         for key in TABLE2_REFERENCES:
             m = table.runs[key][i].metrics
-            row.append(f"{m.status} {m.peak_u:.3g}" + (f" ({100 * m.saturated_fraction:.2g} %)"
-                                                        if m.saturated_fraction else ""))
+            peak = "-" if m.peak_u is None else f"{m.peak_u:.3g}"
+            row.append(f"{m.status} {peak}" + (f" ({100 * m.saturated_fraction:.2g} %)"
+                                               if m.saturated_fraction else ""))
         rows.append(row)
     return rows
 
