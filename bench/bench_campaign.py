@@ -46,11 +46,10 @@ def main() -> list[str]:
 
     spec = ROOT / "configs" / "campaigns" / "table2_robustness.yaml"
     camp = load_campaign(spec, samples=24)
-    cm._warm_up()  # numba kernel compiled / loaded once, outside the timings
+    cm.warm_up()  # numba kernel compiled / loaded once, outside the timings
     times, results = {}, {}
     for workers in (1, 2):
-        cm._DESIGNED.clear()  # every run designs its controllers, as a fresh command does
-        cm._REFS.clear()
+        cm.clear_caches()  # every run designs its controllers, as a fresh command does
         t0 = time.perf_counter()
         results[workers] = cm.run_campaign(camp, workers=workers)
         times[workers] = time.perf_counter() - t0

@@ -132,3 +132,25 @@ def test_stale_staging_files_are_removed_by_a_later_run(tmp_path, runner, cli_ap
     assert all(p.exists() for p in mine)
 
 
+
+
+def test_campaign_chunk_that_does_not_fit_is_said_not_silently_recomputed(tmp_path):
+    """The campaign recomputed a stored chunk whose arrays did not fit without a word (the
+    sweep warned); both go through the one runner now, which says so."""
+    from cloc_cli.api.campaign import campaign, load
+    from cloc_cli.simulation.campaign import RUN_FIELDS
+
+    from ._reliability import CONFIGS
+
+    camp = load(None, controllers=[CONFIGS / "controllers" / "pid.yaml"],
+                experiment=CONFIGS / "experiments" / "spyder.yaml", samples=1)
+    folder = tmp_path / "ckpt"
+    clean = campaign(camp, workers=1)
+    store = ChunkStore(folder)
+    store.open(camp.key, camp.n_chunks, camp.chunk_range)
+    store.save(0, {"runs": np.zeros((1, 4, len(RUN_FIELDS) + 1)), "status": np.zeros((1, 4)),
+                   "design": np.zeros((1, 8)), "tasks": np.arange(1)})
+    res = campaign(camp, workers=1, checkpoint_dir=folder)
+    assert res.resumed_chunks == 0
+    assert any("chunk 0" in w and "recomputing" in w for w in res.warnings), res.warnings
+    np.testing.assert_array_equal(res.runs.runs, clean.runs.runs)

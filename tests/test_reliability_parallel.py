@@ -201,3 +201,79 @@ def test_losing_every_dask_worker_stops_with_one_line(dask_cluster, tmp_path):
     res = run_cloc("tune", spec, "--step", "0.02", "--workers", "2", "--out", out, timeout=300)
     assert res.code == 0, res.stderr[-3000:]
     assert "resumed" in res.stderr
+
+
+# ------------------------------------------------------------------ the one chunk runner
+
+
+def _square(offset: int, chunk: int) -> int:
+    return chunk * chunk + offset
+
+
+class _MemoryStore:
+    """A ChunkStore-like store in memory (what the runner needs of one)."""
+
+    def __init__(self, stored=None):
+        self.stored = dict(stored or {})
+        self.saved: dict = {}
+
+    def open(self, key, n_chunks, ranges=None):
+        self.key = key
+        return dict(self.stored)
+
+    def save(self, chunk, arrays):
+        self.saved[chunk] = arrays
+
+
+def test_runner_gathers_in_chunk_order_and_resumes():
+    import numpy as np
+
+    from cloc_cli.parallel import run_chunks
+
+    def encode(r):
+        return {"v": np.array([r])}
+
+    def decode(chunk, arrays):
+        if arrays["v"].shape != (1,):
+            raise ValueError("arrays do not fit")
+        return int(arrays["v"][0])
+
+    plain = run_chunks(_square, (1,), 6, workers=1)
+    assert plain.results == tuple(c * c + 1 for c in range(6)) and plain.resumed == 0
+    assert run_chunks(_square, (1,), 6, workers=2).results == plain.results
+    store = _MemoryStore({2: {"v": np.array([5])}, 4: {"v": np.zeros((2, 2))}})
+    run = run_chunks(_square, (1,), 6, store=store, key="k", encode=encode, decode=decode,
+                     warn=False)
+    assert run.resumed == 1 and run.results[2] == 5  # taken from the store as it is
+    assert sorted(store.saved) == [0, 1, 3, 4, 5]  # chunk 4 did not fit: recomputed
+    assert len(run.warnings) == 1 and "chunk 4" in run.warnings[0] \
+        and "recomputing" in run.warnings[0]
+
+
+def test_runner_checks_its_arguments_first():
+    from cloc_cli.errors import ParameterError
+    from cloc_cli.parallel import run_chunks
+
+    for kwargs, name in (({"workers": 0}, "workers"), ({"workers": True}, "workers"),
+                         ({"scheduler_timeout_s": 0}, "scheduler_timeout_s"),
+                         ({"scheduler_timeout_s": float("nan")}, "scheduler_timeout_s"),
+                         ({"store": _MemoryStore()}, "store")):
+        with pytest.raises(ParameterError) as info:
+            run_chunks(_square, (0,), 2, **kwargs)
+        assert info.value.parameter == name
+
+
+def test_campaign_honours_scheduler_timeout(http_server):
+    """`cloc campaign` ignored `scheduler_timeout_s` (a service that is not dask held it for
+    the 10 s default); the library argument bounds the wait now."""
+    from cloc_cli.api.campaign import campaign, load
+    from cloc_cli.parallel import SchedulerError
+
+    from ._reliability import CONFIGS
+
+    camp = load(None, controllers=[CONFIGS / "controllers" / "pid.yaml"],
+                experiment=CONFIGS / "experiments" / "spyder.yaml", samples=1)
+    t0 = time.perf_counter()
+    with pytest.raises(SchedulerError):
+        campaign(camp, scheduler=http_server, scheduler_timeout_s=1.0)
+    assert time.perf_counter() - t0 < 8.0

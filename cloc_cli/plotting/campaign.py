@@ -1,7 +1,8 @@
 """Figures of campaigns: Table II distributions per controller, rank and Kendall-tau statistics.
 
-Plot functions take a :class:`~cloc_cli.simulation.campaign.CampaignResult` (or its
-:class:`~cloc_cli.simulation.campaign.RankStatistics`) and return the figure; they never save.
+Plot functions take a :class:`~cloc_cli.simulation.campaign.CampaignRuns` (or its
+:class:`~cloc_cli.simulation.campaign.RankStatistics`) and axes (``None``: a new figure) and
+return the figure; they never save.
 """
 
 from __future__ import annotations
@@ -9,12 +10,12 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..simulation.campaign import CampaignResult, RankStatistics
+from ..simulation.campaign import CampaignRuns, RankStatistics
 from ..simulation.table2 import TABLE2_COLUMNS
 from .simulate import COLUMN_TITLES, _short
 
 
-def plot_distributions(result: CampaignResult, axes=None, title: str | None = None):
+def plot_distributions(result: CampaignRuns, axes=None, title: str | None = None):
     """Box plots of every Table II column over the plant samples, one box per ranked
     controller (log scale, nm), the count of diverged samples under each box, the paper's
     value as a grey tick."""
@@ -79,19 +80,41 @@ def plot_ranks(stats: RankStatistics, axes=None, title: str | None = None):
     ax_p.set_ylabel("probability of ranking first")
     ax_p.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
     ax_p.set_title("which controller is best, per Table II column", fontsize=10)
+    _tau_boxes(stats, ax_t)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def _tau_boxes(stats: RankStatistics, ax) -> None:
+    cols = [c.replace("_nm", "") for c in TABLE2_COLUMNS]
     data = [stats.tau[:, j][np.isfinite(stats.tau[:, j])] for j in range(len(cols))]
     data.append(stats.tau_mean_columns[np.isfinite(stats.tau_mean_columns)])
     names = cols + ["mean"]
     shown = [d if d.size else np.array([np.nan]) for d in data]
-    ax_t.boxplot(shown, positions=np.arange(len(names)), widths=0.6)
-    ax_t.axhline(0, color="0.5", lw=0.8)
-    ax_t.set_xticks(np.arange(len(names)))
-    ax_t.set_xticklabels(names, rotation=20, fontsize=8)
-    ax_t.set_ylim(-1.05, 1.05)
-    ax_t.set_ylabel("Kendall tau vs the paper")
-    ax_t.set_title("agreement of the ordering with Table II (1 = same order)", fontsize=10)
-    ax_t.grid(True, axis="y", alpha=0.3)
+    ax.boxplot(shown, positions=np.arange(len(names)), widths=0.6)
+    ax.axhline(0, color="0.5", lw=0.8)
+    ax.set_xticks(np.arange(len(names)))
+    ax.set_xticklabels(names, rotation=20, fontsize=8)
+    ax.set_ylim(-1.05, 1.05)
+    ax.set_ylabel("Kendall tau vs the paper")
+    ax.set_title("agreement of the ordering with Table II (1 = same order)", fontsize=10)
+    ax.grid(True, axis="y", alpha=0.3)
+
+
+def plot_tau(stats: RankStatistics, ax=None, title: str | None = None):
+    """Kendall tau against the paper per Table II column over the plant samples (box plots;
+    the nominal sample 0 as a red dot). Returns the Figure."""
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+    else:
+        fig = ax.figure
+    _tau_boxes(stats, ax)
+    nominal = list(stats.tau[0]) + [stats.tau_mean_columns[0]] if stats.tau.shape[0] else []
+    ax.plot(np.arange(len(nominal)), nominal, "o", color="C3", ms=4, label="nominal plant")
+    ax.legend(loc="lower right", fontsize=8)
     if title:
-        fig.suptitle(title, fontsize=11)
+        ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig

@@ -1,5 +1,6 @@
-"""The chunked grid sweep over ``gamma_i in -1:step:1``: plan, chunk evaluation, reduction; engine
-and checkpoint store handed in.
+"""The chunked grid sweep over ``gamma_i in -1:step:1``: plan, chunk evaluation, reduction; the
+chunks run on the one resumable runner (:func:`cloc_cli.parallel.run_chunks`), engine and
+checkpoint store handed in.
 """
 
 from __future__ import annotations
@@ -7,15 +8,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from ..errors import ClocWarning, ParameterError, SpecError
-from ..parallel import DEFAULT_TIMEOUT_S, close_client, connect_scheduler, map_chunks
+from ..errors import ParameterError, SpecError
+from ..parallel import DEFAULT_TIMEOUT_S, run_chunks
 from .model import SlopeModel, evaluate
 from .problem import DEFAULT_TOP, check_step, check_top
 
@@ -267,49 +267,26 @@ def sweep(model: SlopeModel, step: float, top: int = DEFAULT_TOP, workers: int =
     """
     values = grid_values(step)
     top = check_top(top)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers: expected an integer >= 1; found {workers!r}")
     plan = SweepPlan(model.n, values, chunk_size)
     keep = plan.total <= LANDSCAPE_LIMIT if keep_landscape is None else bool(keep_landscape)
-    own = isinstance(scheduler, str)
-    client = connect_scheduler(scheduler, scheduler_timeout_s) if own else scheduler
-    try:
-        return _sweep(model, plan, top, keep, workers, client, checkpoints, progress,
-                      scheduler_timeout_s)
-    finally:
-        if own:
-            close_client(client, scheduler_timeout_s)
+
+    def decode(chunk: int, arrays: dict) -> ChunkResult:
+        res = _chunk_from_arrays(chunk, arrays, keep, plan.chunk_range(chunk))
+        if res is None:
+            raise ValueError("arrays do not fit the sweep")
+        return res
+
+    run = run_chunks(_chunk_task, (model, plan, top, keep), plan.n_chunks, store=checkpoints,
+                     key=None if checkpoints is None else checkpoint_key(model, plan, top, keep),
+                     encode=_chunk_arrays, decode=decode, ranges=plan.chunk_range,
+                     workers=workers, scheduler=scheduler,
+                     scheduler_timeout_s=scheduler_timeout_s, progress=progress,
+                     warm_up=lambda: evaluate(model, np.zeros((1, model.n))))
+    return _reduce(model, plan, top, keep, run.results, run.resumed)
 
 
-def _sweep(model, plan, top, keep, workers, client, store, progress, timeout_s
-           ) -> SweepResult:
+def _reduce(model, plan, top, keep, parts, resumed) -> SweepResult:
     values = plan.values
-    done: dict[int, ChunkResult] = {}
-    if store is not None:
-        stored = store.open(checkpoint_key(model, plan, top, keep), plan.n_chunks,
-                            plan.chunk_range)
-        for chunk, arrays in stored.items():
-            res = _chunk_from_arrays(chunk, arrays, keep, plan.chunk_range(chunk))
-            if res is not None:
-                done[chunk] = res
-            else:
-                warnings.warn(f"checkpoint chunk {chunk}: arrays do not fit the sweep; "
-                              "recomputing that chunk", ClocWarning, stacklevel=3)
-    resumed = len(done)
-    todo = [c for c in range(plan.n_chunks) if c not in done]
-    if progress:
-        progress(len(done), plan.n_chunks)
-    if todo:
-        results = map_chunks(_chunk_task, (model, plan, top, keep), todo, workers=workers,
-                             client=client, timeout_s=timeout_s,
-                             warm_up=lambda: evaluate(model, np.zeros((1, model.n))))
-        for res in results:
-            done[res.chunk] = res
-            if store is not None:
-                store.save(res.chunk, _chunk_arrays(res))
-            if progress:
-                progress(len(done), plan.n_chunks)
-    parts = [done[c] for c in range(plan.n_chunks)]
     index = np.concatenate([p.index for p in parts])
     obj = np.concatenate([p.objective for p in parts])
     order = np.lexsort((index, obj))[:top]

@@ -88,3 +88,31 @@ def test_campaign_spec_errors(tmp_path, runner, cli_app):
     res = runner.invoke(cli_app, ["campaign", str(spec), "--out", str(tmp_path)])
     assert res.exit_code == 2 and "perturbations.mass" in res.output
     assert not (tmp_path / "campaign").exists()
+
+
+def test_campaign_options_are_checked_first_with_their_names(tmp_path, runner, cli_app):
+    """Every run option is a library argument checked by `cloc_cli.arguments` (ParameterError
+    mapped to the option), before the spec is read; nothing is written."""
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(SPEC)
+    for option, value in (("--workers", "0"), ("--samples", "0"), ("--samples", "100001"),
+                          ("--seed", "-1"), ("--scheduler-timeout", "0"),
+                          ("--scheduler-timeout", "1e9")):
+        res = runner.invoke(cli_app, ["campaign", str(spec), option, value, "--out",
+                                      str(tmp_path / "out")])
+        assert res.exit_code == 2, (option, value, res.output)
+        lines = [ln for ln in res.output.splitlines() if ln.strip()]
+        assert len(lines) == 1 and lines[0].startswith(f"error: {option}: expected"), lines
+    assert not (tmp_path / "out").exists()
+
+
+def test_campaign_delay_key_is_the_campaigns(tmp_path, runner, cli_app):
+    """`delay_samples: fixed -3` named the experiment's `computation_delay_samples`."""
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(SPEC.replace("delay_samples: {distribution: uniform, low: 0, high: 1}",
+                                 "delay_samples: {distribution: fixed, value: -3}"))
+    res = runner.invoke(cli_app, ["campaign", str(spec), "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "perturbations.delay_samples" in lines[0], lines
+    assert "computation_delay_samples" not in res.output

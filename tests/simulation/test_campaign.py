@@ -160,3 +160,162 @@ def test_sample_zero_is_cloc_table2(tmp_path):
     assert runs[3, RUN_FIELDS.index("max_error_nm")] == t.simulated[0, 6]
     # kp designed on the model, reported as cloc bode does: command per the model's output unit
     assert design[0] == pytest.approx(c.gain(exp.model) * 1e-6, rel=1e-12)
+
+
+# ------------------------------------------------------------------ issue 22 (items 5, 8-10, 17)
+
+C8 = """name: C8
+plant: {plant}
+controller:
+  kp: auto
+  crossover_hz: 150
+  blocks:
+    - type: cloc
+      poles_hz: [10, 20, 40, 80, 160, 320, 640, 1280]
+      zeros_hz: [15, 30, 60, 120, 240, 480, 960, 1920]
+      a_rho: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
+      alpha: -0.5
+      beta: 0.9
+      nonreset_poles_hz: [9000, 9000, 9000, 9000, 9000, 9000, 9000, 9000]
+    - type: pi
+      f_i_hz: 15
+"""
+
+
+def test_reset_order_all_is_counted_before_it_is_built(tmp_path, monkeypatch):
+    """8 reset lags: 8! = 40,320 orders. The old code built every permutation (103 s) before
+    comparing with limit_variants; now the count refuses first and nothing is built."""
+    from cloc_cli.simulation.campaign import build as build_module
+    from cloc_cli.simulation.campaign import variant_count
+
+    ctrl = tmp_path / "c8.yaml"
+    ctrl.write_text(C8.format(plant=CONFIGS / "plant" / "spyder.yaml"))
+    c8 = load_controller(ctrl)
+    assert variant_count(c8, VariantGridSpec(controller="x", reset_order="all",
+                                             lowpass_hz=[1, 2])) == 2 * 40320
+
+    def never(*args, **kwargs):
+        raise AssertionError("variants built before they were counted")
+
+    monkeypatch.setattr(build_module, "controller_variants", never)
+    spec = _spec(tmp_path, f"controllers: [{CONFIGS / 'controllers' / 'pid.yaml'}]\nsamples: 1\n"
+                 f"variants:\n  - controller: {ctrl}\n    reset_order: all\n")
+    with pytest.raises(SpecError, match=r"variants: .*limit_variants = 2000.*40,321"):
+        load_campaign(spec)
+
+
+@pytest.mark.parametrize("body,key,fragment", [
+    ("mass: {distribution: fixed, value: 0}", "perturbations.mass", "factor in (0, "),
+    ("mass: {distribution: uniform, low: -1, high: 1}", "perturbations.mass", "from -1"),
+    ("gain: {distribution: normal, mean: 1, std: 0.1}", "perturbations.gain", "unbounded"),
+    ("stiffness: {distribution: normal, mean: 1, std: 0.01, low: 5, high: 6}",
+     "perturbations.stiffness", "holding"),
+    ("delay_samples: {distribution: fixed, value: -3}", "perturbations.delay_samples",
+     "command delay"),
+    ("extra_resonance: {frequency_hz: {distribution: fixed, value: 500}, damping: "
+     "{distribution: fixed, value: 0.01}, relative_gain: {distribution: fixed, value: 1e300}}",
+     "perturbations.extra_resonance.relative_gain", "rigid-body"),
+])
+def test_perturbations_are_physical_with_their_key(tmp_path, body, key, fragment):
+    """Mass 0: ZeroDivisionError; negative mass: every run diverged (exit 0); a truncated
+    normal outside its mass drew inf (an empty samples.csv cell, the plant never moved);
+    delay -3 named `computation_delay_samples`; relative gain 1e300: LinAlgError from a pool
+    worker. Each is now one SpecError with the campaign's key path, before any work."""
+    spec = _spec(tmp_path, f"controllers: [{CONFIGS / 'controllers' / 'pid.yaml'}]\nsamples: 2\n"
+                 f"perturbations:\n  {body}\n")
+    with pytest.raises(SpecError) as info:
+        load_campaign(spec)
+    assert info.value.key_path == key, str(info.value)
+    assert fragment in str(info.value) and "\n" not in str(info.value)
+
+
+def test_non_finite_sample_plant_names_the_perturbation():
+    from cloc_cli.simulation.campaign import PlantSample, check_sample_plants
+    from cloc_cli.simulation.testbed import ExtraMode
+
+    exp = load_experiment(TESTBED)
+    values = {k: float("nan") for k in ("mass", "stiffness", "damping", "gain",
+                                        "second_mode_stiffness", "amplifier_bandwidth",
+                                        "delay_samples", "extra_mode_hz", "extra_mode_damping",
+                                        "extra_mode_relative_gain")}
+    bad = PlantSample(1, 0, values, 0.0, ExtraMode(500.0, 0.01, 1e300))
+    with pytest.raises(SpecError) as info:
+        check_sample_plants(exp, [bad])
+    assert info.value.key_path == "perturbations.extra_resonance"
+
+
+def test_variant_with_a_non_finite_design_names_its_grid(tmp_path):
+    """A low-pass corner of 1e-300 Hz: LinAlgError from the design (in a pool worker for large
+    grids); now one SpecError naming variants[0]."""
+    from cloc_cli.simulation.campaign import clear_caches, run_campaign
+
+    spec = _spec(tmp_path, f"controllers: [{CONFIGS / 'controllers' / 'pid.yaml'}]\nsamples: 1\n"
+                 f"variants:\n  - controller: {CONFIGS / 'controllers' / 'pid.yaml'}\n"
+                 "    lowpass_hz: [1e-300]\n")
+    camp = load_campaign(spec)
+    clear_caches()
+    with pytest.raises(SpecError) as info:
+        run_campaign(camp, workers=1)
+    assert info.value.key_path == "variants[0]", str(info.value)
+    assert "finite" in str(info.value)
+
+
+# ------------------------------------------------------------------ issue 20 item 4
+
+
+def _table2_of(specs, exp):
+    entries = []
+    for spec in specs:
+        c = load_controller(spec, plant=exp.model)
+        entries.append((c.name, c.name, c.compile(exp.model), exp.model))
+    return table2(entries, exp)
+
+
+def test_any_controllers_on_any_experiment_rank_like_table2(tmp_path):
+    """The campaign takes a controller list and an experiment (the library arguments of
+    `--controller`/`--experiment`); on the nominal plant its Table II and its Kendall tau per
+    column equal `cloc table2`'s, diverged runs included (the two used different rules: table2
+    dropped the diverged CLOC-PI rows, the campaign ranked them worst)."""
+    from cloc_cli.api.campaign import PAPER_SPECS, campaign
+    from cloc_cli.simulation import ranking
+
+    exp = load_experiment(TESTBED)
+    res = campaign(None, controllers=list(PAPER_SPECS), experiment=TESTBED, samples=1,
+                   workers=1)
+    t = _table2_of(PAPER_SPECS, exp)
+    assert np.isnan(t.simulated).any()  # the verbatim CLOC-PI loops diverge on the testbed
+    np.testing.assert_array_equal(res.runs.table2()[:, 0, :], t.simulated)
+    np.testing.assert_array_equal(res.stats.tau[0], t.kendall_tau)
+    expected = [ranking.kendall_tau(t.simulated[:, j], t.paper[:, j]) for j in range(7)]
+    np.testing.assert_array_equal(t.kendall_tau, expected)
+    nominal = {r["column"]: r for r in res.rows("kendall_tau_nominal.csv")}
+    assert nominal["ref1_max_nm"]["kendall_tau"] is None  # the paper's column is all 500
+    assert nominal["ref1_rms_nm"]["n_compared"] == 5  # diverged rows compared, as worst
+    vs = [r for r in res.rows("vs_paper.csv") if r["column"] == "ref1_rms_nm"]
+    assert [r["paper_row"] for r in vs] == list(t.controllers)
+    assert [r["paper_rank"] for r in vs] == [5.0, 4.0, 3.0, 2.0, 1.0]
+
+
+def test_campaign_on_the_voice_coil_stage(tmp_path):
+    """A user's stage (not the Spyder; transfer-function truth, so only drive gain and delay
+    are perturbed) with its own controllers: runs, ranks among them, no paper row to compare
+    with (tau undefined and said so), sample 0 is its Table II."""
+    from cloc_cli.api.campaign import campaign
+
+    from .._voicecoil import CONTROLLERS, EXPERIMENT
+
+    spec = tmp_path / "vc.yaml"
+    spec.write_text(f"name: vc\nexperiment: {EXPERIMENT}\nsamples: 3\nseed: 2\nperturbations:\n"
+                    "  gain: {distribution: uniform, low: 0.8, high: 1.2}\n"
+                    "  delay_samples: {distribution: uniform, low: 0.5, high: 1.5}\n")
+    res = campaign(spec, controllers=list(CONTROLLERS), workers=1)
+    assert res.runs.runs.shape[:2] == (3, 3)
+    exp = load_experiment(EXPERIMENT)
+    t = _table2_of(CONTROLLERS, exp)
+    np.testing.assert_array_equal(res.runs.table2()[:, 0, :], t.simulated)
+    np.testing.assert_allclose(res.stats.p_first.sum(axis=0), 1.0, rtol=1e-12)
+    assert np.all(np.isnan(res.stats.tau))
+    assert all(r["samples_defined"] == 0 for r in res.rows("kendall_tau.csv"))
+    assert all(r["paper_row"] is None for r in res.rows("vs_paper.csv"))
+    gains = [r["gain"] for r in res.rows("samples.csv")]
+    assert np.isnan(gains[0]) and all(0.8 <= g <= 1.2 for g in gains[1:])

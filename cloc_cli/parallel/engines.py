@@ -1,4 +1,4 @@
-"""Chunked map over this process, a local process pool, or a dask.distributed cluster.
+"""Engines: chunked map over this process, a local process pool, or a dask.distributed cluster.
 
 Tuning sweeps and campaigns split their work into numbered chunks and evaluate each with a pure
 function ``fn(*context, chunk)``. :func:`map_chunks` runs that function on the chosen engine and
@@ -36,7 +36,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-from .errors import ClocError, ParameterError
+from ..errors import ClocError, ParameterError
 
 _WORKER: dict = {}
 #: Default bound (s) of every wait on a dask scheduler: connecting, answering, and the time
@@ -107,12 +107,13 @@ def _pool_call(chunk: int):
     return _WORKER["fn"](*_WORKER["context"], chunk)
 
 
-def _iter_inline(fn, context, chunks) -> Iterator:
+def _iter_inline(fn, context, chunks, with_chunk: bool = False) -> Iterator:
     for chunk in chunks:
-        yield fn(*context, chunk)
+        result = fn(*context, chunk)
+        yield (chunk, result) if with_chunk else result
 
 
-def _iter_pool(fn, context, chunks, workers: int) -> Iterator:
+def _iter_pool(fn, context, chunks, workers: int, with_chunk: bool = False) -> Iterator:
     import concurrent.futures as cf
     import multiprocessing as mp
 
@@ -121,7 +122,7 @@ def _iter_pool(fn, context, chunks, workers: int) -> Iterator:
                                 initargs=(fn, context, os.getpid()))
     done = 0
     try:
-        futures = [ex.submit(_pool_call, c) for c in chunks]
+        futures = {ex.submit(_pool_call, c): c for c in chunks}
         for fut in cf.as_completed(futures):
             try:
                 result = fut.result()
@@ -130,7 +131,7 @@ def _iter_pool(fn, context, chunks, workers: int) -> Iterator:
                                 f"after {done} of {len(chunks)} chunks (fewer workers need less "
                                 "memory)") from None
             done += 1
-            yield result
+            yield (futures[fut], result) if with_chunk else result
     except BaseException:
         ex.shutdown(wait=True, cancel_futures=True)  # running chunks finish (one chunk each)
         raise
@@ -269,7 +270,8 @@ def _environment_error(err: BaseException) -> bool:
     return isinstance(err, ImportError) or "No module named" in str(err)
 
 
-def _iter_dask(fn, context, chunks, client, timeout_s: float = DEFAULT_TIMEOUT_S) -> Iterator:
+def _iter_dask(fn, context, chunks, client, timeout_s: float = DEFAULT_TIMEOUT_S,
+               with_chunk: bool = False) -> Iterator:
     from concurrent.futures import CancelledError
 
     address = _shown(client.scheduler.address)
@@ -326,7 +328,7 @@ def _iter_dask(fn, context, chunks, client, timeout_s: float = DEFAULT_TIMEOUT_S
                         retry.append(chunk)  # finished, but its result went with its worker
                         continue
                     finished += 1
-                    yield result
+                    yield (chunk, result) if with_chunk else result
                     continue
                 if fut.status == "error":
                     err = fut.exception(timeout=timeout_s)
@@ -371,7 +373,7 @@ def _bounded(call: Callable[[], Any], timeout_s: float) -> None:
 
 def map_chunks(fn: Callable[..., Any], context: tuple, chunks: Iterable[int], workers: int = 1,
                client=None, warm_up: Callable[[], Any] | None = None,
-               timeout_s: float = DEFAULT_TIMEOUT_S) -> Iterator:
+               timeout_s: float = DEFAULT_TIMEOUT_S, with_chunk: bool = False) -> Iterator:
     """Evaluate ``fn(*context, chunk)`` for every chunk; yield results as they complete.
 
     Parameters
@@ -390,6 +392,8 @@ def map_chunks(fn: Callable[..., Any], context: tuple, chunks: Iterable[int], wo
     timeout_s : float
         With ``client``: how long (s) the cluster may have no worker, or the scheduler may not
         answer, before the map stops with :class:`SchedulerError`.
+    with_chunk : bool
+        Yield ``(chunk, result)`` pairs instead of bare results.
 
     Raises
     ------
@@ -399,9 +403,9 @@ def map_chunks(fn: Callable[..., Any], context: tuple, chunks: Iterable[int], wo
     """
     chunks = list(chunks)
     if client is not None:
-        return _iter_dask(fn, context, chunks, client, timeout_s)
+        return _iter_dask(fn, context, chunks, client, timeout_s, with_chunk)
     if workers > 1 and len(chunks) > 1:
         if warm_up is not None:
             warm_up()
-        return _iter_pool(fn, context, chunks, min(workers, len(chunks)))
-    return _iter_inline(fn, context, chunks)
+        return _iter_pool(fn, context, chunks, min(workers, len(chunks)), with_chunk)
+    return _iter_inline(fn, context, chunks, with_chunk)

@@ -1,0 +1,65 @@
+"""Campaigns: Table II over seeded plant perturbations and grids of controller variants.
+
+A campaign evaluates every controller (the paper's five by default, any list given, plus the
+variants of its grids) on every plant sample of an experiment: sample 0 is the experiment's own
+(unperturbed) truth plant, samples ``1..N-1`` perturb it with seeded draws (mass, stiffness,
+damping, drive gain, drive bandwidth, second-mode stiffness, command delay, an extra
+resonance). One *task* is one controller on one sample: the four Table II runs. Modules:
+
+* :mod:`.schemas`: the spec (distributions with their supports, perturbations checked against
+  physical ranges, variant grids, the campaign file);
+* :mod:`.variants`: variant grids, counted before they are built;
+* :mod:`.samples`: seeded plant samples and the truth plant of each (checked finite);
+* :mod:`.build`: the campaign (controllers, samples, chunks, checkpoint identity);
+* :mod:`.evaluate`: designs, tasks, chunks on :func:`cloc_cli.parallel.run_chunks`;
+* :mod:`.ranks`: rank statistics by the one rule of :mod:`cloc_cli.simulation.ranking`.
+
+The CSV rows are built in :mod:`cloc_cli.io.formats.campaign`, the figures in
+:mod:`cloc_cli.plotting.campaign`; :func:`cloc_cli.api.campaign.campaign` does the whole job.
+"""
+
+from .build import (
+    CHECKPOINT_VERSION,
+    DESIGN_FIELDS,
+    RUN_FIELDS,
+    STATUS_CODES,
+    Campaign,
+    CampaignController,
+    build_campaign,
+    checkpoint_key,
+)
+from .evaluate import (
+    PREDESIGN_LIMIT,
+    CampaignRuns,
+    campaign_chunk,
+    clear_caches,
+    evaluate_task,
+    run_campaign,
+    warm_up,
+)
+from .ranks import RankStatistics, rank_statistics
+from .samples import SAMPLE_COLUMNS, PlantSample, check_sample_plants, draw_samples, sample_plant
+from .schemas import (
+    FACTORS,
+    PERTURBATION_ORDER,
+    PHYSICAL,
+    CampaignFile,
+    Distribution,
+    ExtraResonanceSpec,
+    PerturbationsSpec,
+    VariantGridSpec,
+)
+from .variants import controller_variants, variant_count, variant_text
+
+#: the old name of :class:`CampaignRuns` (the api's result is
+#: :class:`cloc_cli.api.campaign.CampaignResult`)
+CampaignResult = CampaignRuns
+
+__all__ = ["CHECKPOINT_VERSION", "DESIGN_FIELDS", "FACTORS", "PERTURBATION_ORDER", "PHYSICAL",
+           "PREDESIGN_LIMIT", "RUN_FIELDS", "SAMPLE_COLUMNS", "STATUS_CODES", "Campaign",
+           "CampaignController", "CampaignFile", "CampaignResult", "CampaignRuns",
+           "Distribution", "ExtraResonanceSpec", "PerturbationsSpec", "PlantSample",
+           "RankStatistics", "VariantGridSpec", "build_campaign", "campaign_chunk",
+           "check_sample_plants", "checkpoint_key", "clear_caches", "controller_variants",
+           "draw_samples", "evaluate_task", "rank_statistics", "run_campaign", "sample_plant",
+           "variant_count", "variant_text", "warm_up"]
