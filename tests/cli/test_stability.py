@@ -93,7 +93,7 @@ plant:
 def test_summary_columns_carry_units():
     # issue #9 item 5: every number's unit is in its column name, as in `cloc bode`; the old
     # names are gone (hbeta_margin_freq held a margin in rad/s, not a frequency)
-    from cloc_cli.cli.stability import COLUMNS
+    from cloc_cli.io.formats.stability import COLUMNS
 
     for old in ("hbeta_margin_freq", "base_margin", "hbeta_margin", "reset_interval_min",
                 "reset_interval_max", "simulated_decay_rate"):

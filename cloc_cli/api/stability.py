@@ -1,0 +1,209 @@
+"""``cloc stability`` as one library call: :func:`check_stability` returns a
+:class:`StabilityResult` (one :class:`cloc_cli.stability.report.StabilityReport` per loop)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..arguments import check_sample_rate, check_seed, check_time_limit
+from ..errors import ParameterError, SpecError
+from ..io.formats import stability as fmt
+from ._result import ArtifactMap, Result, csv, png
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+#: the five paper controllers (default specs)
+PAPER_SPECS = tuple(CONFIGS / "controllers" / f"{n}.yaml"
+                    for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2"))
+#: the testbed (surrogate stage, 0.2 samples of delay, +-10 V): default of the sampled loop
+DEFAULT_EXPERIMENT = CONFIGS / "experiments" / "spyder.yaml"
+
+
+@dataclass(repr=False)
+class StabilityResult(Result):
+    """Result of :func:`check_stability`.
+
+    Attributes
+    ----------
+    reports : list of StabilityReport
+        One per loop, in the order of the specs.
+    names : list of str
+        File-safe names of the loops (``<name>.png``).
+    seed : int
+    sampled : bool
+        The sampled loops were analysed.
+    """
+
+    command = "stability"
+    main_table = "summary.csv"
+
+    reports: list = field(default_factory=list)
+    names: list = field(default_factory=list)
+    seed: int = 0
+    sampled: bool = False
+
+    def artifacts(self) -> ArtifactMap:
+        from ..plotting.stability import plot_stability
+
+        m = ArtifactMap("cloc stability")
+        m["summary.csv"] = csv(fmt.COLUMNS, [fmt.summary_row(r, self.seed)
+                                             for r in self.reports])
+        for r, name in zip(self.reports, self.names, strict=True):
+            m[f"{name}.png"] = png(lambda r=r: plot_stability(r))
+        return m
+
+    def plot(self, ax=None, name: str | None = None):
+        """The figure of one loop (``name``: its report name or file name; default the first).
+        ``ax``: the axes :func:`cloc_cli.plotting.stability.plot_stability` takes."""
+        from ..plotting.stability import plot_stability
+
+        if not self.reports:
+            raise ParameterError("name", "expected at least one loop; found none")
+        report = self.reports[0]
+        if name is not None:
+            match = [r for r, n in zip(self.reports, self.names, strict=True)
+                     if name in (r.name, n)]
+            if not match:
+                raise ParameterError("name", f"expected one of {[r.name for r in self.reports]};"
+                                     f" found {name!r}")
+            report = match[0]
+        return plot_stability(report, axes=ax)
+
+    def verdicts(self) -> dict:
+        """Loop name -> verdict."""
+        return {r.name: r.verdict for r in self.reports}
+
+    def _repr_fields(self) -> str:
+        return ", ".join(f"{r.name}: {r.verdict}" for r in self.reports)
+
+
+def _same_plant(a, b) -> bool:
+    """The same plant spec (by file, else by name), as ``cloc simulate`` compares them."""
+    if a.source and b.source:
+        return Path(a.source).resolve() == Path(b.source).resolve()
+    return a.name == b.name
+
+
+def _load(specs, plant):
+    """(file-safe name, Controller, Plant) per spec (paths or Controller objects)."""
+    from ..io.artifacts import safe_name
+    from ..io.specs import load_controller, load_plant
+
+    if isinstance(plant, (str, Path)):
+        plant = load_plant(plant)
+    controllers = [c if hasattr(c, "compile") else load_controller(c, plant=plant)
+                   for c in specs]
+    names = [safe_name(c.name) for c in controllers]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise SpecError(f"expected distinct spec names; found {dupes} more than once",
+                        key_path="name")
+    out = []
+    for c, name in zip(controllers, names, strict=True):
+        the_plant = plant or c.plant
+        if the_plant is None:
+            raise SpecError("expected a plant (give --plant or 'plant:' in the spec); found none",
+                            file=getattr(c, "source", None), key_path="plant")
+        out.append((name, c, the_plant))
+    return out
+
+
+def _sampled_setup(experiment, sample_rate_hz, discretisation):
+    """(sample time, delay, discretisation, truth plant or None, model, saturation)."""
+    from ..io.specs import load_experiment
+
+    if experiment is None:
+        experiment = DEFAULT_EXPERIMENT
+    exp = load_experiment(experiment) if isinstance(experiment, (str, Path)) else experiment
+    T, delay, method = exp.sample_time, exp.delay, exp.discretisation
+    if sample_rate_hz is not None:
+        T = 1.0 / check_sample_rate(sample_rate_hz, maximum=1e9)
+    if discretisation is not None:
+        if discretisation not in ("tustin", "zoh"):
+            raise ParameterError("discretisation", f"expected tustin or zoh; found "
+                                 f"{discretisation!r}")
+        method = discretisation
+    truth = exp.truth if exp.truth is not None and exp.truth is not exp.model else None
+    return T, delay, method, truth, exp.model, exp.options.saturation
+
+
+def check_stability(specs: Sequence | None = None, *, plant=None, seed: int = 0,
+                    samples: int = 128, sampled: bool = False, experiment=None,
+                    sample_rate_hz: float | None = None, discretisation: str | None = None,
+                    time_limit_s: float | None = None,
+                    progress: Callable[[int, int, str], None] | None = None
+                    ) -> StabilityResult:
+    """Stability verdict per loop (``cloc stability``): eigenvalues, H_beta (LMI and frequency
+    domain), reset-interval condition, continuous reset-map LMI, simulations and, with
+    ``sampled``, the certificate of the sampled loop ``cloc simulate`` runs.
+
+    Parameters
+    ----------
+    specs : sequence of path or Controller, optional
+        Controller specs (``--``: positional); default the five paper controllers.
+    plant : path or Plant, optional
+        Plant overriding the specs' own (``--plant``).
+    seed : int
+        Seed of the random initial states and disturbance pulses (``--seed``).
+    samples : int
+        Continuous-time simulations per loop, 2 to 100000 (``--samples``).
+    sampled : bool
+        Also certify the sampled loop (``--sampled``); implied by ``experiment``,
+        ``sample_rate_hz`` and ``discretisation``.
+    experiment : path or Experiment, optional
+        Experiment of the sampled loop (sample rate, discretisation, delay, truth plant);
+        default ``configs/experiments/spyder.yaml`` (``--experiment``).
+    sample_rate_hz : float, optional
+        Overrides the experiment's sample rate (Hz, ``--sample-rate``).
+    discretisation : {"tustin", "zoh"}, optional
+        Overrides the experiment's controller discretisation (``--discretisation``).
+    time_limit_s : float, optional
+        Wall-time budget of the sampled certificates (s, ``--time-limit``).
+    progress : callable, optional
+        ``progress(done, total, message)`` after each loop.
+
+    Returns
+    -------
+    StabilityResult
+    """
+    from ..model.closedloop import close_loop
+    from ..stability.report import analyse_stability
+    from ..stability.sampled import sampled_loop
+
+    seed = check_seed(seed)
+    if not isinstance(samples, int) or not 2 <= samples <= 100_000:
+        raise ParameterError("samples", f"expected 2 <= samples <= 100000; found {samples}")
+    time_limit_s = check_time_limit(time_limit_s)
+    want_sampled = bool(sampled or experiment is not None or sample_rate_hz is not None
+                        or discretisation is not None)
+    setup = _sampled_setup(experiment, sample_rate_hz, discretisation) if want_sampled else None
+    loaded = _load(list(specs) if specs else list(PAPER_SPECS), plant)
+    loops = []
+    for _, c, p in loaded:
+        compiled = c.compile(p)
+        sl, where = None, ""
+        if setup is not None:
+            # the loop `cloc simulate` runs: the experiment's truth plant when it stands for
+            # this loop's plant (the experiment's model), else the plant itself
+            T, delay, method, truth, model, sat = setup
+            use_truth = truth is not None and (model is None or _same_plant(p, model))
+            sim_plant = truth if use_truth else p
+            sl = sampled_loop(sim_plant, compiled, T, delay=delay, discretisation=method)
+            notes = [f"on {sim_plant.name}"] if use_truth else []
+            if truth is not None and not use_truth:
+                notes.append(f"on {p.name}, not the experiment's {truth.name} (a stand-in "
+                             f"for {model.name})")
+            if sat is not None:
+                notes.append(f"command limits [{sat[0]:g}, {sat[1]:g}] not modelled: the "
+                             "certificate holds while the command stays inside them")
+            where = "; ".join(notes)
+        loops.append((c.name, close_loop(p, compiled), sl, where))
+    reports = []
+    for i, (name, cl, sl, where) in enumerate(loops):
+        reports.append(analyse_stability(cl, name=name, seed=seed, samples=samples,
+                                         sampled=sl, sampled_where=where))
+        if progress is not None:
+            progress(i + 1, len(loops), name)
+    return StabilityResult(reports=reports, names=[n for n, _, _ in loaded], seed=seed,
+                           sampled=want_sampled)
