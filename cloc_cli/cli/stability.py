@@ -41,6 +41,20 @@ def register(app: typer.Typer) -> None:
                                           "--sampled."),
         discretisation: str = typer.Option(None, "--discretisation", help="tustin or zoh; "
                                            "default: the experiment's. Implies --sampled."),
+        horizon: float = typer.Option(None, "--horizon", help="Length (s) of the "
+                                      "continuous-time simulations; default 25 slowest time "
+                                      "constants."),
+        sampled_runs: int = typer.Option(48, "--sampled-runs", help="Simulations of the "
+                                         "sampled loop (they set the tail length N)."),
+        check_runs: int = typer.Option(None, "--check-runs", help="Runs (another seed) "
+                                       "along which a sampled certificate's V is checked; "
+                                       "default the --sampled-runs simulations."),
+        sampled_horizon: float = typer.Option(None, "--sampled-horizon", help="Length (s) "
+                                              "of the sampled simulations; default 40 "
+                                              "longest reset intervals."),
+        time_limit: float = typer.Option(None, "--time-limit", help="Wall-time budget (s) "
+                                         "of all sampled certificates; what does not fit is "
+                                         "not attempted and the report says so."),
         out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder (writes "
                                  "DIR/stability/)."),
     ) -> None:
@@ -55,28 +69,39 @@ def register(app: typer.Typer) -> None:
           summary.csv, NAME.png (one per loop)
         """
         from ..api.stability import check_stability
-        from ..arguments import check_sample_rate
+        from ..arguments import check_sample_rate, check_time_limit
         from ..io.artifacts import check_output_dir
         from ..io.formats.stability import SHORT_COLUMNS, short_row
-        from ..stability.report import VERDICT_SIM
+        from ..stability.report import VERDICT_RULE, VERDICT_SIM
 
         check_output_dir(out, "stability")
+        # checked here under the options' names (the library names them sample_rate_hz, ...)
         if sample_rate is not None:
             check_sample_rate(sample_rate, "sample_rate", maximum=1e9)
+        for value, name in ((time_limit, "time_limit"), (horizon, "horizon"),
+                            (sampled_horizon, "sampled_horizon")):
+            check_time_limit(value, name)
         with progress_bar() as bar:
             task = bar.add_task("stability", total=None)
 
             def progress(done: int, total: int, message: str) -> None:
-                bar.update(task, completed=done, total=total)
+                bar.update(task, completed=done, total=total, description=message[:60])
+                if "estimate" in message:     # problem size and estimate, before each solve
+                    bar.console.print(message)
 
             result = check_stability(specs or None, plant=plant, seed=seed, samples=samples,
-                                     sampled=sampled, experiment=experiment,
+                                     horizon_s=horizon, sampled=sampled, experiment=experiment,
                                      sample_rate_hz=sample_rate, discretisation=discretisation,
-                                     progress=progress)
+                                     sampled_runs=sampled_runs, sampled_check_runs=check_runs,
+                                     sampled_horizon_s=sampled_horizon,
+                                     time_limit_s=time_limit, progress=progress)
         paths = result.save(out)
         reports = result.reports
         print_table("stability", SHORT_COLUMNS, [short_row(r) for r in reports])
         for r in reports:
+            if not hasattr(r, "hbeta"):
+                typer.echo(f"{r.name}: {r.reason}")
+                continue
             typer.echo(f"{r.name}: {r.verdict}")
             if r.n_reset and not (r.hbeta is not None and r.hbeta.feasible):
                 typer.echo(f"  reset-interval condition: {r.other_method_result()}")
@@ -84,8 +109,11 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"  {r.continuous_map.describe()}")
             if r.sampled is not None:
                 typer.echo(f"  {r.sampled.describe()}")
-        if any(r.verdict == VERDICT_SIM for r in reports):
+        if any(getattr(r, "verdict", "") == VERDICT_SIM for r in reports):
             typer.echo(EXPLAIN_DECAY)
+        typer.echo(f"Rule: {VERDICT_RULE}")
+        skipped = {f"{r.name}: {r.reason}" for r in reports if not hasattr(r, "hbeta")}
         for w in result.warnings:
-            typer.echo(f"warning: {w}")
+            if w not in skipped:
+                typer.echo(f"warning: {w}")
         typer.echo(f"wrote {len(paths)} files to {Path(out) / 'stability'}")

@@ -44,6 +44,47 @@ def _hbeta_panel(ax, report: StabilityReport, params) -> None:
     ax.legend(loc="best", fontsize=8)
 
 
+def _sampled_panel(ax, report: StabilityReport) -> None:
+    """What the sampled verdict is about: ``V`` at the checkpoints of the sampled runs against
+    the certified bound (certified), else ``rho(J Phi^j)`` over the tail with the reset
+    intervals seen (why a reset-interval condition cannot hold)."""
+    s = report.sampled
+    c = s.certificate
+    head = (f"sampled loop at {s.sample_rate_hz:.6g} Hz ({s.loop.discretisation}, delay "
+            f"{s.loop.delay:g}): {s.verdict}")
+    if c is not None and c.trajectories is not None and c.trajectories.curves:
+        dt = s.loop.sample_time
+        for k, (samples, logv) in enumerate(c.trajectories.curves):
+            ax.plot(samples * dt * 1e3, logv, color="tab:purple", lw=0.8, alpha=0.6,
+                    label="V at the checkpoints of sampled runs" if k == 0 else None)
+            ax.plot(samples * dt * 1e3, np.arange(samples.size) * np.log10(c.lambda_factor),
+                    color="k", lw=0.8, ls="--",
+                    label=f"certified bound lambda^k, lambda = {c.lambda_factor:.6g}"
+                    if k == 0 else None)
+        ax.set_xlabel("time [ms]")
+        ax.set_ylabel("log10 V / V(first checkpoint)")
+        head += (f"\nN = {c.N}, verified margin {c.margin:.3g}, V checked along "
+                 f"{c.trajectories.n_runs} runs")
+    elif c is not None:
+        j = np.arange(1, c.spectral_radius.size + 1)
+        ax.semilogy(j, c.spectral_radius, color="tab:purple", label="rho(J Phi^j)")
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        lo, hi = c.simulated_intervals
+        ax.axvspan(lo, hi, color="tab:gray", alpha=0.2,
+                   label=f"reset intervals seen: {lo}-{hi} samples")
+        ax.set_xlabel("reset interval j [samples]")
+        ax.set_ylabel("spectral radius of the reset-to-reset map")
+        head += f"\nnot certified: {c.note}"[:160]
+    else:
+        ax.text(0.5, 0.5, f"linear sampled loop: rho(Phi) = {s.base_spectral_radius:.6g}",
+                ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+    ax.set_title(head, fontsize=9)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
+    ax.grid(True, alpha=0.3)
+
+
 def plot_stability(report: StabilityReport, axes=None):
     """``|Re H_beta(j w)|`` (``lambda_min`` of its Hermitian part for ``n_r > 1``), coloured by
     sign, for the best ``beta`` (reset loops), and ``||x(t)|| / ||x(t_0)||`` of every
@@ -53,16 +94,18 @@ def plot_stability(report: StabilityReport, axes=None):
     ----------
     report : StabilityReport
     axes : sequence of matplotlib Axes, optional
-        Two for a reset loop (H_beta, simulations), one for a linear loop.
+        Two for a reset loop (H_beta, simulations), one for a linear loop, and one more when
+        the report has a sampled analysis (what the sampled verdict is about: ``V`` along the
+        sampled runs against the certified bound, or ``rho(J Phi^j)`` when not certified).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     params = _hbeta_parameters(report) if report.n_reset > 0 else None
-    n_panels = 2 if params is not None else 1
+    n_panels = (2 if params is not None else 1) + (report.sampled is not None)
     if axes is None:
-        fig, axes = plt.subplots(n_panels, 1, figsize=(8, 7.5 if n_panels == 2 else 4.5),
+        fig, axes = plt.subplots(n_panels, 1, figsize=(8, 3.2 + 3.4 * (n_panels - 1)),
                                  squeeze=False)
         axes = list(axes[:, 0])
     else:
@@ -73,7 +116,9 @@ def plot_stability(report: StabilityReport, axes=None):
         fig = axes[0].figure
     if params is not None:
         _hbeta_panel(axes[0], report, params)
-    ax_s = axes[-1]
+    if report.sampled is not None:
+        _sampled_panel(axes[-1], report)
+    ax_s = axes[1 if params is not None else 0]
     sim = report.simulation
     ratio = sim.lognorm - sim.log_start[:, None]
     labelled = set()
@@ -89,10 +134,12 @@ def plot_stability(report: StabilityReport, axes=None):
               label=f"worst decay rate {sim.worst_decay_rate:.4g} 1/s")
     ax_s.set_xlabel("time [ms]")
     ax_s.set_ylabel("log10 ||x(t)|| / ||x(t0)||")
-    title = f"{report.name}: verdict {report.verdict}" if n_panels == 1 else \
-        f"verdict: {report.verdict}"
+    title = (f"continuous-time loop, {ratio.shape[0]} simulations: "
+             f"{report.continuous_verdict or report.verdict}")
+    if params is None:
+        title = f"{report.name}: {title}"
     if report.sampled is not None:
-        title += f"\nsampled loop: {report.sampled.verdict}"
+        title += f"\noverall verdict: {report.verdict}"
     ax_s.set_title(title, fontsize=10)
     leg = ax_s.legend(loc="best", fontsize=8)
     for line in leg.get_lines():   # the thin, faint run lines make faint legend keys

@@ -23,6 +23,15 @@ VERDICT_SIM = "not certified; all simulations decay"
 VERDICT_UNSTABLE = "unstable"
 VERDICT_INCONCLUSIVE = "not certified; simulations inconclusive"
 
+#: the one rule for what simulations say, continuous-time and sampled alike (printed by the CLI)
+VERDICT_RULE = (
+    "A simulation decays when its decay rate is positive and ||x|| drops by more than 1e3 over "
+    "the run, and diverges when its rate is negative and ||x|| grows by more than 1e3. "
+    "'all simulations decay': every run decays; 'unstable': some run diverges; otherwise "
+    "'simulations inconclusive' (a longer --horizon or --sampled-horizon can decide). A "
+    "verified certificate (H_beta, reset-map LMI) decides before the simulations, except that "
+    "a diverging run is never certified.")
+
 
 # ----------------------------------------------------------------------------------------------
 # the report
@@ -132,7 +141,10 @@ def decide_verdict(n_reset: int, base_margin: float, hbeta: HbetaResult | None,
 def analyse_stability(cl: ClosedLoop, name: str = "loop", seed: int = 0, samples: int = 128,
                       horizon: float | None = None, run_other: bool = True,
                       sampled: SampledLoop | None = None,
-                      sampled_where: str = "") -> StabilityReport:
+                      sampled_where: str = "", sampled_runs: int = 48,
+                      sampled_check_runs: int | None = None,
+                      sampled_samples: int | None = None,
+                      time_limit_s: float | None = None, progress=None) -> StabilityReport:
     """All checks for one closed loop.
 
     Parameters
@@ -155,6 +167,15 @@ def analyse_stability(cl: ClosedLoop, name: str = "loop", seed: int = 0, samples
         be the same.
     sampled_where : str
         Words on the sampled loop's plant and limits for the report.
+    sampled_runs, sampled_check_runs : int
+        Simulations of the sampled loop (tail length, evidence) and runs along which its
+        certificate's ``V`` is checked (default: the same runs).
+    sampled_samples : int, optional
+        Length of the sampled simulations (samples); default 40 longest intervals.
+    time_limit_s : float, optional
+        Wall-time budget of the sampled certificate's solves (s).
+    progress : callable, optional
+        ``progress(message)`` of the sampled certificate.
     """
     if samples < 2:
         raise AnalysisError(f"expected at least 2 simulation samples; found {samples}")
@@ -186,7 +207,10 @@ def analyse_stability(cl: ClosedLoop, name: str = "loop", seed: int = 0, samples
             raise AnalysisError("expected the sampled loop of the same controller; found "
                                 f"{sampled.n_controller} controller states against "
                                 f"{cl.n_states - cl.n_plant}")
-        sampled_result = analyse_sampled(sampled, seed=seed, where=sampled_where)
+        sampled_result = analyse_sampled(sampled, seed=seed, n_runs=sampled_runs,
+                                         where=sampled_where, time_limit_s=time_limit_s,
+                                         progress=progress, n_check_runs=sampled_check_runs,
+                                         n_samples=sampled_samples)
     continuous = decide_verdict(loop.n_r, base_margin, hb, sim, continuous_map=cmap)
     verdict = decide_verdict(loop.n_r, base_margin, hb, sim, sampled_result, cmap)
     return StabilityReport(name=name, n_states=cl.n_states, n_reset=loop.n_r, eigenvalues=ev,

@@ -119,7 +119,8 @@ def _svec(S: np.ndarray) -> np.ndarray:
 
 
 def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
-               rho_map: np.ndarray | None = None) -> _Solution:
+               rho_map: np.ndarray | None = None, t_min: float | None = None,
+               time_limit_s: float | None = None) -> _Solution:
     """The LMI of the module docstring, assembled as sparse conic data for Clarabel directly
     (cvxpy's compilation of a few hundred small LMIs takes several times the solve;
     :func:`_solve_lmi_cvxpy` is the same problem through cvxpy, for tests).
@@ -127,7 +128,12 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
     Variables: the upper triangle of every ``P`` (one per checkpoint kind), ``t``, and per
     transition the strictly upper triangle of ``U`` (its diagonal only tightens the
     condition), plus ``rho_k`` with ``rho_k I >= rho_map' P_k rho_map`` for every kind ``k``
-    that ends a transition with a robustness term ``G``."""
+    that ends a transition with a robustness term ``G``.
+
+    ``t_min=None`` maximises ``t``; ``t_min = tau`` solves the feasibility problem ``t >= tau``
+    (no objective: an interior-point method then stops at a well-centred feasible point instead
+    of pushing ``t`` against the bounds of ``P``, where Clarabel ends in NumericalError).
+    ``time_limit_s``: Clarabel's wall-time limit."""
     import clarabel
     import scipy.sparse as sp
 
@@ -195,23 +201,43 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
         rows_A.append(sp.coo_matrix((np.concatenate(vals), (np.concatenate(r_idx),
                                                             np.concatenate(c_idx))),
                                     shape=(height, n_var)))
-    A = sp.vstack(rows_A + [-sp.eye(n_var, format="csc")[i_t + 1:]], format="csc")
-    b = np.concatenate(rhs + [np.zeros(n_u)])
-    cones.append(clarabel.NonnegativeConeT(n_u))
+    if t_min is None:
+        A = sp.vstack(rows_A + [-sp.eye(n_var, format="csc")[i_t + 1:]], format="csc")
+        b = np.concatenate(rhs + [np.zeros(n_u)])
+        cones.append(clarabel.NonnegativeConeT(n_u))
+    else:                            # t - t_min >= 0 joins the non-negative cone
+        A = sp.vstack(rows_A + [-sp.eye(n_var, format="csc")[i_t:]], format="csc")
+        b = np.concatenate(rhs + [[-float(t_min)], np.zeros(n_u)])
+        cones.append(clarabel.NonnegativeConeT(n_u + 1))
     q = np.zeros(n_var)
-    q[i_t] = -1.0
+    if t_min is None:
+        q[i_t] = -1.0
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.max_iter = 400
+    if time_limit_s is not None:
+        settings.time_limit = float(max(time_limit_s, 1e-3))
     t0 = time.perf_counter()
     solver = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), q, A, b, cones, settings)
     sol = solver.solve()
     dt = time.perf_counter() - t0
     status = str(sol.status)
-    if status not in ("Solved", "AlmostSolved"):
-        return _Solution(status, -np.inf, None, [], np.zeros(len(trs)), dt)
-    x = np.array(sol.x)
     z = np.array(sol.z)
+    # duals of the transition cones (after the four bounds on P): their traces
+    duals = []
+    pos = (2 * len(kinds) + len(rho_kinds)) * n_sym
+    for tr in trs:
+        size = n if tr.W is None else tr.W.shape[1]
+        ln = size * (size + 1) // 2
+        ii, jj = _triu(size)
+        duals.append(float(np.sum(z[pos:pos + ln][ii == jj])))
+        pos += ln
+    if status not in ("Solved", "AlmostSolved"):
+        # an infeasibility certificate's z is the dual ray: its weights say what blocks
+        weights = np.array(duals) if "Infeasible" in status else np.zeros(len(trs))
+        return _Solution(status, -np.inf, None, [], np.abs(weights), dt)
+    duals = np.array(duals)
+    x = np.array(sol.x)
 
     def sym(vec, k):
         S = np.zeros((k, k))
@@ -235,17 +261,8 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
             U.append((Uq, x[u0 + n_pairs:u0 + n_pairs + len(tr.S)].copy()))
         else:
             U.append(Uq)
-    # duals of the transition cones (after the four bounds on P): their traces
-    duals = []
-    pos = (2 * len(kinds) + len(rho_kinds)) * n_sym
-    for tr in trs:
-        size = n if tr.W is None else tr.W.shape[1]
-        ln = size * (size + 1) // 2
-        ii, jj = _triu(size)
-        duals.append(float(np.sum(z[pos:pos + ln][ii == jj])))
-        pos += ln
     return _Solution("optimal" if status == "Solved" else "optimal_inaccurate",
-                     float(x[i_t]), P, U, np.array(duals), dt)
+                     float(x[i_t]), P, U, duals, dt)
 
 
 def _solve_lmi_cvxpy(trs: list[Transition], n: int, p_max: float = _P_MAX) -> _Solution:
@@ -283,3 +300,46 @@ def _solve_lmi_cvxpy(trs: list[Transition], n: int, p_max: float = _P_MAX) -> _S
                      {k: np.array(v.value) for k, v in P.items()},
                      [None if U is None else np.array(U.value) for U in Us],
                      np.zeros(len(trs)), time.perf_counter() - t0)
+
+
+#: seconds per unit of :func:`lmi_work` for one Clarabel solve: 2.7e-7 to 4.1e-7 measured on
+#: CgLp-PID, CLOC-PI 1 and 2 at 10 kHz (1.6e8-2.9e8 units, 44-119 s per solve) on the shared
+#: 2-core machine at a load average near 10; a machine to itself is several times faster, so
+#: the estimate is an upper-side guess good to about a factor 3
+SECONDS_PER_WORK = 2e-7
+
+
+def lmi_size(trs: list[Transition], n: int) -> dict:
+    """Size of the LMI :func:`_solve_lmi` builds, before building it: ``variables`` (``P``
+    triangles, ``t``, multipliers), ``psd_blocks``, ``psd_entries`` (rows of the conic matrix)
+    and ``work`` (:func:`lmi_work`)."""
+    n_sym = n * (n + 1) // 2
+    kinds = {tr.kind_in for tr in trs} | {tr.kind_out for tr in trs}
+    n_var = len(kinds) * n_sym + 1
+    entries = 2 * len(kinds) * n_sym
+    for tr in trs:
+        m = 0 if tr.E is None else tr.E.shape[0]
+        size = n if tr.W is None else tr.W.shape[1]
+        n_var += m * (m - 1) // 2 + len(tr.S)
+        entries += size * (size + 1) // 2
+    return {"variables": int(n_var), "psd_blocks": len(trs) + 2 * len(kinds),
+            "psd_entries": int(entries), "work": lmi_work(trs, n)}
+
+
+def lmi_work(trs: list[Transition], n: int) -> float:
+    """Cost model of one interior-point solve: every transition couples its block's entries
+    (``s = size (size + 1) / 2``) with its multipliers ``u`` and the shared ``P`` triangles,
+    so one factorisation costs about ``sum_q (s_q + u_q)^2 n_sym`` and Clarabel takes a few
+    dozen of them."""
+    n_sym = n * (n + 1) // 2
+    total = 0.0
+    for tr in trs:
+        m = 0 if tr.E is None else tr.E.shape[0]
+        size = n if tr.W is None else tr.W.shape[1]
+        total += (size * (size + 1) / 2 + m * (m - 1) / 2) ** 2 * n_sym
+    return float(total)
+
+
+def estimate_seconds(trs: list[Transition], n: int) -> float:
+    """Estimated wall time (s) of one solve (:data:`SECONDS_PER_WORK`)."""
+    return SECONDS_PER_WORK * lmi_work(trs, n)

@@ -56,6 +56,8 @@ evaluated along simulated trajectories at every checkpoint and must shrink by ``
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,6 +69,8 @@ from .reset_map_lmi import (  # noqa: F401  (re-exported: the sampled certificat
     _solve_lmi_cvxpy,
     _unit,
     default_rows,
+    estimate_seconds,
+    lmi_size,
 )
 from .sampled_check import (  # noqa: F401
     TRAJECTORY_TOL,
@@ -84,11 +88,17 @@ from .sampled_loop import (  # noqa: F401
     spectral_radius_reset_maps,
 )
 from .sampled_runs import SampledRuns, initial_states, simulate_sampled  # noqa: F401
-from .sampled_transitions import _refine, _transitions  # noqa: F401
+from .sampled_transitions import SIGN_ROWS, _refine, _transitions  # noqa: F401
 
 VERDICT_SAMPLED = "certified stable (sampled, reset-map LMI)"
 #: largest ``N n^2`` attempted (memory and time of the LMI: about 2N blocks of n x n)
 MAX_TAIL_SIZE = 150_000
+#: ``t`` demanded by the feasibility solve (units where ``P >= I``): a feasibility problem
+#: instead of maximising ``t``, which ends in Clarabel NumericalError on CLOC-PI 1 and 2
+T_FEASIBLE = 1e-6
+#: upper bound of ``P`` in the improvement solve (coordinates where the feasible ``V_T`` is
+#: ``I``): 1e3 gave margin 2e-3 on CLOC-PI 1 against 4e-9 of the feasible point (issue 21)
+IMPROVE_P_MAX = 1e3
 
 
 # ----------------------------------------------------------------------------------------------
@@ -130,7 +140,9 @@ class SampledCertificate:
     simulated_decay_rate : float
         Worst decay rate of ``||x||`` over the simulations (1/s; negative = growth).
     diverged : bool
-        Some simulation grew by more than 1e3.
+        Some simulation grew by more than 1e3 (negative rate).
+    all_decay : bool
+        Every simulation dropped by more than 1e3 with a positive rate.
     spectral_radius : ndarray
         ``rho(J Phi^j)``, ``j = 1..N`` (scaled coordinates; similarity-invariant).
     P : dict of str to ndarray, or None
@@ -143,6 +155,12 @@ class SampledCertificate:
     transitions : list of Transition
     U : list
     note : str
+    size : dict
+        Size of the LMI (:func:`cloc_cli.stability.reset_map_lmi.lmi_size`).
+    estimate_seconds : float
+        Estimated time of one solve (s), given before solving.
+    feasible_margin : float
+        Verified margin of the feasibility solve's point (before the improvement).
     """
 
     certified: bool
@@ -168,6 +186,10 @@ class SampledCertificate:
     transitions: list = field(repr=False, default_factory=list)
     U: list = field(repr=False, default_factory=list)
     note: str = ""
+    size: dict = field(default_factory=dict)
+    estimate_seconds: float = np.nan
+    feasible_margin: float = np.nan
+    all_decay: bool = False
 
     def describe(self) -> str:
         """One sentence for the report."""
@@ -180,7 +202,10 @@ class SampledCertificate:
 def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
                         N: int | None = None, tail_factor: float = 1.5, max_refinements: int = 4,
                         n_samples: int | None = None, solve_if_diverged: bool = False,
-                        classes: tuple = ()) -> SampledCertificate:
+                        classes: tuple = (), *, sign_rows: int = SIGN_ROWS,
+                        improve: bool = True, n_check_runs: int | None = None,
+                        time_limit_s: float | None = None,
+                        progress: Callable[[str], None] | None = None) -> SampledCertificate:
     """Search, verify and test a certificate for the sampled loop (module docstring).
 
     Parameters
@@ -203,10 +228,23 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     classes : tuple of int
         Short intervals (samples) whose ``R`` checkpoints get their own quadratic form
         (:func:`_transitions`); ``()``: one ``V_R``.
+    sign_rows : int
+        Sign rows per interval and tail at first (spread evenly).
+    improve : bool
+        After a feasible point, maximise ``t`` in the coordinates where that point's ``V_T``
+        is the identity (``P <= IMPROVE_P_MAX``); kept when its verified margin is larger.
+    n_check_runs : int, optional
+        Runs (another seed) along which ``V`` is checked at every checkpoint; default the
+        ``n_runs`` simulations themselves.
+    time_limit_s : float, optional
+        Wall-time budget of the solves (s): a solve estimated at more than 3 times what is
+        left is not attempted, Clarabel stops at what is left.
+    progress : callable, optional
+        ``progress(message)`` before each solve (with the problem size and the estimate).
     """
     if not loop.has_reset:
         raise AnalysisError("the sampled reset-map LMI needs a controller with reset states")
-    T = lyapunov_scaling(loop.Phi)
+    T = lyapunov_scaling(loop.Phi, loop.J)
     zl = loop.transformed(T)
     x0 = initial_states(loop, T, n_runs, seed) @ T.T
     K = 2000 if n_samples is None else int(n_samples)
@@ -218,7 +256,9 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     longest = int(ints.max()) if ints.size else 1
     shortest = int(ints.min()) if ints.size else 0
     worst_rate = float(np.min(runs.decay_rate))
-    diverged = bool(np.any(runs.log_norm_final > np.log(1e3)))
+    # the one rule of cloc stability (sampled_verdict.VERDICT_RULE)
+    diverged = bool(np.any((runs.decay_rate < 0) & (runs.log_norm_final > np.log(1e3))))
+    all_decay = bool(np.all(runs.decay_rate > 0) & np.all(runs.log_norm_final < -np.log(1e3)))
     N_given = N
     if N is None:
         N = int(np.ceil(tail_factor * longest)) + 2
@@ -227,14 +267,15 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         raise AnalysisError(f"expected a tail length N >= 1; found {N}")
     rho = spectral_radius_reset_maps(zl, min(N, 5000))
     common = dict(N=N, simulated_intervals=(shortest, longest),
-                  simulated_decay_rate=worst_rate, diverged=diverged, spectral_radius=rho, T=T)
+                  simulated_decay_rate=worst_rate, diverged=diverged, spectral_radius=rho,
+                  all_decay=all_decay)
     if not ints.size and N_given is None:
         return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
                                   solve_seconds=0.0, n_solves=0, n_transitions=0, n_sign_rows=0,
                                   status="not solved", blocking=(), check=None,
                                   trajectories=None, note=f"no two resets within {K} samples "
                                   f"({K * loop.sample_time:.3g} s) of any simulation: no tail "
-                                  "length to choose (give N)", **common)
+                                  "length to choose (give N)", T=T, **common)
     if N * zl.n**2 > MAX_TAIL_SIZE:
         return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
                                   solve_seconds=0.0, n_solves=0, n_transitions=0, n_sign_rows=0,
@@ -242,24 +283,46 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
                                   trajectories=None, note=f"N = {N} samples for {zl.n} states "
                                   f"exceeds the LMI size limit (N n^2 <= {MAX_TAIL_SIZE}); a "
                                   "lower sample rate shortens the intervals in samples",
-                                  **common)
+                                  T=T, **common)
     if diverged and not solve_if_diverged:
         return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
                                   solve_seconds=0.0, n_solves=0, n_transitions=0, n_sign_rows=0,
                                   status="not solved", blocking=(), check=None,
                                   trajectories=None, note="a simulation diverges (LMI not "
-                                  "solved)", **common)
+                                  "solved)", T=T, **common)
     rows: dict = {}
     seconds = 0.0
     n_solves = 0
     sol = None
     trs = []
-    for _ in range(max_refinements + 1):
-        trs = _transitions(zl, N, rows, classes)
-        sol = _solve_lmi(trs, zl.n)
+    start = time.perf_counter()
+
+    def remaining():
+        return None if time_limit_s is None else time_limit_s - (time.perf_counter() - start)
+
+    def say(msg):
+        if progress is not None:
+            progress(msg)
+
+    size = {}
+    estimate = np.nan
+    note_stop = ""
+    for it in range(max_refinements + 1):
+        trs = _transitions(zl, N, rows, classes, k_rows=sign_rows)
+        size = lmi_size(trs, zl.n)
+        estimate = estimate_seconds(trs, zl.n)
+        left = remaining()
+        if left is not None and estimate > 3 * left:
+            note_stop = (f"not attempted: solve {it + 1} estimated at {estimate:.0f} s "
+                         f"({size['variables']} variables, {len(trs)} transitions) against "
+                         f"{max(left, 0):.0f} s left of the time limit")
+            break
+        say(f"solve {it + 1}: {len(trs)} transitions of {zl.n} states, {size['variables']} "
+            f"variables; estimate {estimate:.0f} s")
+        sol = _solve_lmi(trs, zl.n, t_min=T_FEASIBLE, time_limit_s=left)
         seconds += sol.seconds
         n_solves += 1
-        if sol.t > 0 or sol.P is None:
+        if sol.P is not None or "Infeasible" not in sol.status:
             break
         order = np.argsort(-sol.duals)
         weight = sol.duals[order] / max(sol.duals.sum(), 1e-300)
@@ -270,30 +333,66 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
             changed |= _refine(rows, trs[q])
         if not changed:
             break
+    if sol is None:
+        return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
+                                  solve_seconds=0.0, n_solves=0, n_transitions=len(trs),
+                                  n_sign_rows=0, status="not solved", blocking=(), check=None,
+                                  trajectories=None, note=note_stop, size=size,
+                                  estimate_seconds=estimate, T=T, **common)
     n_rows = sum(tr.E.shape[0] for tr in trs if tr.E is not None)
     blocking = ()
-    if sol.P is not None and sol.duals.sum() > 0:
+    if sol.duals.sum() > 0:
         order = np.argsort(-sol.duals)
         share = sol.duals[order] / sol.duals.sum()
         blocking = tuple(f"{trs[q].label} ({100 * s:.0f} %)" for q, s in zip(order[:4],
                                                                               share[:4],
                                                                               strict=True)
                          if s >= 0.01)
-    base = dict(common, t=sol.t, solve_seconds=seconds, n_solves=n_solves,
-                n_transitions=len(trs), n_sign_rows=n_rows, status=sol.status, blocking=blocking,
-                transitions=trs, U=sol.U, P=sol.P, classes=tuple(classes))
+    base = dict(common, solve_seconds=seconds, n_solves=n_solves, n_transitions=len(trs),
+                n_sign_rows=n_rows, blocking=blocking, classes=tuple(classes), size=size, T=T,
+                estimate_seconds=estimate)
     if sol.P is None:
-        return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, check=None,
-                                  trajectories=None, note=f"solver: {sol.status}", **base)
+        if "Infeasible" in sol.status:
+            note = (f"LMI infeasible after {n_solves} solves (blocking: "
+                    f"{', '.join(blocking) or '-'})")
+        elif "Time" in sol.status or (time_limit_s is not None and remaining() <= 0):
+            note = f"time limit of {time_limit_s:g} s reached in solve {n_solves}"
+        else:
+            note = f"solver: {sol.status}"
+        return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=sol.t,
+                                  check=None, trajectories=None, note=note, status=sol.status,
+                                  transitions=trs, **base)
     check = verify_sampled_certificate(zl, trs, sol.P, sol.U)
-    if sol.t <= 0:
-        note = (f"LMI infeasible (best t = {sol.t:.3g} after {n_solves} solves; blocking: "
-                f"{', '.join(blocking) or '-'})")
-        return SampledCertificate(False, lambda_factor=check.lambda_factor, margin=check.margin,
-                                  check=check, trajectories=None, note=note, **base)
-    runs_cp = simulate_sampled(zl, x0, K, n_tail=N, classes=tuple(classes))
-    traj = check_trajectories(runs_cp, sol.P, check.lambda_factor)
-    certified = bool(check.passed and traj.passed and not diverged)
+    best = (check, zl, trs, sol, T)
+    feasible_margin = check.margin
+    # improve: in the coordinates where the feasible V_T is the identity, maximise t with
+    # I <= P <= IMPROVE_P_MAX I (a well-conditioned problem; the solver's status may read
+    # "inaccurate": the numpy check decides)
+    left = remaining()
+    if improve and (left is None or estimate < left):
+        PT = (sol.P["T"] + sol.P["T"].T) / 2
+        L = np.linalg.cholesky(PT / np.linalg.eigvalsh(PT)[0]).T
+        zl2 = zl.transformed(L)
+        trs2 = _transitions(zl2, N, rows, classes, k_rows=sign_rows)
+        say(f"improving the margin (feasible margin {check.margin:.3g}); estimate "
+            f"{estimate:.0f} s")
+        sol2 = _solve_lmi(trs2, zl2.n, p_max=IMPROVE_P_MAX, time_limit_s=left)
+        seconds += sol2.seconds
+        n_solves += 1
+        if sol2.P is not None:
+            check2 = verify_sampled_certificate(zl2, trs2, sol2.P, sol2.U)
+            if check2.passed and check2.margin > check.margin:
+                best = (check2, zl2, trs2, sol2, L @ T)
+    check, zl_c, trs_c, sol_c, T_c = best
+    base.update(solve_seconds=seconds, n_solves=n_solves, t=sol_c.t, status=sol_c.status,
+                transitions=trs_c, U=sol_c.U, P=sol_c.P, T=T_c, feasible_margin=feasible_margin)
+    traj = None
+    if check.passed:
+        say("checking V along the simulations")
+        x0c = initial_states(loop, T, n_check_runs or n_runs, seed + (1 if n_check_runs else 0))
+        runs_cp = simulate_sampled(zl_c, x0c @ T_c.T, K, n_tail=N, classes=tuple(classes))
+        traj = check_trajectories(runs_cp, sol_c.P, check.lambda_factor)
+    certified = bool(check.passed and traj is not None and traj.passed and not diverged)
     note = ""
     if not check.passed:
         note = (f"numpy check failed (margin {check.margin:.3g} < {VERIFY_MARGIN:g} at "

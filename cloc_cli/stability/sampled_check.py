@@ -127,12 +127,16 @@ class TrajectoryCheck:
     max_ratio : float
         Largest ``V_next / V_prev`` seen (must be ``<= lambda (1 + TRAJECTORY_TOL)``).
     passed : bool
+    curves : tuple of (ndarray, ndarray)
+        For the first 12 runs: checkpoint sample indices and ``log10(V / V_first)`` (for the
+        figure).
     """
 
     n_runs: int
     n_checkpoints: int
     max_ratio: float
     passed: bool
+    curves: tuple = ()
 
 
 def check_trajectories(runs: SampledRuns, P: dict, lambda_factor: float,
@@ -142,13 +146,16 @@ def check_trajectories(runs: SampledRuns, P: dict, lambda_factor: float,
     P = {k: np.asarray(v, float) for k, v in P.items()}
     worst = -np.inf
     count = 0
-    for kinds, states, logs, _ in runs.checkpoints:
+    curves = []
+    for kinds, states, logs, samples in runs.checkpoints:
         if kinds.size < 2:
             continue
         V = np.array([s @ P[k] @ s for k, s in zip(kinds, states, strict=True)])
         logV = np.log(V) + 2 * logs
         worst = max(worst, float(np.max(np.diff(logV))))
         count += kinds.size
+        if len(curves) < 12:
+            curves.append((np.asarray(samples), (logV - logV[0]) / np.log(10)))
     ratio = float(np.exp(worst)) if np.isfinite(worst) else 0.0
     return TrajectoryCheck(len(runs.checkpoints), count, ratio,
-                           bool(ratio <= lambda_factor * (1 + tol)))
+                           bool(ratio <= lambda_factor * (1 + tol)), tuple(curves))

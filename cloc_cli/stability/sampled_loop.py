@@ -105,11 +105,17 @@ def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
     return SampledLoop.from_discrete(dl, discretisation, delay)
 
 
-def lyapunov_scaling(Phi: np.ndarray) -> np.ndarray:
+def lyapunov_scaling(Phi: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
     """``T`` with ``z = T x``: diagonal balancing, then ``T = chol(X)'`` with
-    ``X = A' X A + I``, ``A = Phi_b / (1.01 rho(Phi))`` (REFERENCE.md, numerical notes)."""
+    ``X = A' X A + I``, ``A = Phi_b / (1.01 rho(Phi))`` (REFERENCE.md, numerical notes).
+
+    With the reset map ``J`` the diagonal balances ``|Phi| + |J|`` together (scipy's
+    ``matrix_balance``): balancing ``Phi`` alone leaves ``||J|| = 42``, ``cond(J) = 1.8e4`` on
+    CLOC-PI 1 at 10 kHz, where a certificate needs ``cond(P)`` of 5e7-2e8; balanced together,
+    ``||J|| = 7.1``, ``cond(J) = 350`` (issue 21)."""
     n = Phi.shape[0]
-    _, (d, _) = scipy.linalg.matrix_balance(Phi, permute=False, separate=True)
+    B = Phi if J is None else np.abs(Phi) + np.abs(J)
+    _, (d, _) = scipy.linalg.matrix_balance(B, permute=False, separate=True)
     Pb = Phi * d[None, :] / d[:, None]
     rho = float(np.max(np.abs(np.linalg.eigvals(Pb))))
     A = Pb / (1.01 * max(rho, 1e-300))

@@ -10,8 +10,14 @@ from .reset_map_lmi import Transition, _unit, default_rows
 from .sampled_loop import SampledLoop
 from .sampled_runs import _r_kind
 
+#: sign rows per interval and tail at first, spread evenly (always the first and the last
+#: sample): intervals longer than about 16 samples and the RT/TT tails need about 16 of them
+#: (issue 21; 5, the earlier choice, left CLOC-PI 1 and 2 infeasible)
+SIGN_ROWS = 16
 
-def _transitions(loop: SampledLoop, N: int, rows: dict, classes: tuple = ()) -> list[Transition]:
+
+def _transitions(loop: SampledLoop, N: int, rows: dict, classes: tuple = (),
+                 k_rows: int = SIGN_ROWS) -> list[Transition]:
     """Build every transition for tail length ``N``; ``rows[key]`` = the sample indices whose
     sign rows enter (module docstring); missing keys get the default sparse choice. With
     ``classes`` (short intervals, e.g. ``(1, 2)``) an ``R`` checkpoint reached after such an
@@ -27,20 +33,20 @@ def _transitions(loop: SampledLoop, N: int, rows: dict, classes: tuple = ()) -> 
     r_kinds = [f"R{j}" for j in classes] + ["R"]
     out = []
     for j in range(1, N + 1):
-        sel = rows.get(f"RR{j}", default_rows(j))
+        sel = rows.get(f"RR{j}", default_rows(j, k_rows))
         E = _unit(np.vstack([-loop.c[None, :], crj[list(sel)], -crj[j][None, :]]))
         for src in r_kinds:
             out.append(Transition("RR", j, src, _r_kind(j, classes), pw[j - 1] @ JP,
                                   tuple(sel), E))
-        sel = rows.get(f"TR{j}", default_rows(j))
+        sel = rows.get(f"TR{j}", default_rows(j, k_rows))
         E = np.vstack([cr[list(sel)], -cr[j][None, :]])
         out.append(Transition("TR", j, "T", _r_kind(j, classes), pw[j - 1], tuple(sel),
                               _unit(E)))
-    sel = rows.get("RT", default_rows(N + 1, 8))
+    sel = rows.get("RT", default_rows(N + 1, k_rows))
     E = _unit(np.vstack([-loop.c[None, :], crj[list(sel)]]))
     for src in r_kinds:
         out.append(Transition("RT", N, src, "T", pw[N] @ JP, tuple(sel), E))
-    sel = rows.get("TT", default_rows(N + 1, 8))
+    sel = rows.get("TT", default_rows(N + 1, k_rows))
     out.append(Transition("TT", N, "T", "T", pw[N], tuple(sel), _unit(cr[list(sel)])))
     W = scipy.linalg.null_space((loop.c @ loop.Phi)[None, :])
     for src in r_kinds:

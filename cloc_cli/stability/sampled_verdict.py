@@ -64,18 +64,29 @@ class SampledAnalysis:
 
 
 def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
-                    where: str = "") -> SampledAnalysis:
-    """The sampled verdict (never "certified" for a loop that diverges in simulation)."""
+                    where: str = "", time_limit_s: float | None = None,
+                    progress=None, n_check_runs: int | None = None,
+                    n_samples: int | None = None) -> SampledAnalysis:
+    """The sampled verdict (never "certified" for a loop that diverges in simulation).
+
+    The rule, the same as for the continuous-time simulations (:data:`VERDICT_RULE`): a run
+    *decays* when its rate is positive and it drops by more than 1e3 over the run, it
+    *diverges* when its rate is negative and it grows by more than 1e3; "all simulations decay"
+    needs every run to decay, "unstable" one run to diverge; otherwise "inconclusive".
+    ``time_limit_s``, ``progress``, ``n_check_runs`` and ``n_samples`` (run length):
+    :func:`sampled_certificate`."""
     rho = float(np.max(np.abs(np.linalg.eigvals(loop.Phi)))) if loop.n else 0.0
     if not loop.has_reset:
         verdict = VERDICT_SAMPLED_LINEAR if rho < 1 else VERDICT_SAMPLED_UNSTABLE
         return SampledAnalysis(loop, rho, None, verdict, where)
-    cert = sampled_certificate(loop, seed=seed, n_runs=n_runs)
+    cert = sampled_certificate(loop, seed=seed, n_runs=n_runs, time_limit_s=time_limit_s,
+                               progress=progress, n_check_runs=n_check_runs,
+                               n_samples=n_samples)
     if cert.certified:
         verdict = VERDICT_SAMPLED
     elif cert.diverged:
         verdict = VERDICT_SAMPLED_UNSTABLE
-    elif cert.simulated_decay_rate > 0:
+    elif cert.all_decay:
         verdict = VERDICT_SAMPLED_DECAY
     else:
         verdict = VERDICT_SAMPLED_INCONCLUSIVE

@@ -109,7 +109,8 @@ def test_summary_columns_carry_units():
                 "sampled_max_rho_reset_map", "sampled_result", "sampled_verdict", "seed",
                 "verdict", "continuous_map_certified", "continuous_map_lambda",
                 "continuous_map_margin", "continuous_map_cells", "continuous_map_result",
-                "sampled_conditions"}
+                "sampled_conditions", "sampled_feasible_margin", "sampled_lmi_variables",
+                "sampled_check_runs", "sampled_check_max_ratio"}
     for col in COLUMNS:
         assert col in unitless or col.endswith(units), col
 

@@ -132,7 +132,8 @@ def test_diverging_loop_lmi_is_infeasible():
     loop = ss.sampled_loop(PLANT, clegg(0.6), SAMPLE_TIME)
     cert = ss.sampled_certificate(loop, seed=0, n_runs=12, solve_if_diverged=True,
                                   max_refinements=1)
-    assert not cert.certified and cert.t <= 0 and not cert.check.passed
+    assert not cert.certified and cert.diverged
+    assert cert.check is None or not cert.check.passed
 
 
 def test_verification_rejects_perturbed_certificates(certificates):
@@ -224,6 +225,72 @@ def test_paper_cglp_loops_certified_at_10khz(index):
     loop = ss.sampled_loop(ctrl.plant, ctrl.compile(ctrl.plant), 1e-4)
     cert = ss.sampled_certificate(loop, seed=0)
     assert cert.certified, cert.note
+    # issue 21: the verified margin is at least 100 times the verification threshold
+    assert cert.margin >= 100 * ss.VERIFY_MARGIN
     if index == 2:
         assert np.max(np.abs(np.linalg.eigvals(loop.Phi))) > 1
         assert cert.spectral_radius.max() > 1
+
+
+def _paper_loop(index):
+    from cloc_cli.io.specs import load_controller
+
+    from ..conftest import PAPER_SPECS
+
+    ctrl = load_controller(PAPER_SPECS[index])
+    return ss.sampled_loop(ctrl.plant, ctrl.compile(ctrl.plant), 1e-4)
+
+
+def test_scaling_balances_the_reset_map_too():
+    # issue 21 cause 1: balancing Phi alone left ||J|| = 42, cond(J) = 1.8e4 on CLOC-PI 1 at
+    # 10 kHz (the old lyapunov_scaling(Phi)); balancing |Phi| + |J| gives 7.1 and 350
+    loop = _paper_loop(3)
+    old = loop.transformed(ss.lyapunov_scaling(loop.Phi))
+    new = loop.transformed(ss.lyapunov_scaling(loop.Phi, loop.J))
+    assert np.linalg.norm(old.J, 2) > 30 and np.linalg.cond(old.J) > 1e4
+    assert np.linalg.norm(new.J, 2) < 10 and np.linalg.cond(new.J) < 1e3
+
+
+def test_default_sign_rows_are_spread_over_long_intervals_and_tails():
+    # issue 21 cause 2: intervals longer than about 16 samples and the tails get 16 spread rows
+    loop = ss.sampled_loop(PLANT, clegg(0.3), SAMPLE_TIME)
+    trs = {t.label: t for t in ss._transitions(loop, 40, {})}
+    assert len(trs["RR30"].rows) == 16 and trs["RR30"].rows[-1] == 29
+    assert len(trs["RT"].rows) == 16 and len(trs["TT"].rows) == 16
+    assert trs["RR5"].rows == (0, 1, 2, 3, 4)
+
+
+def test_time_limit_skips_the_solve_with_a_sentence():
+    # issue 19 item 7 / issue 21: size and estimate before solving; a solve that does not fit
+    # the time limit is not attempted, and the result says so
+    loop = ss.sampled_loop(PLANT, clegg(0.3), SAMPLE_TIME)
+    said = []
+    cert = ss.sampled_certificate(loop, seed=0, n_runs=12, time_limit_s=1e-6,
+                                  progress=said.append)
+    assert not cert.certified and cert.n_solves == 0 and cert.solve_seconds == 0
+    assert cert.note.startswith("not attempted: solve 1 estimated at")
+    assert "variables" in cert.note and cert.size["variables"] > 1000
+    assert cert.estimate_seconds > 0 and not said
+    res = sv.analyse_sampled(loop, seed=0, n_runs=12, time_limit_s=1e-6)
+    assert res.verdict != ss.VERDICT_SAMPLED
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [3, 4])
+def test_cloc_pi_certified_and_reverified_along_200_runs(index):
+    # issue 21: CLOC-PI 1 and 2 are certified on the exact model at 10 kHz (Tustin, no
+    # delay), with a margin >= 100x the verification threshold, and V shrinks by lambda at
+    # every checkpoint of 200 further runs (another seed)
+    loop = _paper_loop(index)
+    said = []
+    cert = ss.sampled_certificate(loop, seed=0, n_check_runs=200, progress=said.append)
+    assert cert.certified, cert.note
+    assert cert.margin >= 100 * ss.VERIFY_MARGIN
+    assert cert.trajectories.n_runs == 200 and cert.trajectories.n_checkpoints > 20_000
+    assert cert.trajectories.max_ratio <= cert.lambda_factor * (1 + ss.TRAJECTORY_TOL)
+    assert any("estimate" in m and "variables" in m for m in said)
+    # and the certificate is that of this loop: perturbing the reset map breaks it
+    zl = loop.transformed(cert.T)
+    assert ss.verify_sampled_certificate(zl, cert.transitions, cert.P, cert.U).passed
+    bent = dataclasses.replace(zl, J=zl.J * 1.05)
+    assert not ss.verify_sampled_certificate(bent, cert.transitions, cert.P, cert.U).passed

@@ -21,7 +21,9 @@ COLUMNS = ["name", "n_states", "n_reset", "base_linear_stable", "base_margin_rad
            "sampled_solve_s", "sampled_lmi_status", "sampled_blocking",
            "sampled_reset_interval_min_samples", "sampled_reset_interval_max_samples",
            "sampled_max_rho_reset_map", "sampled_rho_reset_map_above_1_from_samples",
-           "sampled_decay_rate_per_s", "sampled_result", "sampled_verdict", "seed", "verdict"]
+           "sampled_decay_rate_per_s", "sampled_result", "sampled_verdict",
+           "sampled_feasible_margin", "sampled_estimate_s", "sampled_lmi_variables",
+           "sampled_check_runs", "sampled_check_max_ratio", "seed", "verdict"]
 
 #: columns of the printed table (short cells; the sentences are printed under it)
 SHORT_COLUMNS = ["loop", "base margin [rad/s]", "H_beta margin LMI / freq [rad/s]",
@@ -30,7 +32,10 @@ SHORT_COLUMNS = ["loop", "base margin [rad/s]", "H_beta margin LMI / freq [rad/s
 
 
 def summary_row(report, seed: int) -> dict:
-    """The summary.csv row of one :class:`cloc_cli.stability.report.StabilityReport`."""
+    """The summary.csv row of one :class:`cloc_cli.stability.report.StabilityReport` (a loop
+    that was not analysed, e.g. on a measured FRF, gets its name, the reason and the seed)."""
+    if not hasattr(report, "hbeta"):
+        return {"name": report.name, "verdict": report.reason, "seed": seed}
     hb, fc, sim, other = report.hbeta, report.frequency, report.simulation, report.other
     lo, hi = sim.reset_interval_range
     row = {
@@ -91,18 +96,27 @@ def summary_row(report, seed: int) -> dict:
             "sampled_rho_reset_map_above_1_from_samples": above[0] if above else None,
             "sampled_decay_rate_per_s": c.simulated_decay_rate if c else None,
             "sampled_result": s.describe(), "sampled_verdict": s.verdict,
+            "sampled_feasible_margin": c.feasible_margin if c else None,
+            "sampled_estimate_s": c.estimate_seconds if c else None,
+            "sampled_lmi_variables": c.size.get("variables") if c else None,
+            "sampled_check_runs": c.trajectories.n_runs if c and c.trajectories else None,
+            "sampled_check_max_ratio": c.trajectories.max_ratio if c and c.trajectories
+            else None,
         })
     return row
 
 
 def short_row(report) -> list:
     """One table row of short values (sentences go below the table)."""
+    if not hasattr(report, "hbeta"):
+        return [report.name, "-", "-", "-", "-", "-", "-", "not analysed"]
     hb, fc, other, s = report.hbeta, report.frequency, report.other, report.sampled
     cm = report.continuous_map
     cm_txt = "-" if cm is None else ("not tried" if not cm.attempted else
-                                     f"{cm.lambda_factor:.6g}" if cm.certified else "no")
+                                     f"{cm.lambda_factor:.6g}" if cm.certified else
+                                     "not certified")
     other_txt = "-" if other is None else (f"{other.rho:.4g}" + (" holds" if other.holds
-                                                                 else " no"))
+                                                                 else " fails"))
     if s is None:
         sampled_txt = "-"
     elif s.certificate is None:
@@ -110,7 +124,7 @@ def short_row(report) -> list:
     else:
         c = s.certificate
         sampled_txt = (f"{c.lambda_factor:.6g} / {c.N}" if c.certified else
-                       f"no ({c.lambda_factor:.4g} / {c.N})")
+                       "not attempted" if c.status == "not solved" else "not certified")
     return [report.name, report.base_margin,
             "-" if hb is None else f"{hb.margin:.4g} / {fc.margin:.4g}", other_txt, cm_txt,
             sampled_txt, report.simulation.worst_decay_rate, report.verdict]
