@@ -120,7 +120,8 @@ def _svec(S: np.ndarray) -> np.ndarray:
 
 def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
                rho_map: np.ndarray | None = None, t_min: float | None = None,
-               time_limit_s: float | None = None) -> _Solution:
+               time_limit_s: float | None = None, max_iter: int = 400,
+               accept_unfinished: bool = False) -> _Solution:
     """The LMI of the module docstring, assembled as sparse conic data for Clarabel directly
     (cvxpy's compilation of a few hundred small LMIs takes several times the solve;
     :func:`_solve_lmi_cvxpy` is the same problem through cvxpy, for tests).
@@ -133,7 +134,9 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
     ``t_min=None`` maximises ``t``; ``t_min = tau`` solves the feasibility problem ``t >= tau``
     (no objective: an interior-point method then stops at a well-centred feasible point instead
     of pushing ``t`` against the bounds of ``P``, where Clarabel ends in NumericalError).
-    ``time_limit_s``: Clarabel's wall-time limit."""
+    ``time_limit_s``: Clarabel's wall-time limit. ``accept_unfinished``: also return the
+    iterate when Clarabel stops at ``max_iter`` or the time limit (status ``"unfinished"``;
+    only for a caller that verifies the point independently)."""
     import clarabel
     import scipy.sparse as sp
 
@@ -214,7 +217,7 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
         q[i_t] = -1.0
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    settings.max_iter = 400
+    settings.max_iter = int(max_iter)
     if time_limit_s is not None:
         settings.time_limit = float(max(time_limit_s, 1e-3))
     t0 = time.perf_counter()
@@ -232,7 +235,9 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
         ii, jj = _triu(size)
         duals.append(float(np.sum(z[pos:pos + ln][ii == jj])))
         pos += ln
-    if status not in ("Solved", "AlmostSolved"):
+    unfinished = accept_unfinished and status in ("MaxIterations", "MaxTime") and \
+        len(sol.x) == n_var and np.all(np.isfinite(sol.x))
+    if status not in ("Solved", "AlmostSolved") and not unfinished:
         # an infeasibility certificate's z is the dual ray: its weights say what blocks
         weights = np.array(duals) if "Infeasible" in status else np.zeros(len(trs))
         return _Solution(status, -np.inf, None, [], np.abs(weights), dt)
@@ -261,7 +266,8 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
             U.append((Uq, x[u0 + n_pairs:u0 + n_pairs + len(tr.S)].copy()))
         else:
             U.append(Uq)
-    return _Solution("optimal" if status == "Solved" else "optimal_inaccurate",
+    return _Solution("optimal" if status == "Solved" else
+                     "unfinished" if unfinished else "optimal_inaccurate",
                      float(x[i_t]), P, U, duals, dt)
 
 

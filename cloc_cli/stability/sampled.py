@@ -99,6 +99,9 @@ T_FEASIBLE = 1e-6
 #: upper bound of ``P`` in the improvement solve (coordinates where the feasible ``V_T`` is
 #: ``I``): 1e3 gave margin 2e-3 on CLOC-PI 1 against 4e-9 of the feasible point (issue 21)
 IMPROVE_P_MAX = 1e3
+#: iterations of the improvement solve: its iterate is verified independently, so it need not
+#: converge (Clarabel takes about 54 iterations to "AlmostSolved" on CgLp-PI)
+IMPROVE_ITERATIONS = 400
 
 
 # ----------------------------------------------------------------------------------------------
@@ -376,7 +379,8 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         trs2 = _transitions(zl2, N, rows, classes, k_rows=sign_rows)
         say(f"improving the margin (feasible margin {check.margin:.3g}); estimate "
             f"{estimate:.0f} s")
-        sol2 = _solve_lmi(trs2, zl2.n, p_max=IMPROVE_P_MAX, time_limit_s=left)
+        sol2 = _solve_lmi(trs2, zl2.n, p_max=IMPROVE_P_MAX, time_limit_s=left,
+                          max_iter=IMPROVE_ITERATIONS, accept_unfinished=True)
         seconds += sol2.seconds
         n_solves += 1
         if sol2.P is not None:
