@@ -59,7 +59,6 @@ class TuneReport(Result):
     """
 
     command = "tune"
-    main_table = "best.csv"
     result: object = None
     stage: object = None
     header: str = ""
@@ -67,6 +66,10 @@ class TuneReport(Result):
     @property
     def name(self) -> str:
         return self.result.problem.name
+
+    @property
+    def main_table(self) -> str:  # files are under <name>/
+        return f"{self.name}/best.csv"
 
     def artifacts(self) -> ArtifactMap:
         from ..io.formats import tune as fmt
@@ -105,7 +108,6 @@ class CglpReport(Result):
     candidate (``design.candidates``)."""
 
     command = "tune"
-    main_table = "cglp.csv"
     design: object = None
     problem: object = None
     header: str = ""
@@ -113,6 +115,10 @@ class CglpReport(Result):
     @property
     def name(self) -> str:
         return self.problem.name
+
+    @property
+    def main_table(self) -> str:
+        return f"{self.name}/cglp.csv"
 
     def artifacts(self) -> ArtifactMap:
         from ..io.formats import tune as fmt
@@ -144,13 +150,16 @@ class DesignReport(Result):
     complete controller (``tuned.yaml``) and the closed-loop simulations spent."""
 
     command = "tune"
-    main_table = "front.csv"
     design: object = None
     tuned_yaml: str = ""
 
     @property
     def name(self) -> str:
         return self.design.problem.name
+
+    @property
+    def main_table(self) -> str:
+        return f"{self.name}/front.csv"
 
     def artifacts(self) -> ArtifactMap:
         from ..io.formats import tune as fmt

@@ -51,19 +51,29 @@ def tune(
     problem = load_tuning_spec(spec)
     folder = Path(out) / "tune" / problem.name
     check_output_dir(folder)
-    with progress_bar() as bar:
-        task = bar.add_task("chunks", total=None)
+    bar = {}  # opened at the first finished chunk: errors before any work are one line
 
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
+    def progress(done: int, total: int) -> None:
+        if not bar:
+            bar["bar"] = progress_bar()
+            bar["bar"].start()
+            bar["task"] = bar["bar"].add_task("chunks", total=None)
+        bar["bar"].update(bar["task"], completed=done, total=total)
 
-        def log(message: str) -> None:
-            bar.console.print(message, markup=False, highlight=False)
+    def log(message: str) -> None:
+        if bar:
+            bar["bar"].console.print(message, markup=False, highlight=False)
+        else:
+            typer.echo(message, err=True)
 
+    try:
         report = run_tune(spec, step=step, points=points, top=top, workers=workers,
                           scheduler=scheduler, scheduler_timeout_s=scheduler_timeout, yes=yes,
                           experiment=experiment, checkpoint_dir=folder / "checkpoint",
                           progress=progress, log=log)
+    finally:
+        if bar:
+            bar["bar"].stop()
     paths = report.save(out)
     if isinstance(report, CglpReport):
         _print_cglp(report)

@@ -90,30 +90,43 @@ def plot_landscape(result: TuneResult, ax=None):
             a.axvline(best_r[0], color="r", lw=0.8, label="refined")
             a.set_xlabel("gamma_1")
             a.set_ylabel("objective J")
-            a.legend(fontsize=7)
+            a.legend(fontsize=7, loc="best")
             continue
         z = np.log10(obj)
         extent = (s.values[0], s.values[-1], s.values[0], s.values[-1])
+        a.set_facecolor("white")
         im = a.imshow(z.T, origin="lower", extent=extent, aspect="auto", cmap="viridis")
-        a.plot(best_g[s.i], best_g[s.j], "w+", ms=10, label="best grid")
-        a.plot(best_r[s.i], best_r[s.j], "rx", ms=8, label="refined")
         if result.family is not None:
             fam = result.family.columns
             a.plot(fam[f"gamma_{s.i + 1}"], fam[f"gamma_{s.j + 1}"], ".", color="0.85", ms=1.5,
                    label="solution family (projected)")
-        if result.chosen is not None:
-            a.plot(result.chosen.gammas[s.i], result.chosen.gammas[s.j], "s", mfc="none",
-                   mec="m", ms=8, label="tuned (family choice)")
         if result.reference is not None:
             ref = result.reference.gammas
-            a.plot(ref[s.i], ref[s.j], "o", mfc="none", mec="orange", ms=8,
-                   label="reference (projected)")
+            a.plot(ref[s.i], ref[s.j], "o", mfc="none", mec="orange", mew=1.5, ms=9,
+                   label="reference (projected)", zorder=4)
+        a.plot(best_g[s.i], best_g[s.j], "P", mfc="white", mec="k", ms=10, label="best grid",
+               zorder=5)
+        a.plot(best_r[s.i], best_r[s.j], "*", mfc="red", mec="k", ms=13, label="refined",
+               zorder=6)
+        if result.chosen is not None:
+            a.plot(result.chosen.gammas[s.i], result.chosen.gammas[s.j], "s", mfc="none",
+                   mec="magenta", mew=2, ms=11, label="tuned (family choice)", zorder=7)
         a.set_xlabel(f"gamma_{s.i + 1}")
         a.set_ylabel(f"gamma_{s.j + 1}")
         fig.colorbar(im, ax=a, label="log10 J")
-        a.legend(fontsize=6, loc="upper right")
-    fig.suptitle(f"objective J, slices through the grid optimum (step {result.step:g})")
-    fig.tight_layout()
+        blank = int(np.count_nonzero(~np.isfinite(z)))
+        if blank:
+            a.text(0.01, 0.99, f"white: {100 * blank / z.size:.0f} % invalid\n(DF not valid or "
+                   "a loop\nconstraint violated)", transform=a.transAxes, va="top", ha="left",
+                   fontsize=6, bbox=dict(facecolor="white", edgecolor="0.5", alpha=0.9))
+        handles, labels = a.get_legend_handles_labels()
+    if n and slices[0].objective.ndim == 2:
+        # one legend for every panel, below them (off the data)
+        fig.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)), fontsize=7,
+                   frameon=False)
+    fig.suptitle(f"objective J, slices through the grid optimum (step {result.step:g}); white: "
+                 "no valid DF or a loop constraint violated")
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     return fig
 
 

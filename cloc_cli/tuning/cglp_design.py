@@ -47,6 +47,8 @@ class CglpDesign:
     hf_phase_lead_deg: float
     loop: LoopSummary | None = None
     warnings: tuple[str, ...] = ()
+    #: ``cglp.csv`` rows of the other candidates evaluated (loop mode: one per ``f_r``).
+    candidates: tuple = ()
 
     def block(self) -> CgLp:
         return CgLp(type="cglp", order=self.order, f_r_hz=self.f_r_hz, gamma=self.gamma,
@@ -62,7 +64,7 @@ def cglp_row(d: CglpDesign) -> dict:
     return dict(mode=d.mode, order=d.order, f_r_hz=d.f_r_hz, f_ralpha_hz=d.f_ralpha_hz,
                 gamma=d.gamma, f_f_hz=d.f_f_hz, damping=d.damping, at_hz=d.at_hz,
                 phase_lead_deg=d.phase_lead_deg, hf_gain_ratio=d.hf_gain_ratio,
-                hf_phase_lead_deg=d.hf_phase_lead_deg, **_loop_row(d.loop))
+                hf_phase_lead_deg=d.hf_phase_lead_deg, **_loop_row(d.loop), chosen=1)
 
 
 def _loop_row(s: LoopSummary | None) -> dict:
@@ -76,7 +78,8 @@ def _loop_row(s: LoopSummary | None) -> dict:
 CGLP_LOOP_COLUMNS = ("kp", "crossover_hz", "phase_margin_deg", "gain_margin_db",
                      "lower_gain_margin_db", "third_harmonic_db")
 CGLP_COLUMNS = ("mode", "order", "f_r_hz", "f_ralpha_hz", "gamma", "f_f_hz", "damping", "at_hz",
-                "phase_lead_deg", "hf_gain_ratio", "hf_phase_lead_deg", *CGLP_LOOP_COLUMNS)
+                "phase_lead_deg", "hf_gain_ratio", "hf_phase_lead_deg", *CGLP_LOOP_COLUMNS,
+                "chosen")
 
 
 def cglp_phase_deg(order: int, f_r_hz: float, gamma: float, f_f_hz: float, damping: float,
@@ -258,12 +261,31 @@ def _design_cglp_loop(problem: CglpProblem, f_f: float) -> CglpDesign:
                         + "; ".join(_constraint_shortfalls(c, summ)))
         chosen = (f_r, g, summ)
     f_r, g, summ = chosen
-    return CglpDesign(problem.name, "loop", s.order, f_r,
-                      cglp_lib.omega_ralpha_from_gamma(f_r, g, s.order), g, f_f,
-                      float(s.damping), lp.crossover_hz,
-                      cglp_phase_deg(s.order, f_r, g, f_f, s.damping, lp.crossover_hz),
-                      cglp_lib.hf_gain_ratio(g, s.order), cglp_lib.hf_phase_lead_deg(g, s.order),
-                      summ, tuple(warnings))
+
+    def design(f_r, g, summ, warnings=()):
+        return CglpDesign(problem.name, "loop", s.order, f_r,
+                          cglp_lib.omega_ralpha_from_gamma(f_r, g, s.order), g, f_f,
+                          float(s.damping), lp.crossover_hz,
+                          cglp_phase_deg(s.order, f_r, g, f_f, s.damping, lp.crossover_hz),
+                          cglp_lib.hf_gain_ratio(g, s.order),
+                          cglp_lib.hf_phase_lead_deg(g, s.order), summ, tuple(warnings))
+
+    others = []
+    for _h3, f_c, g_c in sorted(candidates, key=lambda c: c[1]):
+        if f_c == f_r and g_c == g:
+            continue
+        row = cglp_row(design(f_c, g_c, cglp_loop_summary(problem, block(f_c, g_c))))
+        row["chosen"] = 0
+        others.append(row)
+    if hi > lo and (math.isclose(f_r, lo, rel_tol=1e-9) or math.isclose(f_r, hi, rel_tol=1e-9)):
+        side = "lower" if math.isclose(f_r, lo, rel_tol=1e-9) else "upper"
+        warnings.append(f"the chosen f_r = {f_r:.6g} Hz sits on the {side} bound of the range "
+                        f"[{lo:g}, {hi:g}] Hz (f_r_range_hz): the optimum may lie outside it; "
+                        "widen the range to see (cglp.csv lists every candidate)")
+    if g <= _CGLP_GAMMAS[0] + 1e-9:
+        warnings.append(f"the chosen gamma = {g:.4g} sits on the lower bound "
+                        f"{_CGLP_GAMMAS[0]:g} of the scan")
+    return dataclasses.replace(design(f_r, g, summ, warnings), candidates=tuple(others))
 
 
 @dataclass(frozen=True)

@@ -265,9 +265,13 @@ MEASURE_COLUMNS = (
     "band_gain_slope_db_per_dec", "band_phase_slope_deg_per_dec",
     "filter_third_harmonic_db", "validity_margin", "peak_command_ratio",
 )
-#: Fast-model loop figures reported with a loop.
+#: Loop figures reported with a loop: ``kp``, phase margin and ``|L3/L1|`` at the crossover by
+#: the fast model (exact there); gain margins and their frequencies by the one definition of
+#: :func:`cloc_cli.analysis.loop.loop_summary` (the one ``cloc bode`` reports; the fast model's
+#: coarse margin grid only prunes the search); the violation of the loop constraints.
 LOOP_COLUMNS = ("kp", "phase_margin_deg", "third_harmonic_db", "gain_margin_db",
-                "lower_gain_margin_db", "constraint_violation")
+                "gain_margin_freq_hz", "lower_gain_margin_db", "lower_gain_margin_freq_hz",
+                "constraint_violation")
 
 
 def measure_objectives(problem: ClocProblem) -> dict[str, Objective]:
@@ -284,7 +288,8 @@ def measure_objectives(problem: ClocProblem) -> dict[str, Objective]:
     }
 
 
-def point_measures(problem: ClocProblem, gammas) -> dict[str, np.ndarray]:
+def point_measures(problem: ClocProblem, gammas, margins: bool = True
+                   ) -> dict[str, np.ndarray]:
     """Named slope measures (:data:`MEASURE_COLUMNS`) and, with a loop, the fast-model loop
     figures (:data:`LOOP_COLUMNS`) of a batch of ``A_rho`` (S, N): each array (S,).
 
@@ -311,12 +316,36 @@ def point_measures(problem: ClocProblem, gammas) -> dict[str, np.ndarray]:
     out["validity_margin"] = validity_margin(gammas)
     out["peak_command_ratio"] = reset_jump_ratio(centre, gammas)[:, 0]
     if problem.loop is not None:
-        lf = evaluate_loop(loop_model(problem, margins=True), gammas)
-        # K_p per the plant's output unit, as cloc bode and LoopSummary report it
-        out.update(kp=lf.kp * problem.loop.plant.output_scale, phase_margin_deg=lf.phase_margin_deg,
-                   third_harmonic_db=lf.third_harmonic_db, gain_margin_db=lf.gain_margin_db,
-                   lower_gain_margin_db=lf.lower_gain_margin_db,
-                   constraint_violation=lf.violation)
+        out.update(loop_measures(problem, gammas, margins))
+    return out
+
+
+def loop_measures(problem: ClocProblem, gammas, margins: bool = True) -> dict[str, np.ndarray]:
+    """:data:`LOOP_COLUMNS` of a batch (S, N): the fast model at the crossover, and with
+    ``margins`` the gain margins of :func:`loop_figures` (one core-path summary per point; NaN
+    without) with the gain-margin constraints added to the violation."""
+    lf = evaluate_loop(loop_model(problem, margins=False), gammas)
+    S = gammas.shape[0]
+    cols = {k: np.full(S, np.nan) for k in ("gain_margin_db", "gain_margin_freq_hz",
+                                             "lower_gain_margin_db", "lower_gain_margin_freq_hz")}
+    violation = np.array(lf.violation, float)
+    if margins:
+        c = problem.constraints
+        for i, g in enumerate(gammas):
+            s = loop_figures(problem, g)
+            for k in cols:
+                v = getattr(s, k)
+                cols[k][i] = np.nan if v is None else v
+            if c.gain_margin_db is not None and s.gain_margin_db is not None:
+                violation[i] += max(0.0, c.gain_margin_db - s.gain_margin_db)
+            if c.lower_gain_margin_db is not None and s.lower_gain_margin_db is not None:
+                violation[i] += max(0.0, c.lower_gain_margin_db + s.lower_gain_margin_db)
+    # K_p per the plant's output unit, as cloc bode and LoopSummary report it
+    out = dict(kp=lf.kp * problem.loop.plant.output_scale, phase_margin_deg=lf.phase_margin_deg,
+               third_harmonic_db=lf.third_harmonic_db)
+    if margins:  # not computed: not written (no second definition stands in)
+        out.update(cols)
+    out["constraint_violation"] = violation
     return out
 
 
@@ -392,7 +421,8 @@ def choose_in_family(problem: ClocProblem, model: SlopeModel, seeds, fallback: T
     table = {"branch": fam.branch.astype(float), "arclength": fam.arclength}
     for i in range(problem.n):
         table[f"gamma_{i + 1}"] = fam.gammas[:, i]
-    table.update(point_measures(problem, fam.gammas))
+    # gain margins of the family by the core path only where a constraint needs them
+    table.update(point_measures(problem, fam.gammas, problem.constraints.margins_needed))
     values = _criterion_values(problem, table)
     feasible = np.ones(fam.size, bool)
     if problem.constraints.any:
@@ -429,7 +459,7 @@ def choose_in_family(problem: ClocProblem, model: SlopeModel, seeds, fallback: T
     k = int(np.flatnonzero(feasible)[np.argmin(values[feasible])])
 
     def crit_one(a):
-        t = point_measures(problem, a[None])
+        t = point_measures(problem, a[None], problem.constraints.margins_needed)
         v = _criterion_values(problem, t)[0]
         ok = not problem.constraints.any or t["constraint_violation"][0] <= 0
         return float(v) if ok else math.inf

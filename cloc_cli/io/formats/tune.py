@@ -110,10 +110,10 @@ def summary_rows(result: TuneResult, stage=None, warnings=None) -> list[tuple[st
                  ("reference_phase_slope_deg_per_dec", r.phase_slope)]
         rows += [(f"reference_{k}", v) for k, v in r.measures.items()]
     for label, s in result.loops.items():
+        # gain margins: once, as {label}_gain_margin_db with its frequency (the same
+        # definition, analysis.loop, as cloc bode)
         rows += [(f"{label}_loop_kp", s.kp), (f"{label}_loop_crossover_hz", s.crossover_hz),
                  (f"{label}_loop_phase_margin_deg", s.phase_margin_deg),
-                 (f"{label}_loop_gain_margin_db", s.gain_margin_db),
-                 (f"{label}_loop_lower_gain_margin_db", s.lower_gain_margin_db),
                  (f"{label}_loop_third_harmonic_db", s.third_harmonic_ratio_db)]
     if stage is not None:
         rows += stage.rows()
