@@ -6,6 +6,8 @@ figure; nothing is saved here. Bode plots in Hz and degrees on log frequency axe
 
 from __future__ import annotations
 
+import math
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -159,4 +161,64 @@ def plot_cglp(curves: CglpCurves, ax=None):
     ax_m.set_title(f"CgLp (order {d.order}): gamma = {d.gamma:.4g}, f_ralpha = "
                    f"{d.f_ralpha_hz:.4g} Hz, f_r = {d.f_r_hz:.4g} Hz")
     fig.tight_layout()
+    return fig
+
+
+def plot_front(design, axes=None):
+    """The design front: DF phase slope at crossover against the peak command (closed-loop
+    maximum over the family where simulated, else the predicted jump per unit error, hollow)
+    and against the low-frequency gain; realisable points filled green, simulated but not
+    realisable red crosses, DF-only grey; the chosen design ringed; the target slope and the
+    command limit drawn."""
+    if axes is None:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    else:
+        fig = axes[0].figure
+    ax_u, ax_g = axes
+    cands = design.candidates
+    groups = (
+        ("DF candidate (not simulated; x: predicted jump per unit error)",
+         [c for c in cands if not c.simulated], dict(marker="o", mfc="none", mec="0.6", ls="",
+                                                     ms=4)),
+        ("simulated, not realisable", [c for c in cands if c.simulated and not c.realisable],
+         dict(marker="x", color="tab:red", ls="", ms=7)),
+        ("realisable on the family", [c for c in cands if c.realisable],
+         dict(marker="o", color="tab:green", ls="", ms=7)),
+    )
+    for label, cs, st in groups:
+        if not cs:
+            continue
+        x = [c.peak_command if c.simulated and c.peak_command is not None else c.jump
+             for c in cs]
+        ax_u.plot(x, [c.phase_slope for c in cs], label=f"{label} ({len(cs)})", **st)
+        ax_g.plot([c.low_frequency_gain_db for c in cs], [c.phase_slope for c in cs], **st)
+    c = design.chosen
+    if c is not None:
+        x = c.peak_command if c.peak_command is not None else c.jump
+        for a, xv in ((ax_u, x), (ax_g, c.low_frequency_gain_db)):
+            a.plot([xv], [c.phase_slope], "s", mfc="none", mec="k", mew=2, ms=12,
+                   label="chosen" if a is ax_u else None, zorder=5)
+    front = sorted((k for k in cands if k.on_front), key=lambda k: k.phase_slope)
+    if front:
+        ax_u.plot([k.peak_command if k.peak_command is not None else k.jump for k in front],
+                  [k.phase_slope for k in front], "-", color="0.3", lw=0.8,
+                  label="Pareto front")
+    for a in axes:
+        if design.target_slope is not None:
+            a.axhline(design.target_slope, color="tab:blue", ls="--", lw=1,
+                      label=f"target {design.target_slope:g} deg/dec" if a is ax_u else None)
+        a.set_ylabel("DF phase slope at crossover (deg/dec)")
+        _style.style_axes(a)
+    if math.isfinite(design.limit):
+        ax_u.axvline(design.limit, color="k", ls=":", lw=1,
+                     label=f"command limit {design.limit:g}")
+    ax_u.set_xscale("log")
+    ax_u.set_xlabel("peak |command| over the Table II runs (filled) / predicted jump (hollow)")
+    ax_g.set_xlabel(f"|L1| at {design.problem.design.low_frequency_hz:g} Hz (dB)")
+    fig.legend(*ax_u.get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=7,
+               frameon=False)
+    fig.suptitle(f"{design.problem.name}: design front on {design.experiment} "
+                 f"({design.simulations} closed-loop simulations, {design.plants} plants)",
+                 fontsize=9)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     return fig

@@ -4,6 +4,7 @@ CgLp design and the realisability-constrained design)."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import io
 import math
 import zipfile
@@ -227,3 +228,119 @@ def cglp_controller(design: CglpDesign, description: str = "", header: str = "",
         data["controller"] = {"kp": "auto", "crossover_hz": loop.crossover_hz,
                               "blocks": [block, *(_block_data(b) for b in loop.blocks[1:])]}
     return header + _dump(data)
+
+
+# ----------------------------------------------------------------------------- design
+
+FRONT_COLUMNS = ("structure", "a_rho", "centre_hz", "decades", "f_l_hz", "f_h_hz",
+                 "nonreset_factor", "nonreset_hz", "lowpass_hz", "gamma_values",
+                 "phase_slope_deg_per_dec", "phase_margin_deg", "low_frequency_gain_db",
+                 "gain_margin_db", "gain_margin_freq_hz", "lower_gain_margin_db",
+                 "base_linear_stable", "validity_margin", "reset_jump_ratio",
+                 "predicted_command_jump_per_unit_error", "kp", "df_ok", "df_reason",
+                 "simulated", "plants_run", "simulations", "peak_command", "clip_fraction",
+                 "table2_rms_nm", "realisable", "reason", "on_front", "chosen")
+
+
+def _opt(v):
+    if v is None:
+        return None
+    if isinstance(v, bool | np.bool_):
+        return int(v)
+    return _cell(v) if isinstance(v, float | np.floating) else v
+
+
+def front_rows(design) -> list[dict]:
+    """Rows of ``front.csv``: every DF candidate of a design (structure, ``A_rho``, DF figures,
+    closed-loop verdict), by structure then phase slope."""
+    out = []
+    for c in design.candidates:
+        s = c.structure
+        f_l, f_h = s.band_hz
+        out.append({
+            "structure": s.index, "a_rho": c.label, "centre_hz": s.centre_hz,
+            "decades": s.decades, "f_l_hz": f_l, "f_h_hz": f_h,
+            "nonreset_factor": s.nonreset_factor, "nonreset_hz": s.nonreset_factor * f_h,
+            "lowpass_hz": s.lowpass_hz,
+            "gamma_values": " ".join(f"{g:.6g}" for g in c.a_rho),
+            "phase_slope_deg_per_dec": c.phase_slope, "phase_margin_deg": c.phase_margin,
+            "low_frequency_gain_db": c.low_frequency_gain_db,
+            "gain_margin_db": _opt(c.gain_margin_db),
+            "gain_margin_freq_hz": _opt(c.gain_margin_freq_hz),
+            "lower_gain_margin_db": _opt(c.lower_gain_margin_db),
+            "base_linear_stable": _opt(c.base_linear_stable), "validity_margin": c.validity,
+            "reset_jump_ratio": c.jump_ratio, "predicted_command_jump_per_unit_error": c.jump,
+            "kp": c.kp, "df_ok": int(c.df_ok), "df_reason": c.df_reason,
+            "simulated": int(c.simulated), "plants_run": c.plants_run,
+            "simulations": c.simulations, "peak_command": _opt(c.peak_command),
+            "clip_fraction": _opt(c.clip_fraction), "table2_rms_nm": _opt(c.table2_rms_nm),
+            "realisable": _opt(c.realisable), "reason": c.reason,
+            "on_front": int(c.on_front), "chosen": int(c is design.chosen)})
+    return out
+
+
+def design_summary_rows(design, warnings=()) -> list[tuple[str, object]]:
+    """Key figures of a design: its cost (DF evaluations, closed-loop simulations), the target,
+    the chosen candidate and the warnings."""
+    p = design.problem
+    d = p.design
+    rows: list[tuple[str, object]] = [
+        ("alpha", p.alpha), ("beta", p.beta), ("n", p.n),
+        ("crossover_hz", p.loop.crossover_hz), ("experiment", design.experiment),
+        ("command_limit", design.limit), ("plants", design.plants),
+        ("objective", design.objective), ("low_frequency_hz", d.low_frequency_hz),
+        ("target_phase_slope_deg_per_dec", design.target_slope),
+        ("min_phase_margin_deg", d.constraints.phase_margin_deg),
+        ("min_validity_margin", d.constraints.validity_margin),
+        ("max_clip_fraction", d.constraints.clip_fraction),
+        ("structures", d.structures), ("a_rho_step", d.a_rho_step),
+        ("df_evaluations", design.df_evaluations), ("df_candidates", len(design.candidates)),
+        ("simulated_candidates", sum(c.simulated for c in design.candidates)),
+        ("realisable_candidates", sum(bool(c.realisable) for c in design.candidates)),
+        ("closed_loop_simulations", design.simulations),
+    ]
+    c = design.chosen
+    if c is not None:
+        row = front_rows(dataclasses.replace(design, candidates=[c]))[0]
+        rows += [(f"chosen_{k}", v) for k, v in row.items() if k != "chosen"]
+    rows += [(f"warning_{i + 1}", w) for i, w in enumerate(warnings)]
+    return rows
+
+
+def designed_controller(design, controller_data: dict | None = None) -> str:
+    """``tuned.yaml`` of a design: the complete controller (CLOC block with explicit poles,
+    zeros, non-reset poles and ``a_rho``, then the loop's blocks with the designed low-pass;
+    ``kp: auto`` at the loop's crossover, plant by absolute path), commented with its figures."""
+    c, p = design.chosen, design.chosen_problem
+    if c is None:
+        return "# no candidate: see front.csv\n"
+    lp = p.loop
+    block = {"type": "cloc", "poles_hz": [float(v) for v in p.poles_hz],
+             "zeros_hz": [float(v) for v in p.zeros_hz],
+             "nonreset_poles_hz": [float(v) for v in p.nonreset_hz],
+             "a_rho": [float(v) for v in c.a_rho], "alpha": p.alpha, "beta": p.beta,
+             "band_hz": [float(p.band_hz[0]), float(p.band_hz[1])]}
+    blocks = [block if i == lp.index else _block_data(b) for i, b in enumerate(lp.blocks)]
+    name = f"{design.problem.name} (designed)"
+    if controller_data is not None and controller_data.get("name"):
+        name = f"{controller_data['name']} designed"
+    data = {"name": name,
+            "description": f"{design.problem.description or 'CLOC-PI'}; designed by cloc tune "
+                           f"for {design.experiment}"}
+    if lp.plant_path is not None:
+        data["plant"] = str(lp.plant_path)
+    data["controller"] = {"kp": "auto", "crossover_hz": lp.crossover_hz, "blocks": blocks}
+    real = "REALISABLE" if c.realisable else "NOT realisable"
+    head = (f"# Designed by `cloc tune` (realisability-constrained design, docs/tune.md) on "
+            f"{design.experiment}:\n"
+            f"# {real} on {design.plants} plants (nominal + {design.plants - 1} perturbed) x 4 "
+            f"Table II runs: peak |u| {c.peak_command:.4g} of {design.limit:g}, clipped "
+            f"{100 * (c.clip_fraction or 0):.3g} % of samples.\n"
+            f"# DF: phase slope {c.phase_slope:.4g} deg/dec at {lp.crossover_hz:g} Hz (target "
+            f"{design.target_slope}), PM {c.phase_margin:.4g} deg, GM "
+            f"{c.gain_margin_db if c.gain_margin_db is None else round(c.gain_margin_db, 2)} dB,"
+            f" |L1| {c.low_frequency_gain_db:.4g} dB at "
+            f"{design.problem.design.low_frequency_hz:g} Hz; K_p {c.kp:.6g} per output unit.\n"
+            f"# Cost: {design.df_evaluations:,} DF evaluations, {design.simulations} closed-loop "
+            "simulations.\n")
+    return head + _dump(data)
