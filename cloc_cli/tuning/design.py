@@ -17,7 +17,8 @@ Constraints
     perturbation code) converges, keeps the demanded command inside the range (``|u| <= u_max``)
     and clips at most ``clip_fraction`` of its samples.
 Convergence (scale-free, stated here until the simulation's own verdict is scale-free)
-    a run converges when the simulation did not stop on a divergence bound, every sample is
+    the runs drop the experiment's raw state-norm bound (:func:`scale_free_experiment`); a run
+    converges when the simulation did not stop on the error or command bound, every sample is
     finite, and over its last fifth the error's RMS is at most :data:`CONVERGED_ERROR_FRACTION`
     of the reference's peak-to-peak span (or :data:`CONVERGED_ERROR_COUNTS` encoder counts when
     the reference is constant) and the command's RMS there is at most the range's half-width.
@@ -344,6 +345,15 @@ def converged(sim, quantum: float, half_range: float) -> tuple[bool, str]:
     return True, ""
 
 
+def scale_free_experiment(experiment):
+    """``experiment`` without the raw state-norm divergence bound (``max_state``, which
+    compares state components whose scale depends on units and realisation: a stable nm/A
+    loop trips it, issue 19 item 2). The error and command bounds stay; convergence is then
+    judged by :func:`converged`, scale-free, until the simulation's own verdict is."""
+    opts = dataclasses.replace(experiment.options, max_state=math.inf)
+    return dataclasses.replace(experiment, options=opts)
+
+
 def closed_loop_task(systems, experiment, samples, refs, ff, clip_max, chunk: int
                      ) -> tuple[int, dict]:
     """Run candidate ``chunk`` on the plant family (module-level for the pool): nominal first,
@@ -434,6 +444,7 @@ def closed_loop_stage(problem: ClocProblem, cands: list[Candidate], experiment, 
 
         spec = PerturbationsSpec()
     samples = draw_samples(spec, d.plants, d.seed, experiment)
+    experiment = scale_free_experiment(experiment)
     refs = table2_references(experiment)
     systems = _systems(problem, cands, experiment.model)
     context = (systems, experiment, samples, refs, {}, d.constraints.clip_fraction)
