@@ -165,11 +165,12 @@ def plot_cglp(curves: CglpCurves, ax=None):
 
 
 def plot_front(design, axes=None):
-    """The design front: DF phase slope at crossover against the peak command (closed-loop
-    maximum over the family where simulated, else the predicted jump per unit error, hollow)
-    and against the low-frequency gain; realisable points filled green, simulated but not
-    realisable red crosses, DF-only grey; the chosen design ringed; the target slope and the
-    command limit drawn."""
+    """The design front: DF phase slope at crossover against the peak command of the closed-loop
+    runs (maximum over the Table II runs and the plant family; a run that diverged counts up to
+    where it stopped) and against ``|L1|`` at the low frequency (every DF candidate). Realisable
+    points filled green, simulated but not realisable red crosses, DF-only hollow grey (right
+    panel only: their peak command is unknown); the chosen design ringed; the Pareto front of the
+    simulated points, the target slope and the command limit drawn."""
     if axes is None:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
     else:
@@ -177,9 +178,8 @@ def plot_front(design, axes=None):
     ax_u, ax_g = axes
     cands = design.candidates
     groups = (
-        ("DF candidate (not simulated; x: predicted jump per unit error)",
-         [c for c in cands if not c.simulated], dict(marker="o", mfc="none", mec="0.6", ls="",
-                                                     ms=4)),
+        ("DF candidate, not simulated", [c for c in cands if not c.simulated],
+         dict(marker="o", mfc="none", mec="0.6", ls="", ms=4)),
         ("simulated, not realisable", [c for c in cands if c.simulated and not c.realisable],
          dict(marker="x", color="tab:red", ls="", ms=7)),
         ("realisable on the family", [c for c in cands if c.realisable],
@@ -188,21 +188,22 @@ def plot_front(design, axes=None):
     for label, cs, st in groups:
         if not cs:
             continue
-        x = [c.peak_command if c.simulated and c.peak_command is not None else c.jump
-             for c in cs]
-        ax_u.plot(x, [c.phase_slope for c in cs], label=f"{label} ({len(cs)})", **st)
-        ax_g.plot([c.low_frequency_gain_db for c in cs], [c.phase_slope for c in cs], **st)
+        ax_g.plot([c.low_frequency_gain_db for c in cs], [c.phase_slope for c in cs],
+                  label=f"{label} ({len(cs)})", **st)
+        sim = [c for c in cs if c.simulated and c.peak_command is not None]
+        if sim:
+            ax_u.plot([c.peak_command for c in sim], [c.phase_slope for c in sim], **st)
     c = design.chosen
     if c is not None:
-        x = c.peak_command if c.peak_command is not None else c.jump
-        for a, xv in ((ax_u, x), (ax_g, c.low_frequency_gain_db)):
-            a.plot([xv], [c.phase_slope], "s", mfc="none", mec="k", mew=2, ms=12,
-                   label="chosen" if a is ax_u else None, zorder=5)
+        if c.peak_command is not None:
+            ax_u.plot([c.peak_command], [c.phase_slope], "s", mfc="none", mec="k", mew=2,
+                      ms=12, zorder=5)
+        ax_g.plot([c.low_frequency_gain_db], [c.phase_slope], "s", mfc="none", mec="k", mew=2,
+                  ms=12, label="chosen", zorder=5)
     front = sorted((k for k in cands if k.on_front), key=lambda k: k.phase_slope)
     if front:
-        ax_u.plot([k.peak_command if k.peak_command is not None else k.jump for k in front],
-                  [k.phase_slope for k in front], "-", color="0.3", lw=0.8,
-                  label="Pareto front")
+        ax_u.plot([k.peak_command for k in front], [k.phase_slope for k in front], "-",
+                  color="0.3", lw=0.8, label="Pareto front (simulated)")
     for a in axes:
         if design.target_slope is not None:
             a.axhline(design.target_slope, color="tab:blue", ls="--", lw=1,
@@ -213,10 +214,14 @@ def plot_front(design, axes=None):
         ax_u.axvline(design.limit, color="k", ls=":", lw=1,
                      label=f"command limit {design.limit:g}")
     ax_u.set_xscale("log")
-    ax_u.set_xlabel("peak |command| over the Table II runs (filled) / predicted jump (hollow)")
+    ax_u.set_xlabel("peak |command| over the Table II runs and plants")
     ax_g.set_xlabel(f"|L1| at {design.problem.design.low_frequency_hz:g} Hz (dB)")
-    fig.legend(*ax_u.get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=7,
-               frameon=False)
+    handles, labels = [], []
+    for a in axes:
+        h, lab = a.get_legend_handles_labels()
+        handles += h
+        labels += lab
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
     fig.suptitle(f"{design.problem.name}: design front on {design.experiment} "
                  f"({design.simulations} closed-loop simulations, {design.plants} plants)",
                  fontsize=9)

@@ -484,10 +484,15 @@ def closed_loop_stage(problem: ClocProblem, cands: list[Candidate], experiment, 
 
 
 def _front(cands: list[Candidate]) -> None:
-    slope = np.array([c.phase_slope for c in cands])
-    jump = np.array([c.peak_command if c.peak_command is not None else c.jump for c in cands])
-    for k in _non_dominated(slope, jump):
-        cands[k].on_front = True
+    """Mark the Pareto front of the simulated candidates in (phase slope up, peak command
+    down)."""
+    sim = [c for c in cands if c.simulated and c.peak_command is not None]
+    if not sim:
+        return
+    slope = np.array([c.phase_slope for c in sim])
+    peak = np.array([c.peak_command for c in sim])
+    for k in _non_dominated(slope, peak):
+        sim[k].on_front = True
 
 
 def _score(c: Candidate, objective: str) -> float:

@@ -25,9 +25,9 @@ design:
     clip_fraction: 0.0
   objective: phase_slope
   low_frequency_hz: 10
-  structures: 64
+  structures: 128
   a_rho_step: 0.1
-  candidates: 48
+  candidates: 96
   plants: 17
   seed: 0
   perturbations:   # = configs/campaigns/table2_robustness.yaml (its comments give the sources)

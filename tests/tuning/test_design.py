@@ -120,3 +120,17 @@ def test_convergence_verdict_is_scale_free():
         assert not bad and "error RMS" in why
     # a command that stays above the range on the last fifth is not converged
     assert not converged(_sim(e, 5 * np.ones_like(t), r), 0.0, 3.0)[0]
+
+
+def test_cli_design_prints_front_and_writes_files(tmp_path, runner, cli_app):
+    spec = _spec(tmp_path).read_text().replace("structures: 4", "structures: 2").replace(
+        "candidates: 6", "candidates: 2").replace("plants: 3", "plants: 2")
+    path = tmp_path / "small.yaml"
+    path.write_text(spec)
+    res = runner.invoke(cli_app, ["tune", str(path), "--workers", "1", "--out",
+                                  str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    assert "closed-loop simulations" in res.output and "wrote 4 files" in res.output
+    folder = tmp_path / "out" / "tune" / "vc_design"
+    assert {p.name for p in folder.iterdir()} == {"front.csv", "summary.csv", "tuned.yaml",
+                                                  "front.png"}
