@@ -1,7 +1,7 @@
 """Figures of ``cloc predict``: closed-loop sensitivities per harmonic, pseudo-sensitivity beside
 the linear sensitivity, resets per period, and the validation errors.
 
-Each function takes result objects of :mod:`cloc_cli.analysis.steady_state` (and ``axes=None``)
+Each function takes result objects of :mod:`cloc_cli.steady` (and ``axes=None``)
 and returns the figure; nothing here saves.
 """
 
@@ -11,7 +11,8 @@ import matplotlib.pyplot as plt
 import matplotlib.ticker
 import numpy as np
 
-from ..analysis.steady_state import SteadyStatePrediction, Validation
+from ..steady.prediction import SteadyStatePrediction
+from ..steady.validation import Validation
 
 
 def _db(x):

@@ -6,171 +6,34 @@ B_d d`` and resets ``x+ = A_R x`` at every zero crossing of ``e = C_e x``. It is
 homogeneous (``x -> c x``, ``c > 0``, maps solutions to solutions), so each run is renormalised as
 it goes and the decay rate is measured without under- or overflow.
 
-Integration (one numba kernel, all runs in one call):
+Integration: the one exact simulator of the package (:func:`cloc_cli.simulation.exact.decay_runs`,
+one numba kernel, all runs in one call):
 
 * Coordinates: diagonal balancing ``x = T z`` (``scipy.linalg.matrix_balance``, no permutation);
   norms are measured in ``z`` (a diagonal scaling of ``x``, so the decay *rate* is coordinate-free).
-* Fixed steps ``h`` with the exact transition ``expm(A h)``; the disturbance is a constant pulse
-  held as an extra state ``d`` (``d' = 0``, set to 0 when the pulse ends).
-* A sign change of ``e`` between two grid points is located on the degree-``K`` Taylor polynomial
-  of ``e(t + tau h)`` (``K = 18``, ``||A h|| <= 0.15``: truncation below 1e-25 relative) by
-  bisection + Newton; the state is propagated to the crossing with the same series, reset, and
-  propagated to the end of the step. At most one reset per step (``h`` is far below the shortest
-  oscillation period).
+* Fixed steps ``h`` (``||A h|| <= 0.15``) with the exact transition ``expm(A h)``; the disturbance
+  is a constant pulse held as an extra state ``d`` (``d' = 0``, set to 0 when the pulse ends).
+* Every zero of ``e`` resets the loop, located by dyadic bisection on the exact flow (to
+  ``2^-52 h``), any number per step (sign changes, dips of ``|e|`` through zero between grid
+  points, returns right after a reset). The kernel this replaced located one sign change per
+  step and missed a second zero in the same step.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import scipy.linalg
 
 from ..errors import SpecError
 from ..model.closedloop import ClosedLoop
+from ..simulation.exact import MERGE_BITS, decay_runs
 
-_TAYLOR_ORDER = 18
+#: ``||A h|| <= 0.15``: the grid step (the zero scan of the exact simulator looks between grid
+#: points for dips of ``|e|``; this keeps the grid well below the fastest oscillation)
 _STEP_NORM = 0.15
 _MAX_STEPS = 400_000
-
-
-@numba.njit(cache=True)
-def _taylor_flow(taylor, x, tau, out):  # pragma: no cover - compiled
-    """``out = sum_p tau^p taylor[p] @ x``: the flow over a fraction ``tau`` of a step."""
-    m = x.size
-    for i in range(m):
-        out[i] = 0.0
-    tp = 1.0
-    for p in range(taylor.shape[0]):
-        for i in range(m):
-            acc = 0.0
-            for j in range(m):
-                acc += taylor[p, i, j] * x[j]
-            out[i] += tp * acc
-        tp *= tau
-
-
-@numba.njit(cache=True)
-def _simulate_kernel(phi, taylor, ce_taylor, ce, a_r, z0, pulse_end, n_steps, rec_every,
-                     n_state):
-    """Simulate all runs; return log-norm records and reset-interval statistics.
-
-    Parameters
-    ----------
-    phi : (m, m) exact one-step transition of the augmented state ``[z; d]``.
-    taylor : (K+1, m, m) ``(A h)^k / k!``.
-    ce_taylor : (K+1, m) ``ce @ taylor[k]``.
-    ce : (m,) error row (``e = ce @ [z; d]``).
-    a_r : (m,) reset diagonal (1 on non-reset states and on ``d``).
-    z0 : (R, m) initial augmented states.
-    pulse_end : (R,) step index at which ``d`` is set to zero.
-    n_steps, rec_every : int.
-    n_state : int, number of loop states (``m - 1``); norms use these only.
-
-    Returns
-    -------
-    lognorm : (R, n_rec) ``log ||z||`` at every ``rec_every``-th step (``-inf`` if zero).
-    n_resets : (R,) number of resets.
-    tau_min, tau_max : (R,) shortest / longest interval between consecutive resets (steps, as
-        fractions), NaN with fewer than two resets.
-    """
-    n_runs, m = z0.shape
-    n_rec = n_steps // rec_every + 1
-    K = taylor.shape[0] - 1
-    lognorm = np.full((n_runs, n_rec), -np.inf)
-    n_resets = np.zeros(n_runs, dtype=np.int64)
-    tau_min = np.full(n_runs, np.nan)
-    tau_max = np.full(n_runs, np.nan)
-    x = np.empty(m)
-    xn = np.empty(m)
-    xs = np.empty(m)
-    q = np.empty(K + 1)
-    for r in range(n_runs):
-        for i in range(m):
-            x[i] = z0[r, i]
-        scale = 0.0  # accumulated log of renormalisations
-        e_prev = 0.0
-        for i in range(m):
-            e_prev += ce[i] * x[i]
-        last_reset = -1.0
-        nrm = 0.0
-        for i in range(n_state):
-            nrm += x[i] * x[i]
-        lognorm[r, 0] = 0.5 * np.log(nrm) if nrm > 0 else -np.inf
-        for k in range(1, n_steps + 1):
-            for i in range(m):
-                acc = 0.0
-                for j in range(m):
-                    acc += phi[i, j] * x[j]
-                xn[i] = acc
-            e_next = 0.0
-            for i in range(m):
-                e_next += ce[i] * xn[i]
-            if e_prev * e_next < 0.0:
-                # locate the crossing on the Taylor polynomial of e(tau), tau in (0, 1)
-                for p in range(K + 1):
-                    acc = 0.0
-                    for j in range(m):
-                        acc += ce_taylor[p, j] * x[j]
-                    q[p] = acc
-                lo, hi = 0.0, 1.0
-                f_lo = e_prev
-                tau = 0.5
-                for _ in range(60):
-                    tau = 0.5 * (lo + hi)
-                    f = 0.0
-                    for p in range(K, -1, -1):
-                        f = f * tau + q[p]
-                    if f == 0.0:
-                        break
-                    if (f < 0.0) == (f_lo < 0.0):
-                        lo = tau
-                        f_lo = f
-                    else:
-                        hi = tau
-                    if hi - lo < 1e-15:
-                        break
-                # state at the crossing, reset, then the rest of the step
-                _taylor_flow(taylor, x, tau, xs)
-                for i in range(m):
-                    xs[i] *= a_r[i]
-                _taylor_flow(taylor, xs, 1.0 - tau, xn)
-                t_reset = k - 1 + tau
-                if last_reset >= 0.0:
-                    gap = t_reset - last_reset
-                    if n_resets[r] == 1 or gap < tau_min[r]:
-                        tau_min[r] = gap
-                    if n_resets[r] == 1 or gap > tau_max[r]:
-                        tau_max[r] = gap
-                last_reset = t_reset
-                n_resets[r] += 1
-                e_next = 0.0
-                for i in range(m):
-                    e_next += ce[i] * xn[i]
-            if k == pulse_end[r]:
-                xn[m - 1] = 0.0
-                e_next = 0.0
-                for i in range(m):
-                    e_next += ce[i] * xn[i]
-            for i in range(m):
-                x[i] = xn[i]
-            if e_next != 0.0:
-                e_prev = e_next
-            if k % rec_every == 0:
-                nrm = 0.0
-                for i in range(n_state):
-                    nrm += x[i] * x[i]
-                full = nrm + x[m - 1] * x[m - 1]
-                if nrm > 0:
-                    lognorm[r, k // rec_every] = scale + 0.5 * np.log(nrm)
-                if full > 0:
-                    s = 1.0 / np.sqrt(full)
-                    scale += np.log(np.sqrt(full))
-                    for i in range(m):
-                        x[i] *= s
-                    e_prev *= s
-    return lognorm, n_resets, tau_min, tau_max
 
 
 @dataclass(frozen=True)
@@ -298,13 +161,6 @@ def simulate_evidence(cl: ClosedLoop, n_initial: int = 64, n_pulses: int = 64, s
     rec_every = max(1, n_steps // n_records)
     n_steps = rec_every * (n_steps // rec_every)
     h = T / n_steps
-    phi = scipy.linalg.expm(Aaug * h)
-    taylor = np.empty((_TAYLOR_ORDER + 1, m, m))
-    taylor[0] = np.eye(m)
-    for k in range(1, _TAYLOR_ORDER + 1):
-        taylor[k] = taylor[k - 1] @ (Aaug * h) / k
-    ce_taylor = np.einsum("i,kij->kj", ce_aug, taylor)
-
     rng = np.random.default_rng(seed)
     z0 = np.zeros((n_initial + n_pulses, m))
     dirs = rng.standard_normal((n_initial, n))
@@ -320,8 +176,9 @@ def simulate_evidence(cl: ClosedLoop, n_initial: int = 64, n_pulses: int = 64, s
     pulse_end[:n_initial] = 0
     pulse_end[n_initial:] = np.maximum(1, np.round(lengths / h)).astype(np.int64)
     t_pulse_max = float(pulse_end.max() * h)
-    lognorm, n_resets, tmin, tmax = _simulate_kernel(phi, taylor, ce_taylor, ce_aug, a_r, z0,
-                                                     pulse_end, n_steps, rec_every, n)
+    runs = decay_runs(Aaug, ce_aug, a_r, z0, h, n_steps, rec_every, n,
+                      merge_time=period * 2.0**-MERGE_BITS, pulse_end=pulse_end, pulse_index=n)
+    lognorm, n_resets, tmin, tmax = runs.lognorm, runs.n_resets, runs.gap_min, runs.gap_max
     t = np.arange(lognorm.shape[1]) * rec_every * h
     t0 = max(2 * t_pulse_max, 0.2 * T)
     fit = t >= t0
@@ -349,8 +206,8 @@ def simulate_evidence(cl: ClosedLoop, n_initial: int = 64, n_pulses: int = 64, s
         rates = np.where(np.isnan(rates), finite.max() if finite.size else 0.0, rates)
     kind = np.array(["initial"] * n_initial + ["pulse"] * n_pulses)
     with np.errstate(all="ignore"):
-        lo = float(np.nanmin(tmin)) * h if np.any(np.isfinite(tmin)) else float("nan")
-        hi = float(np.nanmax(tmax)) * h if np.any(np.isfinite(tmax)) else float("nan")
+        lo = float(np.nanmin(tmin)) if np.any(np.isfinite(tmin)) else float("nan")
+        hi = float(np.nanmax(tmax)) if np.any(np.isfinite(tmax)) else float("nan")
     evidence = SimulationEvidence(
         t=t, lognorm=lognorm, decay_rates=rates, kind=kind, t_fit=(float(t0), float(T)),
         max_amplification=float(np.exp(amp)), reset_interval_range=(lo, hi),

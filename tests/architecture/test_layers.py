@@ -25,12 +25,9 @@ LAYER = {
     "api": 4,
     "cli": 5, "__init__": 6, "__main__": 6,
 }
-#: Imports that break the order today, each to be removed by the change that moves its module
-#: (the closed-loop steady state leaves analysis/ for steady/). Listed as (module, target unit).
-KNOWN_VIOLATIONS = {
-    ("analysis.references", "simulation"), ("analysis.steady_state", "simulation"),
-    ("analysis.closed_loop_sim", "simulation"), ("analysis.shooting", "simulation"),
-}
+#: Imports that break the order (module, target unit): none since the closed-loop steady state
+#: left analysis/ for steady/.
+KNOWN_VIOLATIONS: set = set()
 COMPUTATION = {"arguments", "model", "analysis", "tuning", "simulation", "steady", "stability",
                "parallel", "schema", "errors"}
 #: Third-party modules that only the outer layers may import.

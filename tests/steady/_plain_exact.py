@@ -28,8 +28,8 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import minimize_scalar
 
-from ..errors import AnalysisError, ParameterError
-from ..model.closedloop import ClosedLoop
+from cloc_cli.errors import AnalysisError, ParameterError
+from cloc_cli.model.closedloop import ClosedLoop
 
 INPUTS = ("reference", "disturbance")
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(12)

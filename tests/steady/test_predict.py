@@ -2,7 +2,7 @@
 independent exact simulation they are checked against.
 
 Reference values: analytic ones (the base linear loop's sensitivity when ``A_R = I``), the
-independent simulator of :mod:`cloc_cli.analysis.closed_loop_sim` (a different algorithm: a
+independent simulator of :mod:`cloc_cli.simulation.exact` (a different algorithm: a
 fixed-step march with dyadic bisection, no Newton, no eigendecomposition), and the figures
 issue #12 quotes for the Clegg loop and the CgLp-PID on the Spyder model.
 """
@@ -13,15 +13,16 @@ import control
 import numpy as np
 import pytest
 
-from cloc_cli.analysis.closed_loop_sim import simulate_steady_state
-from cloc_cli.analysis.predict import hosisf
-from cloc_cli.analysis.shooting import FourierInput, periodic_orbit
-from cloc_cli.analysis.steady_state import predict_steady_state, validate_steady_state
 from cloc_cli.errors import ParameterError
 from cloc_cli.io.specs import load_controller, load_plant
 from cloc_cli.model.closedloop import close_loop
 from cloc_cli.model.plant import Plant, plant_from_linear
 from cloc_cli.model.system import ResetSystem
+from cloc_cli.simulation.exact import simulate_steady_state
+from cloc_cli.steady.hosisf import hosisf
+from cloc_cli.steady.orbit import FourierInput, periodic_orbit
+from cloc_cli.steady.prediction import predict_steady_state
+from cloc_cli.steady.validation import validate_steady_state
 
 from ..conftest import CONFIGS, PLANT
 
@@ -208,12 +209,12 @@ def test_periodic_reference_of_a_linear_loop_is_exact_superposition(spyder):
     """The generator of a Fourier input in the exact flow: for the PID (no reset) the orbit
     equals the base linear loop's superposition, and the sampled loop at 1 MHz agrees to the
     truncation of the series."""
-    from cloc_cli.analysis.references import (
+    from cloc_cli.io.specs import load_experiment
+    from cloc_cli.steady.references import (
         predict_reference,
         scan_reference_cycle,
         simulate_periodic_reference,
     )
-    from cloc_cli.io.specs import load_experiment
 
     pid = load_controller(CONFIGS / "controllers" / "pid.yaml", plant=spyder).compile(spyder)
     exp = load_experiment(CONFIGS / "experiments" / "spyder.yaml")

@@ -5,7 +5,7 @@ the error for a reference ``r = mean + sum_k a_k sin(k w0 t + phi_k)`` is not th
 single-sine responses. Three estimates are given side by side:
 
 * ``exact``: the periodic steady state of the loop driven by the truncated Fourier series of
-  the reference itself (:func:`.shooting.periodic_orbit` with a :class:`FourierInput`: the
+  the reference itself (:func:`.orbit.periodic_orbit` with a :class:`FourierInput`: the
   series' generator is part of the exact flow, the reset instants are unknowns). The only
   approximations are the truncation of the series (orders chosen so that the kept harmonics
   carry all but ``1e-6`` of the base linear loop's error energy, at most ``max_orders``) and the
@@ -31,8 +31,9 @@ from ..errors import AnalysisError, ParameterError
 from ..model.closedloop import close_loop
 from ..model.plant import as_plant
 from ..model.system import ResetSystem, from_linear
-from .predict import hosisf
-from .shooting import FourierInput, PeriodicOrbit, periodic_orbit
+from .flow import FourierInput
+from .hosisf import hosisf
+from .orbit import PeriodicOrbit, periodic_orbit
 
 
 @dataclass(frozen=True)
@@ -270,67 +271,17 @@ def reference_task(tasks, refs, j):
     return j, pred, sampled
 
 
-REFERENCE_COLUMNS = ("controller", "reference", "feedforward", "orders", "exact_rms_nm",
-                     "exact_peak_nm", "exact_resets_per_cycle", "hosisf_rms_nm",
-                     "hosisf_peak_nm", "linear_rms_nm", "linear_peak_nm",
-                     "simulate_10khz_rms_nm", "simulate_10khz_peak_nm",
-                     "simulate_10khz_resets_per_cycle", "simulate_1mhz_rms_nm",
-                     "simulate_1mhz_peak_nm", "simulate_1mhz_resets_per_cycle",
-                     "exact_rms_rel_error_1mhz", "hosisf_rms_rel_error_1mhz",
-                     "exact_peak_rel_error_1mhz", "hosisf_peak_rel_error_1mhz",
-                     "table2_rms_nm", "paper_rms_nm")
 
+def kendall_tau(values, paper) -> float | None:
+    """Kendall's tau between two orderings over the entries finite in both (rounded to 12
+    digits), or None with fewer than two such entries or a constant one.
 
-def reference_row(pred: ReferencePrediction, sampled: dict, table2_rms=None,
-                  paper_rms=None) -> dict:
-    """One row of ``references.csv`` (nm); ``sampled`` maps a rate (Hz) to its run."""
-    row = {"controller": pred.name, "reference": pred.reference,
-           "feedforward": pred.feedforward, "orders": pred.orders,
-           "exact_rms_nm": pred.exact.rms_error * 1e9,
-           "exact_peak_nm": pred.exact.peak_error * 1e9,
-           "exact_resets_per_cycle": pred.exact.resets_per_period,
-           "hosisf_rms_nm": pred.hosisf_rms * 1e9, "hosisf_peak_nm": pred.hosisf_peak * 1e9,
-           "linear_rms_nm": pred.linear_rms * 1e9, "linear_peak_nm": pred.linear_peak * 1e9,
-           "table2_rms_nm": table2_rms, "paper_rms_nm": paper_rms}
-    for fs, key in ((1e4, "10khz"), (1e6, "1mhz")):
-        run = sampled.get(fs)
-        row[f"simulate_{key}_rms_nm"] = None if run is None else run.rms_error * 1e9
-        row[f"simulate_{key}_peak_nm"] = None if run is None else run.peak_error * 1e9
-        row[f"simulate_{key}_resets_per_cycle"] = None if run is None else run.resets_per_cycle
-    ref = sampled.get(1e6)
-    if ref is not None:
-        for est in ("exact", "hosisf"):
-            for q, true in (("rms", ref.rms_error), ("peak", ref.peak_error)):
-                row[f"{est}_{q}_rel_error_1mhz"] = abs(row[f"{est}_{q}_nm"] * 1e-9 / true - 1) \
-                    if true else None
-    return row
-
-
-ORDERING_COLUMNS = ("reference", "source", "ordering", "values_nm", "kendall_tau_vs_paper")
-
-
-def ordering_rows(rows: list[dict]) -> list[dict]:
-    """Per reference and source, the controllers from lowest to highest RMS error."""
+    Used by ``predict``'s ordering table (:func:`cloc_cli.io.formats.predict.ordering_rows`).
+    """
     import scipy.stats
 
-    sources = ("exact_rms_nm", "hosisf_rms_nm", "linear_rms_nm", "simulate_10khz_rms_nm",
-               "simulate_1mhz_rms_nm", "table2_rms_nm", "paper_rms_nm")
-    out = []
-    for ref in sorted({r["reference"] for r in rows}):
-        sub = [r for r in rows if r["reference"] == ref]
-        paper = np.array([np.nan if r["paper_rms_nm"] is None else r["paper_rms_nm"]
-                          for r in sub], dtype=float)
-        for src in sources:
-            vals = np.array([np.nan if r[src] is None else r[src] for r in sub], dtype=float)
-            if not np.any(np.isfinite(vals)):
-                continue
-            order = np.argsort(np.where(np.isfinite(vals), vals, np.inf), kind="stable")
-            ok = np.isfinite(vals) & np.isfinite(paper)
-            tau = None
-            if ok.sum() >= 2 and np.ptp(vals[ok]) > 0 and np.ptp(paper[ok]) > 0:
-                tau = round(float(scipy.stats.kendalltau(vals[ok], paper[ok]).statistic), 12)
-            out.append({"reference": ref, "source": src.removesuffix("_rms_nm"),
-                        "ordering": " < ".join(sub[i]["controller"] for i in order),
-                        "values_nm": ";".join(f"{vals[i]:.6g}" for i in order),
-                        "kendall_tau_vs_paper": tau})
-    return out
+    vals, paper = np.asarray(values, dtype=float), np.asarray(paper, dtype=float)
+    ok = np.isfinite(vals) & np.isfinite(paper)
+    if ok.sum() >= 2 and np.ptp(vals[ok]) > 0 and np.ptp(paper[ok]) > 0:
+        return round(float(scipy.stats.kendalltau(vals[ok], paper[ok]).statistic), 12)
+    return None

@@ -1,0 +1,715 @@
+"""The one exact continuous-time simulator of a closed reset loop (any number of resets per step).
+
+The loop is linear between resets in an augmented state ``z`` (the loop's states, in balanced
+coordinates, and the input's generator: ``[sin w t; cos w t]`` for a sinusoid, a constant pulse
+``d``, ...): ``z' = M z``, error ``e = c_e z``, reset ``z+ = a_r * z`` at every zero of ``e``
+(after a reset ``e`` may leave zero on either side). It is marched on a fixed grid of step ``h``
+with the exact step ``expm(M h)``:
+
+* where ``e`` changes sign (or reaches zero) within a step, or ``|e|`` falls and rises again
+  within a step (``e e'`` changes sign) and its minimum, found by golden-section search, lies
+  through zero, or right after a reset ``e`` is back through zero at one of the offsets
+  ``2^-10 h .. h/2`` (the command's jump turns it fast), the reset instant is found by bisection
+  on the dyadic points of the step, each half-step flown exactly with the precomputed ladder
+  ``expm(M h 2^-q)``, ``q = 1..52`` (so the instant is located to ``2^-52 h`` and the state
+  there is exact up to rounding);
+* the state is reset, ``e`` is probed at offsets growing from the merge offset (zeros before it
+  are the same event: a grazing touch after a reset that left the state unchanged would
+  otherwise repeat without end) to find the side it leaves to, and the rest of the step is
+  flown with the same ladder, locating every further zero in the step the same way: a step may
+  hold any number of resets (chattering orbits have over a thousand per input period).
+
+The step is one numba kernel (:func:`_advance`); :class:`ExactFlow` holds the ladder and marches;
+:func:`simulate_steady_state` runs a loop driven by a sinusoid from rest to its periodic steady
+state (the independent check of :mod:`cloc_cli.steady`), and :func:`decay_runs` runs many
+unforced or pulse-driven runs with renormalisation (the evidence of :mod:`cloc_cli.stability`).
+Tests compare the kernel with the plain-Python marcher it replaced (``tests/steady``).
+
+Steady state (:func:`simulate_steady_state`): the run stops when the state sampled once per
+period repeats after ``k`` periods (``k = 1, 2, ...``) within a relative tolerance at two
+consecutive periods. Over the last ``k`` periods the Fourier coefficients and the mean square of
+``e`` are integrated by 12-point Gauss-Legendre quadrature on every smooth piece (grid steps,
+split at the resets), and the peaks of ``|e|`` and of the command ``|u|`` are refined by bounded
+scalar minimisation around the largest grid values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import scipy.linalg
+from scipy.optimize import minimize_scalar
+
+from ..errors import AnalysisError, ParameterError
+from ..model.closedloop import ClosedLoop
+
+INPUTS = ("reference", "disturbance")
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(12)
+_LADDER = 53  # expm(M h 2^-q), q = 0..52
+#: a zero of e within T 2^-33 (~1e-10 T) after a reset is the same event: a grazing touch
+#: after a reset that left the state unchanged would otherwise repeat without end
+MERGE_BITS = 33
+#: kernel status codes
+OK, TOO_MANY_RESETS, NOT_FINITE = 0, 1, 2
+
+
+# -- the kernel --------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _mv(A, z, out):  # pragma: no cover - compiled
+    """``out = A @ z`` (``out`` distinct from ``z``)."""
+    n = z.size
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += A[i, j] * z[j]
+        out[i] = acc
+
+
+@numba.njit(cache=True)
+def _dot(c, z):  # pragma: no cover - compiled
+    acc = 0.0
+    for i in range(z.size):
+        acc += c[i] * z[i]
+    return acc
+
+
+@numba.njit(cache=True)
+def _sgn(v):  # pragma: no cover - compiled
+    return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
+
+
+@numba.njit(cache=True)
+def _flow(ladder, z, frac, out, tmp):  # pragma: no cover - compiled
+    """``out`` = ``z`` flown over ``frac h`` (``0 <= frac <= 1``) by the binary digits of
+    ``frac`` (``out`` may not alias ``z``)."""
+    if frac >= 1.0:
+        _mv(ladder[0], z, out)
+        return
+    out[:] = z
+    for q in range(1, ladder.shape[0]):
+        frac *= 2.0
+        if frac >= 1.0:
+            _mv(ladder[q], out, tmp)
+            out[:] = tmp
+            frac -= 1.0
+        if frac == 0.0:
+            break
+
+
+@numba.njit(cache=True)
+def _first_zero(ladder, c_e, z, sign, limit, out, lo_z, tmp):  # pragma: no cover - compiled
+    """Fraction ``s <= limit`` of a step at which ``e`` first leaves ``sign`` from ``z`` (at 0),
+    by dyadic bisection; ``out`` receives ``z(s)``."""
+    lo = 0.0
+    lo_z[:] = z
+    width = 1.0
+    last = ladder.shape[0] - 1
+    for q in range(1, ladder.shape[0]):
+        width *= 0.5
+        mid = lo + width
+        if mid > limit:
+            continue  # the zero lies before limit < mid
+        _mv(ladder[q], lo_z, tmp)
+        e_mid = _dot(c_e, tmp)
+        if e_mid != 0 and _sgn(e_mid) == sign:
+            lo = mid
+            lo_z[:] = tmp
+    # the zero is in [lo, lo + 2^-52]: take the right end, where e has left ``sign``
+    _mv(ladder[last], lo_z, out)
+    return min(lo + width, limit)
+
+
+@numba.njit(cache=True)
+def _leaving_sign(ladder, c_e, z, default, limit, q_first, out, tmp):  # pragma: no cover
+    """The sign ``e`` takes just after a zero at ``z``: probed at offsets ``2^-q`` of a step
+    growing from ``2^-q_first`` (the merge offset) until it stands clear of the rounding level
+    of ``c_e z`` and of the value at the zero. Returns ``(sign, offset)`` with ``out`` the state
+    there, or ``(default, -1)`` when no probe fits before ``limit``."""
+    scale = 0.0
+    for i in range(z.size):
+        scale += abs(c_e[i]) * abs(z[i])
+    noise = max(64 * 2.220446049250313e-16 * scale, 10 * abs(_dot(c_e, z)))
+    q = max(q_first, 1)
+    while q > 0:
+        frac = 2.0 ** -q
+        if frac > limit:
+            break
+        _flow(ladder, z, frac, out, tmp)
+        probe = _dot(c_e, out)
+        if abs(probe) > noise:
+            return _sgn(probe), frac
+        q -= 3
+    return default, -1.0
+
+
+@numba.njit(cache=True)
+def _quick_return(ladder, c_e, z, sign, limit, tmp):  # pragma: no cover - compiled
+    """First dyadic offset ``2^-q`` (``q = 10..1``, at most ``limit``) at which ``e`` from
+    ``z`` no longer has ``sign``, or -1."""
+    for q in range(10, 0, -1):
+        frac = 2.0 ** -q
+        if frac > limit:
+            return -1.0
+        _mv(ladder[q], z, tmp)
+        v = _dot(c_e, tmp)
+        if v == 0 or _sgn(v) != sign:
+            return frac
+    return -1.0
+
+
+@numba.njit(cache=True)
+def _dip_minimum(ladder, c_e, z, sign, out, tmp):  # pragma: no cover - compiled
+    """Minimum of ``sign * e`` over one step from ``z`` by golden-section search (``e`` is
+    smooth there and ``|e|`` falls, then rises). Returns ``(fraction, e there)``."""
+    g = (np.sqrt(5.0) - 1) / 2
+    a, b = 0.0, 1.0
+    c, d = b - g * (b - a), a + g * (b - a)
+    _flow(ladder, z, c, out, tmp)
+    fc = sign * _dot(c_e, out)
+    _flow(ladder, z, d, out, tmp)
+    fd = sign * _dot(c_e, out)
+    for _ in range(60):
+        if fc <= 0 or fd <= 0:
+            break  # already through zero
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            _flow(ladder, z, c, out, tmp)
+            fc = sign * _dot(c_e, out)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            _flow(ladder, z, d, out, tmp)
+            fd = sign * _dot(c_e, out)
+    if fc < fd:
+        return c, sign * fc
+    return d, sign * fd
+
+
+@numba.njit(cache=True)
+def _advance(ladder, c_e, de_row, a_r, z, sign, n_steps, reset_any, q_first, max_resets,
+             store_states, n_state, step_index, step_frac, states, scale):  # pragma: no cover
+    """March ``z`` (in place) over ``n_steps`` grid steps with every reset in them.
+
+    Parameters
+    ----------
+    ladder : (53, N, N) ``expm(M h 2^-q)``.
+    c_e, de_row, a_r : (N,) error row, its derivative row ``c_e M``, reset diagonal.
+    z : (N,) state at the start (overwritten with the state at the end).
+    sign : float, the side ``e`` is on (``+-1``).
+    reset_any : bool, some ``a_r != 1`` (else no event is looked for).
+    q_first : int, the merge offset is ``2^-q_first h``.
+    max_resets : int, capacity of the outputs; more resets end the march (status 1).
+    store_states : bool, write the post-reset states.
+    n_state : int, ``scale[i] = max |z_i|`` over the grid for ``i < n_state``.
+    step_index, step_frac, states : outputs, reset ``r`` at ``(step_index[r] + step_frac[r])
+        h`` from the start, post-reset state ``states[r]``.
+
+    Returns
+    -------
+    (sign, resets, steps done, status)
+    """
+    N = z.size
+    z_end = np.empty(N)
+    zs = np.empty(N)
+    zz = np.empty(N)
+    tmp = np.empty(N)
+    tmp2 = np.empty(N)
+    count = 0
+    for j in range(n_steps):
+        _mv(ladder[0], z, z_end)
+        e_end = _dot(c_e, z_end)
+        cross = e_end == 0 or _sgn(e_end) != sign
+        limit = 1.0
+        if reset_any and not cross and sign * _dot(de_row, z) < 0 < sign * _dot(de_row, z_end):
+            # |e| falls, then rises within the step: its minimum may dip through zero
+            s_min, e_min = _dip_minimum(ladder, c_e, z, sign, zz, tmp)
+            if e_min == 0 or _sgn(e_min) != sign:
+                cross = True
+                limit = s_min
+        if reset_any and cross:
+            s = 0.0
+            zs[:] = z  # zeros of e in this step: flow to each, reset, go on
+            while True:
+                frac = _first_zero(ladder, c_e, zs, sign, limit - s, zz, tmp, tmp2)
+                for i in range(N):
+                    zs[i] = a_r[i] * zz[i]
+                s += frac
+                if count >= max_resets:
+                    z[:] = zs
+                    return sign, count, j, 1
+                step_index[count] = j
+                step_frac[count] = s
+                if store_states:
+                    for i in range(N):
+                        states[count, i] = zs[i]
+                count += 1
+                new_sign, p = _leaving_sign(ladder, c_e, zs, -sign, 1.0 - s, q_first, zz, tmp)
+                sign = new_sign
+                if p < 0:  # no probe fits in the rest of the step: its end decides
+                    _flow(ladder, zs, 1.0 - s, z_end, tmp)
+                    e_end = _dot(c_e, z_end)
+                    break
+                zs[:] = zz  # zeros before the probe are this reset (merged)
+                s += p
+                # the jump of the command at a reset can turn e back through zero at once
+                back = _quick_return(ladder, c_e, zs, sign, 1.0 - s, tmp)
+                if back >= 0:
+                    limit = s + back
+                    continue
+                limit = 1.0
+                _flow(ladder, zs, 1.0 - s, z_end, tmp)
+                e_end = _dot(c_e, z_end)
+                if not (e_end == 0 or _sgn(e_end) != sign):
+                    break
+        finite = True
+        for i in range(N):
+            z[i] = z_end[i]
+            if not np.isfinite(z_end[i]):
+                finite = False
+        if not finite:
+            return sign, count, j + 1, 2
+        for i in range(n_state):
+            if abs(z[i]) > scale[i]:
+                scale[i] = abs(z[i])
+        if e_end != 0:
+            sign = _sgn(e_end)
+    return sign, count, n_steps, 0
+
+
+# -- the marcher -------------------------------------------------------------------------------
+
+
+class ExactFlow:
+    """``z' = M z``, ``e = c_e z``, ``z+ = a_r * z`` at every zero of ``e``, on a grid of step
+    ``h`` (exact steps ``expm(M h 2^-q)``).
+
+    Parameters
+    ----------
+    M : ndarray, shape (N, N)
+    c_e, a_r : ndarray, shape (N,)
+    h : float
+        Grid step (s).
+    merge_time : float
+        Zeros of ``e`` this soon after a reset are that reset (s; ``T 2^-33`` for an input of
+        period ``T``).
+    n_state : int, optional
+        Leading components whose largest grid values are tracked (default all).
+    """
+
+    def __init__(self, M, c_e, a_r, h: float, merge_time: float, n_state: int | None = None):
+        self.M = np.ascontiguousarray(M, dtype=float)
+        self.c_e = np.ascontiguousarray(c_e, dtype=float)
+        self.a_r = np.ascontiguousarray(a_r, dtype=float)
+        self.h = float(h)
+        self.de_row = self.c_e @ self.M
+        self.reset_any = bool(np.any(self.a_r != 1.0))
+        self.q_first = int(np.floor(np.log2(self.h / merge_time)))
+        self.n_state = self.M.shape[0] if n_state is None else int(n_state)
+        self.ladder = np.ascontiguousarray(
+            [scipy.linalg.expm(self.M * (self.h * 2.0**-q)) for q in range(_LADDER)])
+
+    def flow(self, z, frac):
+        """``z`` flown over ``frac h`` (``0 <= frac <= 1``) by the binary digits of ``frac``."""
+        out, tmp = np.empty_like(z), np.empty_like(z)
+        _flow(self.ladder, np.ascontiguousarray(z, dtype=float), float(frac), out, tmp)
+        return out
+
+    def leaving_sign(self, z, default: float = 1.0) -> float:
+        """The side ``e`` leaves zero to from ``z`` (``default`` when it does not within a
+        step)."""
+        out, tmp = np.empty_like(z), np.empty_like(z)
+        return float(_leaving_sign(self.ladder, self.c_e, np.ascontiguousarray(z, dtype=float),
+                                   float(default), 1.0, self.q_first, out, tmp)[0])
+
+    def march(self, z, sign: float, n_steps: int, max_resets: int, store_states: bool = False,
+              scale=None):
+        """Advance ``z`` (in place) over ``n_steps`` steps.
+
+        Returns
+        -------
+        sign : float
+        offsets : ndarray, shape (m,)
+            Reset instants in steps from the start (``step + fraction``).
+        states : ndarray, shape (m, N) or None
+            Post-reset states (with ``store_states``).
+        status : int
+            :data:`OK`, :data:`TOO_MANY_RESETS` or :data:`NOT_FINITE`.
+        steps : int
+            Steps done.
+        """
+        N = z.size
+        cap = int(max_resets)
+        idx = np.empty(cap, dtype=np.int64)
+        frac = np.empty(cap)
+        states = np.empty((cap if store_states else 1, N))
+        if scale is None:
+            scale = np.zeros(self.n_state)
+        sign, count, steps, status = _advance(
+            self.ladder, self.c_e, self.de_row, self.a_r, z, float(sign), int(n_steps),
+            self.reset_any, self.q_first, cap, bool(store_states), self.n_state, idx, frac,
+            states, scale)
+        offsets = idx[:count] + frac[:count]
+        return float(sign), offsets, (states[:count].copy() if store_states else None), \
+            int(status), int(steps)
+
+
+# -- many runs with renormalisation (stability evidence) -------------------------------------
+
+
+@numba.njit(cache=True)
+def _decay_kernel(ladder, c_e, de_row, a_r, z0, signs, pulse_end, pulse_index, n_steps,
+                  rec_every, n_state, reset_any, q_first, cap):  # pragma: no cover - compiled
+    """Every run of :func:`decay_runs` (see there); returns its arrays and a status per run."""
+    n_runs, N = z0.shape
+    n_rec = n_steps // rec_every + 1
+    lognorm = np.full((n_runs, n_rec), -np.inf)
+    n_resets = np.zeros(n_runs, dtype=np.int64)
+    gap_min = np.full(n_runs, np.nan)
+    gap_max = np.full(n_runs, np.nan)
+    status = np.zeros(n_runs, dtype=np.int64)
+    idx = np.empty(cap, dtype=np.int64)
+    frac = np.empty(cap)
+    states = np.empty((1, N))
+    scale_buf = np.zeros(N)
+    z = np.empty(N)
+    for r in range(n_runs):
+        for i in range(N):
+            z[i] = z0[r, i]
+        sign = signs[r]
+        log_scale = 0.0
+        last = -1.0
+        nrm = 0.0
+        for i in range(n_state):
+            nrm += z[i] * z[i]
+        lognorm[r, 0] = 0.5 * np.log(nrm) if nrm > 0 else -np.inf
+        k = 0
+        while k < n_steps:
+            nxt = (k // rec_every + 1) * rec_every
+            if k < pulse_end[r] < nxt:
+                nxt = pulse_end[r]
+            sign, count, done, st = _advance(ladder, c_e, de_row, a_r, z, sign, nxt - k,
+                                             reset_any, q_first, cap, False, 0, idx, frac,
+                                             states, scale_buf)
+            for c in range(count):
+                t_reset = k + idx[c] + frac[c]
+                if last >= 0.0:
+                    gap = t_reset - last
+                    if np.isnan(gap_min[r]) or gap < gap_min[r]:
+                        gap_min[r] = gap
+                    if np.isnan(gap_max[r]) or gap > gap_max[r]:
+                        gap_max[r] = gap
+                last = t_reset
+            n_resets[r] += count
+            if st != 0:
+                status[r] = st
+                break
+            k = nxt
+            if k == pulse_end[r] and pulse_index >= 0:
+                z[pulse_index] = 0.0
+            if k % rec_every == 0:
+                nrm = 0.0
+                for i in range(n_state):
+                    nrm += z[i] * z[i]
+                full = 0.0
+                for i in range(N):
+                    full += z[i] * z[i]
+                if nrm > 0:
+                    lognorm[r, k // rec_every] = log_scale + 0.5 * np.log(nrm)
+                if full > 0:
+                    f = 1.0 / np.sqrt(full)
+                    log_scale += np.log(np.sqrt(full))
+                    for i in range(N):
+                        z[i] *= f
+    return lognorm, n_resets, gap_min, gap_max, status
+
+
+@dataclass(frozen=True)
+class DecayRuns:
+    """Runs of :func:`decay_runs`.
+
+    Attributes
+    ----------
+    lognorm : ndarray, shape (R, n_steps // rec_every + 1)
+        ``log ||z_state||`` every ``rec_every`` steps (``-inf`` where zero or after a failure).
+    n_resets : ndarray of int, shape (R,)
+    gap_min, gap_max : ndarray, shape (R,)
+        Shortest / longest interval between consecutive resets (s), NaN with fewer than two.
+    status : ndarray of int, shape (R,)
+        :data:`OK`, :data:`TOO_MANY_RESETS` (more than ``max_resets_per_step`` per step on
+        average over a record interval: the run stops) or :data:`NOT_FINITE`.
+    """
+
+    lognorm: np.ndarray
+    n_resets: np.ndarray
+    gap_min: np.ndarray
+    gap_max: np.ndarray
+    status: np.ndarray
+
+
+def decay_runs(M, c_e, a_r, z0, h: float, n_steps: int, rec_every: int, n_state: int,
+               merge_time: float, pulse_end=None, pulse_index: int = -1,
+               max_resets_per_step: int = 64) -> DecayRuns:
+    """Many runs of ``z' = M z`` with resets, renormalised as they go (the loop is positively
+    homogeneous: ``z -> c z``, ``c > 0``, maps solutions to solutions).
+
+    Parameters
+    ----------
+    M : ndarray, shape (N, N)
+        Balanced loop matrix, augmented (e.g. with a held pulse as the last state).
+    c_e, a_r : ndarray, shape (N,)
+    z0 : ndarray, shape (R, N)
+        Initial states.
+    h : float
+        Grid step (s).
+    n_steps, rec_every : int
+        Steps per run (a multiple of ``rec_every``) and record interval.
+    n_state : int
+        Leading components in the recorded norm (the loop's states).
+    merge_time : float
+        Zeros of ``e`` this soon after a reset are that reset (s).
+    pulse_end : ndarray of int, shape (R,), optional
+        Step after which component ``pulse_index`` is set to zero (the pulse ends).
+    max_resets_per_step : int
+        Resets per step (average over a record interval) beyond which a run stops.
+
+    Returns
+    -------
+    DecayRuns
+    """
+    flow = ExactFlow(M, c_e, a_r, h, merge_time)
+    z0 = np.ascontiguousarray(np.atleast_2d(z0), dtype=float)
+    R = z0.shape[0]
+    signs = np.array([np.sign(flow.c_e @ z) if flow.c_e @ z != 0 else
+                      flow.leaving_sign(z.copy(), 1.0) for z in z0])
+    ends = np.full(R, -1, dtype=np.int64) if pulse_end is None else \
+        np.asarray(pulse_end, dtype=np.int64)
+    cap = int(max_resets_per_step) * int(rec_every) + 16
+    lognorm, n_resets, gmin, gmax, status = _decay_kernel(
+        flow.ladder, flow.c_e, flow.de_row, flow.a_r, z0, signs, ends, int(pulse_index),
+        int(n_steps), int(rec_every), int(n_state), flow.reset_any, flow.q_first, cap)
+    return DecayRuns(lognorm, n_resets, gmin * h, gmax * h, status)
+
+
+# -- steady state under a sinusoid -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SteadyStateSimulation:
+    """Periodic steady state reached by exact simulation (per unit input amplitude).
+
+    Attributes
+    ----------
+    omega : float
+        Input angular frequency (rad/s).
+    period_multiple : int
+        ``k``: the response repeats after ``k`` input periods.
+    resets_per_period : float
+        Resets over the last ``k`` periods divided by ``k``.
+    reset_times : ndarray, shape (m,)
+        Reset instants in the last ``k`` periods (s, time of the run).
+    harmonics : ndarray of int, shape (H,)
+    error_harmonics : ndarray of complex, shape (H,)
+        Sine convention: ``e`` contains ``|E_n| sin(n w t + arg E_n)``.
+    peak_error, rms_error, peak_command : float
+    periods : int
+        Input periods simulated.
+    difference : float
+        Largest relative change of the sampled state over the last ``k`` periods.
+    """
+
+    omega: float
+    period_multiple: int
+    resets_per_period: float
+    reset_times: np.ndarray
+    harmonics: np.ndarray
+    error_harmonics: np.ndarray
+    peak_error: float
+    rms_error: float
+    peak_command: float
+    periods: int
+    difference: float
+
+    def harmonic(self, n: int) -> complex:
+        idx = np.flatnonzero(self.harmonics == n)
+        return complex(self.error_harmonics[idx[0]]) if idx.size else complex(np.nan, np.nan)
+
+
+def sine_loop(loop: ClosedLoop, omega: float, input: str, amplitude: float = 1.0):
+    """The loop with the sine generator in the state, balanced: ``(M, c_e, c_u, a_r, d)``,
+    ``z = [x / d; sin w t; cos w t]``."""
+    n = loop.n_states
+    # diagonal scaling x = d x_s (scipy's balancing): plant states in metres and gains of
+    # 1e6 per metre otherwise give norms of 1e10 and long scaling-and-squaring in expm
+    _, (d, _) = scipy.linalg.matrix_balance(loop.A, permute=False, separate=True)
+    M = np.zeros((n + 2, n + 2))
+    M[:n, :n] = loop.A * d[None, :] / d[:, None]
+    M[:n, n] = (loop.B_r if input == "reference" else loop.B_d) * amplitude / d
+    M[n, n + 1] = omega
+    M[n + 1, n] = -omega
+    g = amplitude if input == "reference" else 0.0
+    c_e = np.concatenate([loop.C_e * d, [g, 0.0]])
+    c_u = np.concatenate([loop.C_u * d, [loop.D_c * g, 0.0]])
+    a_r = np.concatenate([loop.a_r, [1.0, 1.0]])
+    return M, c_e, c_u, a_r, d
+
+
+def grid_steps(loop: ClosedLoop, omega: float, minimum: int = 400) -> int:
+    """Grid steps per input period: at least ``minimum`` and 64 per period of the fastest
+    oscillatory mode of the base linear closed loop (``e`` can change sign that fast)."""
+    fastest = float(np.max(np.abs(np.linalg.eigvals(loop.A).imag), initial=0.0))
+    return max(int(minimum), int(np.ceil(64 * fastest / omega)))
+
+
+def simulate_steady_state(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5),
+                          input: str = "reference", amplitude: float = 1.0,
+                          steps_per_period: int = 400, tol: float = 1e-10,
+                          max_periods: int = 20_000, max_period_multiple: int = 8,
+                          max_steps: float = 5e7) -> SteadyStateSimulation:
+    """Simulate ``loop`` from rest under ``amplitude sin(omega t)`` until it is periodic.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    omega : float
+        Input angular frequency (rad/s).
+    harmonics : sequence of int
+    input : {"reference", "disturbance"}
+    amplitude : float
+    steps_per_period : int
+        Fixed grid on which sign changes of ``e`` are detected; raised to 64 steps per period
+        of the fastest oscillatory mode of the base linear closed loop.
+    tol : float
+        Steady state: the state sampled once per period (at ``t = j T``) repeats after ``k``
+        periods within ``tol`` relative to the largest value each state component has taken on
+        the grid, at two consecutive periods.
+    max_periods : int
+        Give up (AnalysisError) after this many periods.
+    max_period_multiple : int
+        Largest ``k`` checked.
+    max_steps : float
+        Bound on the grid steps of the run (AnalysisError when exceeded, also up front when
+        five periods would exceed it).
+
+    Returns
+    -------
+    SteadyStateSimulation
+    """
+    if input not in INPUTS:
+        raise ParameterError("input", f"expected one of {INPUTS}; found {input!r}")
+    omega = float(omega)
+    T = 2 * np.pi / omega
+    spp = grid_steps(loop, omega, steps_per_period)
+    if spp > max_steps / 5:
+        raise AnalysisError(f"a steady state at omega = {omega} rad/s needs more than "
+                            f"{max_steps:.3g} steps ({spp} per period)")
+    h = T / spp
+    M, c_e, c_u, a_r, _ = sine_loop(loop, omega, input, float(amplitude))
+    n = loop.n_states
+    L = ExactFlow(M, c_e, a_r, h, T * 2.0**-MERGE_BITS, n_state=n)
+    z = np.zeros(n + 2)
+    z[n + 1] = 1.0  # sin 0, cos 0
+    strobes: list = []
+    resets: list = []
+    scale = np.zeros(n)
+    # e starts at 0 (r = sin): the side it leaves to
+    sign = L.leaving_sign(z, 1.0)
+    found, hits = None, 0
+    first_size = 0.0
+    for period in range(max_periods):
+        if (period + 1) * spp > max_steps:
+            raise AnalysisError(f"no periodic steady state within {max_steps:.3g} steps at "
+                                f"omega = {omega} rad/s")
+        t0 = period * T
+        cap = 100_000 * (period + 1) - len(resets) + 1
+        sign, offsets, _, status, _ = L.march(z, sign, spp, cap, scale=scale)
+        if status == TOO_MANY_RESETS:
+            raise AnalysisError(f"more than 100000 resets per period at omega = {omega} rad/s "
+                                "(chattering)")
+        resets.extend((t0 + offsets * h).tolist())
+        x = z[:n].copy()
+        size = float(np.max(np.abs(x)))
+        if not strobes:
+            first_size = size
+        if status == NOT_FINITE or not np.isfinite(size) or \
+                size > 1e12 * max(first_size, 1e-300):
+            raise AnalysisError(f"the loop diverged at omega = {omega} rad/s (state 1e12 times "
+                                "its size after the first period)")
+        strobes.append((x, len(resets), z.copy(), sign))
+        now = None
+        for k in range(1, max_period_multiple + 1):
+            if len(strobes) > 2 * k + 1:
+                diff = max(float(np.max(np.abs(strobes[-1 - q][0] - strobes[-1 - q - k][0])
+                                        / np.maximum(scale, 1e-300))) for q in range(k))
+                if diff <= tol:
+                    now = (k, diff)
+                    break
+        hits = hits + 1 if now is not None and found is not None and now[0] == found[0] else 0
+        found = now
+        if hits >= 1:
+            break
+    else:
+        raise AnalysisError(f"no periodic steady state within {max_periods} periods at omega = "
+                            f"{omega} rad/s")
+    k, diff = found
+    return _window(L, c_u, strobes, resets, k, diff, T, spp, omega, harmonics,
+                   float(amplitude))
+
+
+def _window(L, c_u, strobes, resets, k, diff, T, spp, omega, harmonics, amplitude):
+    """Harmonics, RMS and peaks over the last ``k`` periods of the run."""
+    h = L.h
+    first = strobes[-1 - k][1]
+    z = strobes[-1 - k][2]
+    start = (len(strobes) - k) * T
+    window_resets = np.array(resets[first:])
+    harmonics = np.asarray(harmonics, dtype=int).reshape(-1)
+    coef = np.zeros(harmonics.size, dtype=complex)
+    energy = 0.0
+    pieces = []  # per piece: length (fraction of h), state at its start, largest |e|, |u|
+    grid = start + h * np.arange(k * spp + 1)
+    cuts = np.unique(np.concatenate([grid, window_resets]))
+    reset_set = set(window_resets.tolist())
+    nodes_full = np.array([scipy.linalg.expm(L.M * (h * (c + 1) / 2)) for c in _GL_NODES])
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        frac = (b - a) / h
+        if frac <= 0:
+            continue
+        if abs(frac - 1.0) < 1e-9:
+            zs = nodes_full @ z
+        else:
+            zs = np.array([L.flow(z, frac * (c + 1) / 2) for c in _GL_NODES])
+        nodes = a + (b - a) * (_GL_NODES + 1) / 2
+        e = zs @ L.c_e
+        u = zs @ c_u
+        wts = _GL_WEIGHTS * (b - a) / 2
+        coef += np.exp(-1j * omega * np.multiply.outer(harmonics, nodes)) @ (wts * e)
+        energy += wts @ e**2
+        z_b = L.flow(z, frac)
+        pieces.append({"frac": frac, "z": z,
+                       "e": max(np.max(np.abs(e)), abs(L.c_e @ z), abs(L.c_e @ z_b)),
+                       "u": max(np.max(np.abs(u)), abs(c_u @ z), abs(c_u @ z_b))})
+        z = L.a_r * z_b if b in reset_set else z_b
+    P = k * T
+    E_n = 2j * coef / P
+
+    def peak(vec, key):
+        # every piece whose largest value at its ends and quadrature nodes is within 1 % of the
+        # largest of all is searched (a smooth maximum lies inside such a piece or at its end)
+        best = max(p[key] for p in pieces)
+        for p in pieces:
+            if p[key] >= 0.99 * best:
+                opt = minimize_scalar(lambda s, zz=p["z"]: -abs(vec @ L.flow(zz, s)),
+                                      bounds=(0.0, p["frac"]), method="bounded",
+                                      options={"xatol": 1e-13})
+                best = max(best, -opt.fun)
+        return best
+
+    return SteadyStateSimulation(float(omega), k, window_resets.size / k, window_resets,
+                                 harmonics, E_n / amplitude, peak(L.c_e, "e") / amplitude,
+                                 np.sqrt(energy / P) / amplitude, peak(c_u, "u") / amplitude,
+                                 len(strobes), float(diff))

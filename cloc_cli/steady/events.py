@@ -1,0 +1,126 @@
+"""Reset events along the exact flow: where ``e`` leaves zero after a reset, and every zero of
+``e`` inside a stretch (sign changes on a grid, and minima of ``|e|`` between grid points that
+dip through zero).
+
+Every zero of ``e`` resets the loop; after a reset ``e`` may leave zero on either side (a
+relative-degree-one plant bounces back when the reset reverses ``e'``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from .flow import Flow
+from .newton import _ends
+
+#: a zero of e within T 2^-33 (~1e-10 T) after a reset is the same event (a grazing touch
+#: after a reset that left the state unchanged would otherwise repeat without end)
+MERGE_BITS = 33
+
+
+def _leaving_offset(F: Flow, z0, limit):
+    """Smallest probe offset after a reset at which ``e`` stands clear of its rounding level
+    (offsets ``T 2^-q`` from ``T 2^-33``, growing), or None if none below ``limit``. Zeros of
+    ``e`` before that offset are not new events (:data:`MERGE_BITS`)."""
+    # clear of rounding and of the solver's residual e(0) (a reset is a zero only to ~1e-14)
+    noise = max(64 * np.finfo(float).eps * float(np.abs(F.h) @ np.abs(z0)),
+                10 * abs(float(F.h @ z0)))
+    u = F.period * 2.0 ** -np.arange(MERGE_BITS, 8, -3, dtype=float)
+    u = u[u < limit]
+    clear = np.flatnonzero(np.abs(F.signal(z0, u)) > noise) if u.size else []
+    return float(u[clear[0]]) if len(clear) else None
+
+
+def _deep(s, v, dv, idx) -> np.ndarray:
+    """Which intervals ``[s_j, s_j+1]`` (``j`` in ``idx``) hold a minimum of ``v > 0`` that the
+    cubic Hermite interpolant of ``v, v'`` puts below half the smaller end value: only those
+    can dip through zero between grid points 16 times finer than the fastest mode."""
+    if idx.size == 0:
+        return np.zeros(0, dtype=bool)
+    h = s[idx + 1] - s[idx]
+    u = np.linspace(0.0, 1.0, 17)[None, :]
+    v0, v1, d0, d1 = v[idx, None], v[idx + 1, None], dv[idx, None] * h[:, None], \
+        dv[idx + 1, None] * h[:, None]
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    low = np.min(h00 * v0 + h10 * d0 + h01 * v1 + h11 * d1, axis=1)
+    return low < 0.5 * np.minimum(v[idx], v[idx + 1])
+
+
+def _zeros_along(F: Flow, z0, span, points_per_period, from_reset: bool = True,
+                 first_only: bool = False, include_end: bool = False):
+    """Zeros of ``e`` in ``(0, span)`` along the flow from ``z0`` (``(0, span]`` with
+    ``include_end``; a segment between resets ends at a zero by construction).
+
+    The grid is uniform, refined geometrically towards a reset (where the command's jump turns
+    ``e`` fastest) and starts, after a reset, where ``e`` stands clear of zero (earlier zeros
+    are the reset itself, :data:`MERGE_BITS`). Besides sign changes on the grid, every
+    minimum of ``|e|`` between grid points (``e e'`` changes sign) is refined: it may dip
+    through zero between two grid points of one sign.
+
+    Returns
+    -------
+    zeros : list of float
+        Offsets (s), ascending (only the first with ``first_only``).
+    ok : bool
+        False where ``e`` does not leave zero or is not finite.
+    """
+    T = F.period
+    count = F.points(span, points_per_period)
+    step = span / count
+    s = step * np.arange(1, count)
+    if from_reset:
+        lead = _leaving_offset(F, z0, step)
+        if lead is None:
+            return [], False
+        near = step * 2.0 ** -np.arange(12, 0, -1)
+        s = np.concatenate([[lead], near[near > lead], s])
+    else:  # a stretch continuing the flow: e is clear of zero at its start
+        s = np.concatenate([[0.0], s])
+    if include_end:
+        s = np.append(s, span)
+    e, de = F.signals(z0, s, ("e", "de"))
+    if not np.all(np.isfinite(e)) or e[0] == 0:
+        return [], False
+    f = F.along(z0)
+    sign = np.sign(e)
+    zeros = []
+    first_change = np.flatnonzero(sign[:-1] * sign[1:] <= 0)
+    stop = first_change[0] if first_only and first_change.size else s.size - 1
+    # minima of |e| between grid points before the first sign change
+    sg = sign[:-1]
+    dips = np.flatnonzero((sg * de[:-1] < 0) & (sg * de[1:] > 0) & (sign[:-1] == sign[1:]))
+    dips = dips[dips <= stop]
+    for j in dips[_deep(s, np.abs(e), sign * de, dips)]:
+        a, b = s[j], s[j + 1]
+        opt = minimize_scalar(lambda u, g=sg[j]: g * f(u), bounds=(a, b), method="bounded",
+                              options={"xatol": 1e-14 * T})
+        if opt.fun < 0:
+            zeros.append(brentq(f, a, opt.x, xtol=1e-15 * T))
+            zeros.append(brentq(f, opt.x, b, xtol=1e-15 * T))
+            if first_only:
+                return zeros[:1], True
+    for j in first_change:
+        zeros.append(s[j] if e[j] == 0 else brentq(f, s[j], s[j + 1], xtol=1e-15 * T,
+                                                   maxiter=200))
+        if first_only:
+            break
+    zeros.sort()
+    return (zeros[:1] if first_only else zeros), True
+
+
+def _zeros_inside(F: Flow, times, X, P, points_per_period):
+    """Zeros of ``e`` strictly inside the segments (each would have reset the loop).
+
+    Returns ``(zeros, ok)``: the instants found (s) and whether every segment leaves zero.
+    """
+    ends = _ends(times, P)
+    found = []
+    for i in range(times.size):
+        zeros, ok = _zeros_along(F, F.z(X[i], times[i]), ends[i] - times[i], points_per_period)
+        if not ok:
+            return [], False
+        found += [times[i] + u for u in zeros]
+    return found, True
+

@@ -1,0 +1,292 @@
+"""Exact periodic steady state of a closed reset loop driven by a sinusoid (or a periodic
+Fourier series): :func:`periodic_orbit`.
+
+The orbit is solved by multiple shooting with the reset instants as unknowns
+(:mod:`.newton`) on the exact flow (:mod:`.flow`). A solution is accepted only if ``e`` has no
+zero strictly between the reset instants (:mod:`.events`: every zero of ``e`` resets the loop).
+Zeros found inside segments are added as reset instants and Newton runs again. The first guess
+is the HOSISF's (reset instants at the zero crossings of the first harmonic, see :mod:`.hosisf`);
+if no consistent attracting orbit results, the loop is run forward (:mod:`.forward`) until its
+state repeats after ``k`` periods, and Newton restarts on the ``k``-period orbit from the resets
+of that stretch. Harmonics and the integral of ``e^2`` are closed-form sums on the flow, peaks a
+grid search refined by bounded minimisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from ..errors import ParameterError
+from ..model.closedloop import ClosedLoop
+from .events import _zeros_inside
+from .flow import INPUTS, Flow, FourierInput
+from .forward import _ForwardRun
+from .newton import _ends, _fixed_time_states, _multipliers, _newton
+
+
+@dataclass(frozen=True)
+class PeriodicOrbit:
+    """Periodic steady state of a reset loop for a sinusoidal input (per unit amplitude).
+
+    Attributes
+    ----------
+    omega : float
+        Input angular frequency (rad/s).
+    input : {"reference", "disturbance"}
+    status : str
+        ``"converged"`` (a consistent attracting orbit), ``"unstable"`` (consistent but not
+        attracting, and no attracting one found) or ``"no-convergence"``.
+    period_multiple : int
+        ``k``: the orbit's period is ``k 2 pi / omega`` (1: harmonic response).
+    reset_times : ndarray, shape (m,)
+        Reset instants over one orbit (s), ascending, the first in ``[0, k T)``.
+    states : ndarray, shape (m, n)
+        Closed-loop state just after each reset (SI, ``close_loop`` order), per unit amplitude.
+    multipliers : ndarray of complex, shape (n,)
+        Eigenvalues of the monodromy matrix of the orbit, by decreasing modulus.
+    harmonics : ndarray of int, shape (H,)
+    error_harmonics, command_harmonics : ndarray of complex, shape (H,)
+        Fourier coefficients at ``n omega`` over the whole orbit, sine convention: ``e``
+        contains ``|E_n| sin(n omega t + arg E_n)``.
+    peak_error, rms_error, peak_command : float
+        Over the orbit, per unit amplitude.
+    iterations : int
+        Newton iterations (all solves).
+    step : float
+        Last Newton step (relative).
+    """
+
+    omega: float
+    input: str
+    status: str
+    period_multiple: int = 1
+    reset_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
+    harmonics: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    error_harmonics: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
+    command_harmonics: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
+    peak_error: float = np.nan
+    rms_error: float = np.nan
+    peak_command: float = np.nan
+    iterations: int = 0
+    step: float = np.nan
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    @property
+    def resets_per_period(self) -> float:
+        """Resets per period of the input (``m / k``)."""
+        return self.reset_times.size / self.period_multiple if self.status != \
+            "no-convergence" else np.nan
+
+    @property
+    def max_multiplier(self) -> float:
+        return float(np.max(np.abs(self.multipliers))) if self.multipliers.size else np.nan
+
+    @property
+    def attracting(self) -> bool:
+        return self.status == "converged"
+
+    @property
+    def reset_phase_deg(self) -> np.ndarray:
+        """``omega t_i`` modulo 360 deg."""
+        return np.degrees(np.mod(self.omega * self.reset_times, 2 * np.pi))
+
+    def harmonic(self, n: int) -> complex:
+        idx = np.flatnonzero(self.harmonics == n)
+        if idx.size == 0:
+            return complex(np.nan, np.nan)
+        return complex(self.error_harmonics[idx[0]])
+
+
+
+def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period):
+    """Harmonics and RMS (closed form), peaks (grid, then bounded refinement of the segments
+    whose grid maximum is within 1 % of the largest)."""
+    T = F.period
+    P = ends[-1] - starts[0]
+    fe = np.zeros(harmonics.size, dtype=complex)
+    fu = np.zeros(harmonics.size, dtype=complex)
+    energy = 0.0
+    grids = {"e": [], "u": []}
+    for i in range(starts.size):
+        span = ends[i] - starts[i]
+        z0 = F.z(X[i], starts[i])
+        a, b, c = F.integrals(z0, starts[i], span, harmonics)
+        fe, fu, energy = fe + a, fu + b, energy + c
+        count = F.points(span, points_per_period)
+        for which in ("e", "u"):
+            vals = np.abs(F.grid(z0, span, count, which))
+            grids[which].append((float(vals.max()), int(np.argmax(vals)), count, span, z0))
+    peak = {}
+    for which, rows in grids.items():
+        best = max(r[0] for r in rows)
+        top = best
+        for value, j, count, span, z0 in rows:
+            if value < 0.99 * top or not 0 < j < count:
+                continue  # the command jumps at resets: an end value is its own maximum
+            g = F.along(z0, which)
+            opt = minimize_scalar(lambda u, g=g: -abs(g(u)),
+                                  bounds=((j - 1) * span / count, (j + 1) * span / count),
+                                  method="bounded", options={"xatol": 1e-13 * T})
+            best = max(best, -opt.fun)
+        peak[which] = best
+    factor = 2j / P  # sine convention: coefficient of sin(n w t + phi) is j c_n
+    return fe * factor, fu * factor, np.sqrt(max(energy, 0.0) / P), peak["e"], peak["u"]
+
+
+
+def _default_guess(F: Flow) -> np.ndarray:
+    return np.array([0.25, 0.75]) * F.period
+
+
+def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="reference",
+                   amplitude: float = 1.0, guess_times=None, max_period_multiple: int = 8,
+                   points_per_period: int = 1024, tol: float = 1e-13,
+                   max_simulated_periods: int = 4000, insert_rounds: int = 4,
+                   series: FourierInput | None = None) -> PeriodicOrbit:
+    """Exact periodic steady state of ``loop`` for the input ``amplitude sin(omega t)``.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        From :func:`cloc_cli.closedloop.close_loop` (a model plant).
+    omega : float
+        Input angular frequency (rad/s).
+    harmonics : sequence of int
+        Harmonic orders of the error and command to return.
+    input : {"reference", "disturbance"}
+    amplitude : float
+        Input amplitude (results are per unit amplitude: the loop is homogeneous).
+    guess_times : array_like, optional
+        Initial reset instants over one period (s), e.g. the HOSISF's zero crossings of ``e_1``.
+    max_period_multiple : int
+        Largest ``k`` of a subharmonic response looked for.
+    points_per_period : int
+        Grid of the zero scan and peak search, per input period.
+    tol : float
+        Newton stops when its step is below ``tol`` (times in radians of ``omega t``, states
+        relative to their size).
+    max_simulated_periods : int
+        Bound on the forward run that looks for the attracting (possibly subharmonic) orbit.
+    insert_rounds : int
+        Newton solves from one guess, adding the zeros found inside segments after each.
+    series : FourierInput, optional
+        A periodic input of base frequency ``omega`` instead of the sinusoid (``amplitude`` is
+        then ignored and results are in the input's units, not per unit).
+
+    Returns
+    -------
+    PeriodicOrbit
+    """
+    if input not in INPUTS:
+        raise ParameterError("input", f"expected one of {INPUTS}; found {input!r}")
+    omega = float(omega)
+    if not (np.isfinite(omega) and omega > 0):
+        raise ParameterError("omega", f"expected a positive finite frequency; found {omega!r}")
+    if not (np.isfinite(amplitude) and amplitude > 0):
+        raise ParameterError("amplitude", f"expected a positive finite value; found "
+                             f"{amplitude!r}")
+    harmonics = np.asarray(harmonics, dtype=int).reshape(-1)
+    if series is not None:
+        amplitude = 1.0
+    F = Flow(loop, omega, input, amplitude, series)
+    T, n = F.period, F.n
+    iterations = 0
+
+    def result(status, times, X, k, step, flip=False):
+        P = k * T
+        if times.size:
+            mu = _multipliers(F, times, X, T / 2 if flip else P, flip)
+            if flip:  # the whole orbit: the half and its mirror image
+                times, X = np.concatenate([times, times + T / 2]), np.concatenate([X, -X])
+            starts, ends, Xs = times, _ends(times, P), X
+        else:  # no reset: one segment over the period
+            starts, ends, Xs = np.zeros(1), np.array([P]), X
+            mu = np.linalg.eigvals(F.expm(P)[:n, :n])
+            mu = mu[np.argsort(-np.abs(mu))]
+        E_n, U_n, rms, pe, pu = _orbit_quantities(F, starts, Xs, ends, harmonics,
+                                                  points_per_period)
+        shift = np.floor(times[0] / P + 1e-12) * P if times.size else 0.0
+        states = X[: times.size] * F.d[None, :] / amplitude
+        return PeriodicOrbit(omega, input, status, k, times - shift, states, mu, harmonics,
+                             E_n / amplitude, U_n / amplitude, pe / amplitude, rms / amplitude,
+                             pu / amplitude, iterations, step)
+
+    if not F.reset_any:
+        E = F.expm(T)
+        x0 = np.linalg.solve(np.eye(n) - E[:n, :n], (E @ F.z(np.zeros(n), 0.0))[:n])
+        return result("converged", np.zeros(0), x0[None, :], 1, 0.0)
+
+    def solve(times, k, X=None, flip=False):
+        """Newton, then zero scan, for a k-period orbit (``flip``: half of a symmetric one);
+        ``(times, X, step)`` or None."""
+        nonlocal iterations
+        P = T / 2 if flip else k * T
+        for _ in range(insert_rounds):
+            if times.size < 1 or np.any(np.diff(times) <= 0) or times[-1] - times[0] >= P:
+                return None
+            if X is None:
+                try:
+                    X = _fixed_time_states(F, times, P, flip)
+                except np.linalg.LinAlgError:
+                    return None
+            times, X, it, step, ok = _newton(F, times, X, P, tol, flip=flip)
+            iterations += it
+            if not ok:
+                return None
+            extra, fine = _zeros_inside(F, times, X, P, points_per_period)
+            if not fine:
+                return None
+            if not extra:
+                return times, X, step
+            if len(extra) > 4 * times.size + 8:
+                return None  # far from this guess (a chattering loop): the forward run is faster
+            times, X = np.sort(np.concatenate([times, extra])), None
+        return None
+
+    def attracting(found, k, flip):
+        mu = _multipliers(F, found[0], found[1], T / 2 if flip else k * T, flip)
+        return bool(np.max(np.abs(mu)) < 1)
+
+    # a sine (or any odd-harmonic series without mean) makes the loop odd-symmetric: its
+    # period-1 orbits are usually half-wave symmetric, and half an orbit is half the work
+    symmetric = bool(np.all(F.series.orders % 2 == 1) and not F.const)
+    guess = np.sort(np.asarray(_default_guess(F) if guess_times is None else guess_times,
+                               dtype=float))
+    unstable = None
+    attempts = []
+    if symmetric:
+        half = guess[guess < guess[0] + T / 2]
+        attempts.append((half, True))
+    attempts.append((guess, False))
+    for times0, flip in attempts:
+        found = solve(times0, 1, flip=flip)
+        if found is not None:
+            if attracting(found, 1, flip):
+                return result("converged", found[0], found[1], 1, found[2], flip)
+            unstable = unstable or (found, 1, flip)
+            break
+    # run the loop forward from rest until it repeats; Newton on that orbit: first a loose
+    # repeat (transients often die within a period at low frequency), then strict ones
+    run = _ForwardRun(F, points_per_period, max_period_multiple, symmetric)
+    for tol_run, early in ((1e-4, True), (1e-8, False), (1e-10, False), (1e-12, False)):
+        sim = run.candidate(max_simulated_periods, tol_run, early)
+        if sim is None:
+            break
+        k, flip, times, X = sim
+        found = solve(times, k, X, flip)
+        if found is not None:
+            if attracting(found, k, flip):
+                return result("converged", found[0], found[1], k, found[2], flip)
+            unstable = unstable or (found, k, flip)
+    if unstable is not None:
+        (times, X, step), k, flip = unstable
+        return result("unstable", times, X, k, step, flip)
+    return PeriodicOrbit(omega, input, "no-convergence", iterations=iterations)

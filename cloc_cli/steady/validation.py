@@ -1,0 +1,284 @@
+"""Validation of the steady-state predictions (``cloc predict --validate``).
+
+:func:`validate_steady_state` sets the exact and HOSISF paths against the independent exact
+simulation (:func:`cloc_cli.simulation.exact.simulate_steady_state`) and against the
+sampled-data loop of ``cloc simulate`` (:mod:`cloc_cli.simulation`) at given sample rates,
+without quantisation, noise or feedforward, run to steady state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AnalysisError, ParameterError
+from ..model.closedloop import close_loop
+from ..model.df import check_frequencies
+from ..model.plant import as_plant
+from ..model.system import ResetSystem, from_linear
+from ..parallel import map_chunks
+from .prediction import SteadyStatePrediction, predict_steady_state
+
+#: HOSISF targets of the validation (issue #12), where the loop resets twice per period
+HOSISF_S1_TARGET = 0.05
+HOSISF_PEAK_TARGET = 0.10
+#: exact path against the exact simulation
+EXACT_TARGET = 1e-6
+
+
+def hz(omega: float) -> float:
+    """Frequency (Hz) of ``omega`` to 12 significant digits: the ``--freq`` values come back as
+    given (``2 pi 125 / (2 pi)`` is 124.99999999999999 in floating point)."""
+    return float(f"{omega / (2 * np.pi):.12g}")
+
+
+@dataclass(frozen=True)
+class SampledSteadyState:
+    """Steady state of the sampled-data loop of ``cloc simulate`` (per unit input).
+
+    Attributes
+    ----------
+    sample_rate_hz : float
+    e1 : complex
+        First error harmonic (sine convention).
+    peak_error, rms_error : float
+    resets_per_period : float
+    difference : float
+        Relative change of ``|e1|`` between the last two windows (the run's own settling).
+    """
+
+    sample_rate_hz: float
+    e1: complex
+    peak_error: float
+    rms_error: float
+    resets_per_period: float
+    difference: float
+
+
+def sampled_steady_state(controller: ResetSystem, plant, omega: float, sample_rate_hz: float,
+                         input: str = "reference", settle_s: float = 0.3,
+                         min_periods: int = 20, method: str = "tustin") -> SampledSteadyState:
+    """The ``cloc simulate`` loop (Tustin controller, exact ZOH plant, reset on a sampled sign
+    change) driven by ``sin(omega t)``, without quantisation, noise or feedforward, to steady
+    state; harmonics over a whole number of periods (exact DFT when one fits a whole number of
+    samples, least squares on harmonics 1..25 otherwise).
+
+    Parameters
+    ----------
+    controller : ResetSystem
+    plant : Plant (model)
+    omega : float
+        Input angular frequency (rad/s).
+    sample_rate_hz : float
+    input : {"reference", "disturbance"}
+        A disturbance enters as the feedforward command (added to the plant input).
+    settle_s : float
+        Run at least this long (s) before the measurement windows.
+    min_periods : int
+        ... and at least this many input periods.
+    method : {"tustin", "zoh"}
+        Controller discretisation.
+    """
+    from ..simulation.discrete import discretise_loop
+    from ..simulation.loop import LoopOptions, simulate
+
+    plant = as_plant(plant)
+    if not (np.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise ParameterError("sample_rate_hz", f"expected a positive rate; found "
+                             f"{sample_rate_hz!r}")
+    fs = float(sample_rate_hz)
+    f = float(omega) / (2 * np.pi)
+    ratio = fs / f
+    q = next((q for q in range(1, 51) if abs(q * ratio - round(q * ratio)) < 1e-6 * q * ratio),
+             None)
+    window_periods = q if q is not None else max(10, int(np.ceil(2000 / ratio)))
+    while window_periods * ratio < 200:
+        window_periods *= 2
+    n_window = int(round(window_periods * ratio))
+    n_settle = int(np.ceil(max(settle_s, min_periods / f) * fs))
+    n_total = n_settle + 2 * n_window
+    if n_total > 2e8:
+        raise ParameterError("sample_rate_hz", f"expected a run below 2e8 samples; found "
+                             f"{n_total:.3g} at {fs:.6g} Hz for {f:.6g} Hz")
+    loop = discretise_loop(plant, from_linear(controller), 1.0 / fs, 0, method)
+    t = np.arange(n_total) / fs
+    s = np.sin(omega * t)
+    r, u_ff = (s, None) if input == "reference" else (np.zeros(n_total), s)
+    res = simulate(loop, r, u_ff, None, LoopOptions(quantum=0.0, max_error=1e9,
+                                                    max_command=1e300, max_state=1e300))
+    if res.diverged:
+        raise AnalysisError(f"the sampled loop diverged at {fs:.6g} Hz for {f:.6g} Hz input")
+
+    def harmonic(sl):
+        e = res.e[sl]
+        tt = t[sl]
+        if q is not None:
+            return 2j * np.mean(e * np.exp(-1j * omega * tt))
+        basis = [np.ones_like(tt)]
+        for n in range(1, 26):
+            basis += [np.sin(n * omega * tt), np.cos(n * omega * tt)]
+        coef = np.linalg.lstsq(np.column_stack(basis), e, rcond=None)[0]
+        return coef[1] + 1j * coef[2]
+
+    last = slice(n_settle + n_window, n_total)
+    e1 = complex(harmonic(last))
+    e1_prev = complex(harmonic(slice(n_settle, n_settle + n_window)))
+    e = res.e[last]
+    return SampledSteadyState(fs, e1, float(np.max(np.abs(e))), float(np.sqrt(np.mean(e**2))),
+                              float(np.sum(res.reset[last])) / window_periods,
+                              abs(abs(e1) / abs(e1_prev) - 1) if e1_prev != 0 else 0.0)
+
+
+VALIDATION_COLUMNS = ("controller", "freq_hz", "method", "resets_per_period", "quantity",
+                      "predicted", "simulated", "rel_error", "target", "within_target",
+                      "period_multiple", "simulate_10khz", "simulate_1mhz",
+                      "rel_error_10khz", "rel_error_1mhz")
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Predictions against the exact simulation (and the sampled loop) of one loop.
+
+    Attributes
+    ----------
+    name : str
+    rows : list of dict
+        One per (frequency, method, quantity), keys :data:`VALIDATION_COLUMNS`.
+    simulations : list
+        The :class:`~.closed_loop_sim.SteadyStateSimulation` per frequency (None where the
+        simulation diverged or found no steady state within its bounds: no rows there).
+    sampled : dict of float to list of SampledSteadyState
+        Per sample rate, per frequency (None where the sampled loop diverged).
+    """
+
+    name: str
+    rows: list
+    simulations: list
+    sampled: dict
+
+    def worst(self, method: str, quantity: str, two_resets_only: bool = False) -> float:
+        vals = [r["rel_error"] for r in self.rows if r["method"] == method and
+                r["quantity"] == quantity and r["rel_error"] is not None and
+                (not two_resets_only or (r["resets_per_period"] == 2 and
+                                         r["period_multiple"] == 1))]
+        return max(vals) if vals else float("nan")
+
+
+def validate_steady_state(name: str, controller: ResetSystem, plant, omega,
+                          prediction: SteadyStatePrediction | None = None,
+                          sample_rates=(1e4, 1e6), input: str = "reference",
+                          progress=None, workers: int = 1) -> Validation:
+    """Set the exact and HOSISF paths against the independent exact simulation.
+
+    Parameters
+    ----------
+    name : str
+        Loop name for the rows.
+    controller, plant
+        As for :func:`predict_steady_state` (model plant).
+    omega : array_like, shape (K,)
+        Validation frequencies (rad/s).
+    prediction : SteadyStatePrediction, optional
+        Computed on ``omega`` with harmonics including 1 (computed here when omitted).
+    sample_rates : sequence of float
+        Rates (Hz) of the ``cloc simulate`` loop run beside (empty: none).
+    progress : callable, optional
+        Called after each frequency.
+    workers : int
+        Local processes (frequencies are independent).
+
+    Returns
+    -------
+    Validation
+        Quantities: ``e1_mag`` (``|E_1|``), ``peak_error``, ``rms_error``; targets: exact
+        ``1e-6`` on ``e1_mag`` and ``peak_error``; HOSISF 5 % (``e1_mag``) and 10 %
+        (``peak_error``) where the loop resets twice per period.
+    """
+    plant = as_plant(plant)
+    controller = from_linear(controller)
+    omega = check_frequencies(omega)
+    if prediction is None:
+        prediction = predict_steady_state(controller, plant, omega, (1,), "exact", input)
+    loop = close_loop(plant, controller)
+    rates = tuple(float(fs) for fs in sample_rates)
+    results: dict = {}
+    context = (loop, controller, plant, omega, input, rates)
+    warm = (lambda: _warm_up_kernel(controller, plant, rates[0])) if rates else None
+    for i, sim, samp in map_chunks(_validation_chunk, context, range(omega.size), workers,
+                                   warm_up=warm):
+        results[i] = (sim, samp)
+        if progress is not None:
+            progress()
+    rows, sims = [], []
+    sampled: dict = {fs: [] for fs in rates}
+    for i, w in enumerate(omega):
+        sim, samp = results[i]
+        sims.append(sim)
+        for fs in rates:
+            sampled[fs].append(samp[fs])
+        if sim is None:  # the simulation could not reach a steady state: no row to compare
+            continue
+        truth = {"e1_mag": abs(sim.harmonic(1)), "peak_error": sim.peak_error,
+                 "rms_error": sim.rms_error}
+        two = sim.resets_per_period == 2 and sim.period_multiple == 1
+        o = prediction.orbits[i] if prediction.orbits else None
+        hs = prediction.hosisf
+        paths = []
+        if o is not None and o.converged:
+            paths.append(("exact", {"e1_mag": abs(o.harmonic(1)), "peak_error": o.peak_error,
+                                    "rms_error": o.rms_error},
+                          {"e1_mag": EXACT_TARGET, "peak_error": EXACT_TARGET}))
+        if hs.df_valid[i]:
+            paths.append(("hosisf", {"e1_mag": abs(hs.error[i, 0]),
+                                     "peak_error": hs.peak_error[i],
+                                     "rms_error": hs.rms_error[i]},
+                          {"e1_mag": HOSISF_S1_TARGET, "peak_error": HOSISF_PEAK_TARGET}
+                          if two else {}))
+        for method, values, targets in paths:
+            for qty, pred in values.items():
+                true = truth[qty]
+                rel = abs(pred / true - 1) if true else None
+                target = targets.get(qty)
+                row = {"controller": name, "freq_hz": hz(w), "method": method,
+                       "resets_per_period": sim.resets_per_period, "quantity": qty,
+                       "predicted": pred, "simulated": true, "rel_error": rel,
+                       "target": target,
+                       "within_target": None if target is None or rel is None else
+                       bool(rel <= target),
+                       "period_multiple": sim.period_multiple}
+                for fs, key in ((1e4, "10khz"), (1e6, "1mhz")):
+                    s = samp.get(fs)
+                    val = None if s is None else {"e1_mag": abs(s.e1), "peak_error":
+                                                  s.peak_error, "rms_error": s.rms_error}[qty]
+                    row[f"simulate_{key}"] = val
+                    row[f"rel_error_{key}"] = None if val is None or not true else \
+                        abs(val / true - 1)
+                rows.append(row)
+    return Validation(name, rows, sims, sampled)
+
+
+def _warm_up_kernel(controller, plant, rate: float) -> None:
+    """Compile (or load) the sampled loop's numba kernel once, before a process pool forks."""
+    from ..simulation.discrete import discretise_loop
+    from ..simulation.loop import simulate
+
+    simulate(discretise_loop(plant, controller, 1.0 / rate), np.zeros(4))
+
+
+def _validation_chunk(loop, controller, plant, omega, input, rates, i):
+    from ..simulation.exact import simulate_steady_state
+
+    w = omega[i]
+    try:
+        sim = simulate_steady_state(loop, w, (1,), input)
+    except AnalysisError:
+        sim = None  # diverged, or no steady state within the simulator's bounds
+    samp = {}
+    for fs in rates:
+        try:
+            samp[fs] = sampled_steady_state(controller, plant, w, fs, input)
+        except AnalysisError:
+            samp[fs] = None
+    return i, sim, samp
+
