@@ -8,6 +8,7 @@ import math
 
 import control
 import numpy as np
+import scipy.signal
 
 from ..errors import AnalysisError, SpecError
 from ..model.plant import Plant
@@ -36,9 +37,16 @@ def inverse_feedforward(plant: Plant, poles_hz) -> control.TransferFunction:
     poles = [2 * math.pi * float(f) for f in poles_hz]
     rel_deg = den.size - num.size
     if len(poles) <= rel_deg:
-        raise SpecError(f"expected at least {rel_deg + 1} feedforward poles (plant relative "
-                        f"degree {rel_deg} + 1, for a strictly proper feedforward); found "
-                        f"{len(poles)}", key_path="feedforward.poles_hz")
+        need = rel_deg + 1
+        example = ", ".join([f"{max(float(f) for f in poles_hz):g}" if poles_hz else "1500"]
+                            * need)
+        raise SpecError(
+            f"expected at least {need} feedforward poles; found {len(poles)}: the plant model "
+            f"{plant.name!r} has {den.size - 1} poles and {num.size - 1} zeros (relative degree "
+            f"{rel_deg}), so F = G^-1 / prod(1 + s/w_m) needs {need} poles to be strictly "
+            f"proper. Give feedforward.poles_hz {need} entries in the experiment spec (e.g. "
+            f"[{example}], about 10x the crossover), or feedforward.type: none",
+            key_path="feedforward.poles_hz")
     zeros = np.roots(num) if num.size > 1 else np.zeros(0)
     if np.any(zeros.real >= 0):
         raise SpecError(f"expected a minimum-phase plant model to invert; found zeros "
@@ -47,6 +55,37 @@ def inverse_feedforward(plant: Plant, poles_hz) -> control.TransferFunction:
     for w in poles:
         filt = np.polymul(filt, [1.0 / w, 1.0])
     return control.tf(den, np.polymul(num, filt))
+
+
+def filtered_feedforward(plant: Plant, poles_hz, r, sample_time: float) -> np.ndarray:
+    """The feedforward command ``F(s) r`` at the samples (:func:`inverse_feedforward`).
+
+    The continuous ``F`` is applied to the reference interpolated linearly between samples
+    (first-order-hold equivalent: exact for the piecewise-linear interpolant, error
+    ``O(T^2 r'')`` otherwise). The one home of this filter (``cloc simulate``, ``cloc table2``,
+    campaigns, and the periodic-reference runs of ``cloc predict``).
+
+    Parameters
+    ----------
+    plant : Plant
+        Minimum-phase model plant (the one the feedforward inverts).
+    poles_hz : sequence of float
+        Added real poles (Hz), see :func:`inverse_feedforward`.
+    r : array_like, shape (K,)
+        Reference at the samples (m).
+    sample_time : float
+        Sample time (s).
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Command (plant input units).
+    """
+    F = inverse_feedforward(plant, poles_hz)
+    num = np.atleast_1d(np.squeeze(F.num[0][0]))
+    den = np.atleast_1d(np.squeeze(F.den[0][0]))
+    num_d, den_d, _ = scipy.signal.cont2discrete((num, den), sample_time, "foh")
+    return scipy.signal.lfilter(np.ravel(num_d), np.ravel(den_d), np.asarray(r, dtype=float))
 
 
 def _plant_tf(plant: Plant) -> tuple[np.ndarray, np.ndarray]:

@@ -57,758 +57,51 @@ evaluated along simulated trajectories at every checkpoint and must shrink by ``
 from __future__ import annotations
 
 import time
-import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import AnalysisError
+from .reset_map_lmi import (  # noqa: F401  (re-exported: the sampled certificate's namespace)
+    Transition,
+    _solve_lmi,
+    _solve_lmi_cvxpy,
+    _unit,
+    default_rows,
+    estimate_seconds,
+    lmi_size,
+)
+from .sampled_check import (  # noqa: F401
+    TRAJECTORY_TOL,
+    VERIFY_MARGIN,
+    SampledCheck,
+    TrajectoryCheck,
+    _rebuild,
+    check_trajectories,
+    verify_sampled_certificate,
+)
+from .sampled_loop import (  # noqa: F401
+    SampledLoop,
+    lyapunov_scaling,
+    sampled_loop,
+    spectral_radius_reset_maps,
+)
+from .sampled_runs import SampledRuns, initial_states, simulate_sampled  # noqa: F401
+from .sampled_transitions import SIGN_ROWS, _refine, _transitions  # noqa: F401
 
 VERDICT_SAMPLED = "certified stable (sampled, reset-map LMI)"
-
-#: relative eigenvalue margin the numpy check demands of every matrix inequality,
-#: ``lambda_min(Q_q) >= VERIFY_MARGIN * lambda_max(P_in)``: six orders of magnitude above the
-#: rounding error of forming ``Q_q`` (about ``n * 1e-16 * ||M||^2 ||P||``, ``||M|| < 10^2`` here)
-VERIFY_MARGIN = 1e-9
-#: relative tolerance of the trajectory check ``V_next <= lambda V_prev (1 + tol)``
-TRAJECTORY_TOL = 1e-9
-_P_MAX = 1e6
 #: largest ``N n^2`` attempted (memory and time of the LMI: about 2N blocks of n x n)
 MAX_TAIL_SIZE = 150_000
-
-
-# ----------------------------------------------------------------------------------------------
-# the loop
-# ----------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class SampledLoop:
-    """The sampled closed loop with ``r = 0`` between and at resets.
-
-    Attributes
-    ----------
-    Phi : ndarray, shape (n, n)
-        One sample of the base linear loop, state ``[x_p; x_c]`` plus the past commands a
-        (whole or fractional) command delay needs (:meth:`DiscreteLoop.base_linear_matrix`).
-    J : ndarray, shape (n, n)
-        Reset at a sample (identity on ``x_p`` and ``u_prev``).
-    c : ndarray, shape (n,)
-        Error row, ``e = c x`` (m per state unit).
-    b_d : ndarray, shape (n,)
-        One sample of a disturbance held on the plant input (for pulse initial states).
-    sample_time : float
-        (s)
-    discretisation : str
-        ``"tustin"`` or ``"zoh"`` (controller).
-    delay : float
-        Command delay (samples).
-    n_plant, n_controller : int
-    has_reset : bool
-    """
-
-    Phi: np.ndarray
-    J: np.ndarray
-    c: np.ndarray
-    b_d: np.ndarray
-    sample_time: float
-    discretisation: str
-    delay: float
-    n_plant: int
-    n_controller: int
-    has_reset: bool
-
-    @property
-    def n(self) -> int:
-        return self.Phi.shape[0]
-
-    @classmethod
-    def from_discrete(cls, dl, discretisation: str, delay: float | None = None) -> SampledLoop:
-        """From a :class:`cloc_cli.simulation.discrete.DiscreteLoop` (the simulation's own
-        matrices); ``delay`` (samples) as requested, default the loop's whole delay."""
-        Phi = np.asarray(dl.base_linear_matrix(), dtype=float)
-        n_p, n_c = dl.c_p.size, dl.c_c.size
-        n = Phi.shape[0]
-        J = np.eye(n)
-        if dl.has_reset:
-            # x_c <- R x_c + r_e e with e = -c_p x_p (r = 0, no quantisation or noise)
-            J[n_p:n_p + n_c, n_p:n_p + n_c] = dl.reset_matrix
-            J[n_p:n_p + n_c, :n_p] = -np.outer(dl.reset_e, dl.c_p)
-        c = np.zeros(n)
-        c[:n_p] = -dl.c_p
-        b_d = np.zeros(n)
-        b_d[:n_p] = dl.gam_p
-        return cls(Phi, J, c, b_d, float(dl.sample_time), str(discretisation),
-                   float(dl.delay if delay is None else delay),
-                   int(n_p), int(n_c), bool(dl.has_reset))
-
-    def transformed(self, T: np.ndarray) -> SampledLoop:
-        """The same loop in coordinates ``z = T x``."""
-        Ti = np.linalg.inv(T)
-        return SampledLoop(T @ self.Phi @ Ti, T @ self.J @ Ti, self.c @ Ti, T @ self.b_d,
-                           self.sample_time, self.discretisation, self.delay, self.n_plant,
-                           self.n_controller, self.has_reset)
-
-
-def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
-                 discretisation: str = "tustin") -> SampledLoop:
-    """The loop ``cloc simulate`` runs (:func:`cloc_cli.simulation.discrete.discretise_loop`).
-
-    Parameters
-    ----------
-    plant : Plant
-        Model plant (SI output).
-    controller : ResetSystem
-        Compiled controller.
-    sample_time : float
-        (s)
-    delay : float
-        Command delay (samples, whole or fractional, as the experiment spec's
-        ``computation_delay_samples``).
-    discretisation : {"tustin", "zoh"}
-    """
-    from ..simulation.discrete import discretise_loop
-
-    dl = discretise_loop(plant, controller, sample_time, delay=delay, method=discretisation)
-    return SampledLoop.from_discrete(dl, discretisation, delay)
-
-
-def lyapunov_scaling(Phi: np.ndarray) -> np.ndarray:
-    """``T`` with ``z = T x``: diagonal balancing, then ``T = chol(X)'`` with
-    ``X = A' X A + I``, ``A = Phi_b / (1.01 rho(Phi))`` (REFERENCE.md, numerical notes)."""
-    n = Phi.shape[0]
-    _, (d, _) = scipy.linalg.matrix_balance(Phi, permute=False, separate=True)
-    Pb = Phi * d[None, :] / d[:, None]
-    rho = float(np.max(np.abs(np.linalg.eigvals(Pb))))
-    A = Pb / (1.01 * max(rho, 1e-300))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
-        X = scipy.linalg.solve_discrete_lyapunov(A.T, np.eye(n))
-    X = (X + X.T) / 2
-    L = np.linalg.cholesky(X)
-    return L.T / d[None, :]
-
-
-def spectral_radius_reset_maps(loop: SampledLoop, n_max: int) -> np.ndarray:
-    """``rho(J Phi^j)`` for ``j = 1..n_max`` (shape (n_max,)): a reset-interval condition that must
-    hold for every interval sequence in a range (Banos et al. 2011, sampled) needs
-    ``rho(J Phi^j) < 1`` for every ``j`` in the range (constant sequences)."""
-    out = np.empty(n_max)
-    M = np.eye(loop.n)
-    for j in range(n_max):
-        M = loop.Phi @ M
-        out[j] = np.max(np.abs(np.linalg.eigvals(loop.J @ M)))
-    return out
-
-
-# ----------------------------------------------------------------------------------------------
-# simulation with checkpoints (the sampled reset law, vectorised over runs)
-# ----------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class SampledRuns:
-    """Homogeneous runs of the sampled loop (``r = 0``) from given initial states.
-
-    Attributes
-    ----------
-    intervals : ndarray of int
-        Every interval between consecutive resets (samples), all runs.
-    log_norm_final : ndarray, shape (R,)
-        ``log(||x[K]|| / ||x[0]||)`` per run.
-    decay_rate : ndarray, shape (R,)
-        ``-log_norm_final / (K T)`` (1/s); positive = decaying.
-    n_samples : int
-    checkpoints : list of tuple or None
-        Per run, ``(kinds, states, log_scales, samples)``: kinds ``"R"``, ``"R<j>"``, ``"T"``;
-        unit states whose true norm is ``exp(log_scale)``; sample index. None unless ``n_tail``
-        was given.
-    """
-
-    intervals: np.ndarray
-    log_norm_final: np.ndarray
-    decay_rate: np.ndarray
-    n_samples: int
-    checkpoints: list | None = None
-
-
-def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
-                     n_tail: int | None = None, classes: tuple = ()) -> SampledRuns:
-    """Run the sampled reset law from the rows of ``x0`` (shape (R, n)), ``e[-1] = 0``.
-
-    The order of operations is that of :func:`cloc_cli.simulation.loop.reference_step`: error,
-    reset test against the previous sample's error, reset, then one sample of flow. States are
-    renormalised per run (the loop is homogeneous). With ``n_tail = N`` the checkpoints of the
-    certificate (module docstring) are recorded, an ``R`` checkpoint reached after an interval
-    ``j`` in ``classes`` as kind ``"R<j>"``.
-    """
-    x = np.array(x0, dtype=float, copy=True)
-    R, n = x.shape
-    Phi_t, J_t, c = loop.Phi.T, loop.J.T, loop.c
-    log_scale = np.log(np.linalg.norm(x, axis=1))
-    x /= np.exp(log_scale)[:, None]
-    log0 = log_scale.copy()
-    e_prev = np.zeros(R)
-    last_reset = np.full(R, -1, dtype=np.int64)
-    intervals = []
-    record = n_tail is not None and loop.has_reset
-    if record:
-        cps = [([], [], [], []) for _ in range(R)]
-        anchor = np.zeros(R, dtype=np.int64)   # sample of the last reset or T checkpoint
-        fresh = np.ones(R, dtype=bool)         # a T checkpoint is due at this sample
-        x_prev = x.copy()                      # state one sample earlier (after its reset)
-        lp_prev = log_scale.copy()
-
-        def add(rows, kind, states, logs, k):
-            for r, s, lg in zip(rows, states, logs, strict=True):
-                cps[r][0].append(kind)
-                cps[r][1].append(s.copy())
-                cps[r][2].append(lg)
-                cps[r][3].append(k)
-    for k in range(n_samples):
-        e = x @ c
-        if loop.has_reset:
-            reset = (e == 0.0) | (e * e_prev < 0.0)
-        else:
-            reset = np.zeros(R, dtype=bool)
-        if record:
-            # T checkpoints: initial states, after an exact-zero reset, after N quiet samples
-            tail = ~reset & ~fresh & (k - anchor == n_tail)
-            due = fresh | tail
-            if due.any():
-                rows = np.flatnonzero(due)
-                add(rows, "T", x[rows], log_scale[rows], k)
-                anchor[rows] = k
-            zero = reset & (e == 0.0)
-            # R checkpoints: one sample before every reset, except an exact zero at a T
-            # checkpoint (transition TZ)
-            r_due = reset & ~(zero & fresh)
-            if r_due.any():
-                rows = np.flatnonzero(r_due)
-                for r in rows:
-                    add([r], _r_kind(int(k - anchor[r]), classes), x_prev[[r]], lp_prev[[r]],
-                        k - 1)
-                anchor[rows] = k
-            fresh = zero.copy()
-        if reset.any():
-            rows = np.flatnonzero(reset)
-            had = last_reset[rows] >= 0
-            intervals.append(k - last_reset[rows][had])
-            last_reset[rows] = k
-            x[rows] = x[rows] @ J_t
-        e_prev = e
-        if record:
-            x_prev = x.copy()
-            lp_prev = log_scale.copy()
-        x = x @ Phi_t
-        if k % 16 == 15 or k == n_samples - 1:
-            nr = np.linalg.norm(x, axis=1)
-            nr = np.where(nr > 0, nr, 1.0)
-            x /= nr[:, None]
-            e_prev = e_prev / nr
-            log_scale = log_scale + np.log(nr)
-    final = np.log(np.linalg.norm(x, axis=1)) + log_scale - log0
-    ints = np.concatenate(intervals) if intervals else np.zeros(0, dtype=np.int64)
-    rate = -final / (n_samples * loop.sample_time)
-    checkpoints = None
-    if record:
-        checkpoints = [(np.array(k_), np.array(s_).reshape(-1, n), np.array(l_),
-                        np.array(i_, dtype=int)) for k_, s_, l_, i_ in cps]
-    return SampledRuns(ints.astype(np.int64), final, rate, int(n_samples), checkpoints)
-
-
-def initial_states(loop: SampledLoop, T: np.ndarray, n_runs: int, seed: int) -> np.ndarray:
-    """Seeded initial states (shape (n_runs, n)): a third Gaussian in the scaled coordinates
-    ``z = T x``, a third Gaussian in balanced coordinates, a third the state after a plant-input
-    pulse of 1-50 samples from rest (REFERENCE.md: reset intervals depend on how initial states
-    are drawn)."""
-    rng = np.random.default_rng(seed)
-    n = loop.n
-    n_a = n_runs // 3
-    n_b = n_runs // 3
-    n_c = n_runs - n_a - n_b
-    za = rng.standard_normal((n_a, n))
-    xa = np.linalg.solve(T, za.T).T
-    _, (d, _) = scipy.linalg.matrix_balance(loop.Phi, permute=False, separate=True)
-    xb = rng.standard_normal((n_b, n)) * d[None, :]
-    lengths = rng.integers(1, 51, n_c)
-    signs = rng.choice([-1.0, 1.0], n_c)
-    xc = np.zeros((n_c, n))
-    for r in range(n_c):
-        x = np.zeros(n)
-        e_prev = 0.0
-        for _ in range(int(lengths[r])):
-            e = float(loop.c @ x)
-            if loop.has_reset and (e == 0.0 or e * e_prev < 0.0):
-                x = loop.J @ x
-            e_prev = e
-            x = loop.Phi @ x + loop.b_d * signs[r]
-        xc[r] = x
-    x0 = np.vstack([xa, xb, xc])
-    nr = np.linalg.norm(x0 @ T.T, axis=1)
-    return x0 / np.where(nr > 0, nr, 1.0)[:, None]
-
-
-# ----------------------------------------------------------------------------------------------
-# transitions and the LMI
-# ----------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Transition:
-    """One checkpoint-to-checkpoint transition (module docstring).
-
-    Attributes
-    ----------
-    name : str
-        ``"RR"``, ``"RT"``, ``"TR"``, ``"TT"``, ``"RZ"`` or ``"TZ"``.
-    j : int
-        Reset interval (samples) for ``RR``/``TR``, ``N`` for the tails, 0 for ``RZ``/``TZ``.
-    kind_in, kind_out : str
-        ``"R"`` or ``"T"``.
-    M : ndarray, shape (n, n)
-    rows : tuple of int
-        Which sign rows are used (indices ``i`` of ``c Phi^i ...``; ``-1`` = the previous-sample
-        row ``-c``; the sign-change row is always last and always used).
-    E : ndarray, shape (m, n) or None
-        Unit-norm sign rows (``E x >= 0``); None for the equality transitions.
-    W : ndarray, shape (n, k) or None
-        Orthonormal basis of the subspace the condition is restricted to (the hyperplane of an
-        equality transition; the reset surface in continuous time); None: all of ``R^n``.
-    S : tuple of ndarray, shape (n, n)
-        Quadratic forms non-negative on the transition's set, each with its own non-negative
-        multiplier in the S-procedure (continuous time: "the crossing lies in this cell").
-    G : ndarray, shape (n, n) or None
-        Robustness term ``G rho_out`` subtracted from the condition, ``rho_out`` a variable
-        with ``rho_out I >= J' P_out J`` (continuous time: the flow between grid points).
-    """
-
-    name: str
-    j: int
-    kind_in: str
-    kind_out: str
-    M: np.ndarray
-    rows: tuple
-    E: np.ndarray | None
-    W: np.ndarray | None = None
-    S: tuple = ()
-    G: np.ndarray | None = None
-
-    @property
-    def key(self) -> str:
-        """Name of its sign-row selection (shared by the sources of one interval)."""
-        return f"{self.name}{self.j}" if self.name in ("RR", "TR") else self.name
-
-    @property
-    def label(self) -> str:
-        return self.key + (f" from {self.kind_in}" if self.kind_in not in ("R", "T") else "")
-
-
-def _r_kind(j: int, classes: tuple) -> str:
-    """Kind of the ``R`` checkpoint that ends a reset interval of ``j`` samples."""
-    return f"R{j}" if j in classes else "R"
-
-
-def _unit(E: np.ndarray) -> np.ndarray:
-    nr = np.linalg.norm(E, axis=1, keepdims=True)
-    return E / np.where(nr > 0, nr, 1.0)
-
-
-def _transitions(loop: SampledLoop, N: int, rows: dict, classes: tuple = ()) -> list[Transition]:
-    """Build every transition for tail length ``N``; ``rows[key]`` = the sample indices whose
-    sign rows enter (module docstring); missing keys get the default sparse choice. With
-    ``classes`` (short intervals, e.g. ``(1, 2)``) an ``R`` checkpoint reached after such an
-    interval has its own quadratic form (kind ``"R<j>"``), and every transition out of an ``R``
-    checkpoint is written once per ``R`` kind."""
-    n = loop.n
-    pw = [np.eye(n)]
-    for _ in range(N + 1):
-        pw.append(loop.Phi @ pw[-1])
-    JP = loop.J @ loop.Phi
-    cr = np.array([loop.c @ p for p in pw])          # c Phi^i, i = 0..N+1
-    crj = cr @ JP                                     # c Phi^i J Phi
-    r_kinds = [f"R{j}" for j in classes] + ["R"]
-    out = []
-    for j in range(1, N + 1):
-        sel = rows.get(f"RR{j}", default_rows(j))
-        E = _unit(np.vstack([-loop.c[None, :], crj[list(sel)], -crj[j][None, :]]))
-        for src in r_kinds:
-            out.append(Transition("RR", j, src, _r_kind(j, classes), pw[j - 1] @ JP,
-                                  tuple(sel), E))
-        sel = rows.get(f"TR{j}", default_rows(j))
-        E = np.vstack([cr[list(sel)], -cr[j][None, :]])
-        out.append(Transition("TR", j, "T", _r_kind(j, classes), pw[j - 1], tuple(sel),
-                              _unit(E)))
-    sel = rows.get("RT", default_rows(N + 1, 8))
-    E = _unit(np.vstack([-loop.c[None, :], crj[list(sel)]]))
-    for src in r_kinds:
-        out.append(Transition("RT", N, src, "T", pw[N] @ JP, tuple(sel), E))
-    sel = rows.get("TT", default_rows(N + 1, 8))
-    out.append(Transition("TT", N, "T", "T", pw[N], tuple(sel), _unit(cr[list(sel)])))
-    W = scipy.linalg.null_space((loop.c @ loop.Phi)[None, :])
-    for src in r_kinds:
-        out.append(Transition("RZ", 0, src, "T", loop.Phi @ JP, (), None, W))
-    W = scipy.linalg.null_space(loop.c[None, :])
-    out.append(Transition("TZ", 0, "T", "T", loop.Phi @ loop.J, (), None, W))
-    return out
-
-
-def default_rows(j: int, k: int = 5) -> tuple:
-    """Sparse first choice: ``k`` samples spread over ``0..j-1`` (always 0 and ``j - 1``)."""
-    return tuple(int(i) for i in np.unique(np.linspace(0, j - 1, min(j, k)).round()))
-
-
-def _refine(rows: dict, tr: Transition, factor: int = 2) -> bool:
-    """Densify the sign rows of a blocking transition; False if already dense."""
-    if tr.E is None:
-        return False
-    span = tr.j if tr.name in ("RR", "TR") else tr.j + 1
-    have = set(tr.rows)
-    if len(have) >= span:
-        return False
-    k = min(span, max(len(have) * factor, len(have) + 2))
-    new = set(default_rows(span, k)) | have
-    # and the rows around the end of the interval, where the sign change is decided
-    new |= {i for i in range(max(0, span - 4), span)}
-    rows[tr.key] = tuple(sorted(new))
-    return True
-
-
-@dataclass(frozen=True)
-class _Solution:
-    status: str
-    t: float
-    P: dict | None
-    U: list
-    duals: np.ndarray
-    seconds: float
-
-
-def _triu(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs ``(i, j)``, ``i <= j``, in Clarabel's PSD-triangle order (upper triangle,
-    column by column)."""
-    cols = np.concatenate([np.full(c + 1, c) for c in range(n)])
-    rows = np.concatenate([np.arange(c + 1) for c in range(n)])
-    return rows, cols
-
-
-def _sym_basis_images(L: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """For every symmetric basis matrix ``S_ab`` (``a <= b``, ``S_aa = e_a e_a'``,
-    ``S_ab = e_a e_b' + e_b e_a'``) the svec (Clarabel order, off-diagonal times sqrt 2) of
-    ``L' S_ab R`` symmetrised, i.e. ``(L' S_ab R + R' S_ab L) / 2``. Shapes: ``L, R`` (k, m);
-    returns (m(m+1)/2, k(k+1)/2): column ``ab``."""
-    k, m = L.shape
-    ia, ib = _triu(k)
-    ii, jj = _triu(m)
-    # (L' S_ab R)_{ij} = L[a,i] R[b,j] + L[b,i] R[a,j]  (a != b), L[a,i] R[a,j] (a == b)
-    X = (L[ia][:, ii] * R[ib][:, jj] + L[ib][:, ii] * R[ia][:, jj])
-    Y = (R[ia][:, ii] * L[ib][:, jj] + R[ib][:, ii] * L[ia][:, jj])
-    G = 0.5 * (X + Y)
-    G[ia == ib] *= 0.5
-    scale = np.where(ii == jj, 1.0, np.sqrt(2.0))
-    return (G * scale[None, :]).T
-
-
-def _svec(S: np.ndarray) -> np.ndarray:
-    ii, jj = _triu(S.shape[0])
-    return S[ii, jj] * np.where(ii == jj, 1.0, np.sqrt(2.0))
-
-
-def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
-               rho_map: np.ndarray | None = None) -> _Solution:
-    """The LMI of the module docstring, assembled as sparse conic data for Clarabel directly
-    (cvxpy's compilation of a few hundred small LMIs takes several times the solve;
-    :func:`_solve_lmi_cvxpy` is the same problem through cvxpy, for tests).
-
-    Variables: the upper triangle of every ``P`` (one per checkpoint kind), ``t``, and per
-    transition the strictly upper triangle of ``U`` (its diagonal only tightens the
-    condition), plus ``rho_k`` with ``rho_k I >= rho_map' P_k rho_map`` for every kind ``k``
-    that ends a transition with a robustness term ``G``."""
-    import clarabel
-    import scipy.sparse as sp
-
-    n_sym = n * (n + 1) // 2
-    kinds = sorted({tr.kind_in for tr in trs} | {tr.kind_out for tr in trs})
-    off = {k: i * n_sym for i, k in enumerate(kinds)}
-    i_t = len(kinds) * n_sym
-    rho_kinds = sorted({tr.kind_out for tr in trs if tr.G is not None})
-    i_rho = {k: i_t + 1 + i for i, k in enumerate(rho_kinds)}
-    n_var = i_t + 1 + len(rho_kinds)
-    u_off = []
-    for tr in trs:
-        m = 0 if tr.E is None else tr.E.shape[0]
-        u_off.append((n_var, m))
-        n_var += m * (m - 1) // 2 + len(tr.S)
-    eye_n = np.eye(n)
-    blocks, rhs, cones = [], [], []
-
-    def add_psd(cols: dict, b: np.ndarray, size: int):
-        # s = b - A v in the PSD cone: A has -(coefficients)
-        blocks.append(cols)
-        rhs.append(b)
-        cones.append(clarabel.PSDTriangleConeT(size))
-
-    ident = _sym_basis_images(eye_n, eye_n)
-    for kind in kinds:
-        add_psd({off[kind]: ident}, -_svec(eye_n), n)              # P - I >= 0
-        add_psd({off[kind]: -ident}, p_max * _svec(eye_n), n)      # p_max I - P >= 0
-    for kind in rho_kinds:                                          # rho I - R' P R >= 0
-        add_psd({off[kind]: -_sym_basis_images(rho_map, rho_map),
-                 i_rho[kind]: _svec(eye_n)[:, None]}, np.zeros(n_sym), n)
-    for tr, (u0, m) in zip(trs, u_off, strict=True):
-        W = eye_n if tr.W is None else tr.W
-        size = W.shape[1]
-        cols = {off[tr.kind_in]: _sym_basis_images(W, W)}
-        out = -_sym_basis_images(tr.M @ W, tr.M @ W)
-        if tr.kind_in == tr.kind_out:
-            cols[off[tr.kind_in]] = cols[off[tr.kind_in]] + out
-        else:
-            cols[off[tr.kind_out]] = out
-        cols[i_t] = -_svec(np.eye(size))[:, None]
-        n_pairs = m * (m - 1) // 2
-        if m > 1:
-            EW = tr.E @ W
-            G = -_sym_basis_images(EW, EW)
-            ia, ib = _triu(m)
-            cols[u0] = G[:, ia != ib]
-        if tr.S:
-            cols[u0 + n_pairs] = -np.column_stack([_svec(W.T @ Sk @ W) for Sk in tr.S])
-        if tr.G is not None:
-            cols[i_rho[tr.kind_out]] = -_svec(W.T @ tr.G @ W)[:, None]
-        add_psd(cols, np.zeros(size * (size + 1) // 2), size)
-    n_u = n_var - (i_t + 1)          # multipliers (and rho) are non-negative
-    # assemble A (rows = cone entries) from the column blocks
-    rows_A = []
-    for cols in blocks:
-        height = next(iter(cols.values())).shape[0]
-        r_idx, c_idx, vals = [], [], []
-        for start, G in cols.items():
-            G = np.atleast_2d(G)
-            rr, cc = np.nonzero(G)
-            r_idx.append(rr)
-            c_idx.append(cc + start)
-            vals.append(-G[rr, cc])
-        rows_A.append(sp.coo_matrix((np.concatenate(vals), (np.concatenate(r_idx),
-                                                            np.concatenate(c_idx))),
-                                    shape=(height, n_var)))
-    A = sp.vstack(rows_A + [-sp.eye(n_var, format="csc")[i_t + 1:]], format="csc")
-    b = np.concatenate(rhs + [np.zeros(n_u)])
-    cones.append(clarabel.NonnegativeConeT(n_u))
-    q = np.zeros(n_var)
-    q[i_t] = -1.0
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.max_iter = 400
-    t0 = time.perf_counter()
-    solver = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), q, A, b, cones, settings)
-    sol = solver.solve()
-    dt = time.perf_counter() - t0
-    status = str(sol.status)
-    if status not in ("Solved", "AlmostSolved"):
-        return _Solution(status, -np.inf, None, [], np.zeros(len(trs)), dt)
-    x = np.array(sol.x)
-    z = np.array(sol.z)
-
-    def sym(vec, k):
-        S = np.zeros((k, k))
-        ii, jj = _triu(k)
-        S[ii, jj] = vec
-        S[jj, ii] = vec
-        return S
-
-    P = {k: sym(x[off[k]:off[k] + n_sym], n) for k in kinds}
-    U = []
-    for tr, (u0, m) in zip(trs, u_off, strict=True):
-        n_pairs = m * (m - 1) // 2
-        Uq = None
-        if tr.E is not None:
-            Uq = np.zeros((m, m))
-            ia, ib = _triu(m)
-            strict = ia != ib
-            Uq[ia[strict], ib[strict]] = x[u0:u0 + n_pairs]
-            Uq = Uq + Uq.T
-        if tr.S:
-            U.append((Uq, x[u0 + n_pairs:u0 + n_pairs + len(tr.S)].copy()))
-        else:
-            U.append(Uq)
-    # duals of the transition cones (after the four bounds on P): their traces
-    duals = []
-    pos = (2 * len(kinds) + len(rho_kinds)) * n_sym
-    for tr in trs:
-        size = n if tr.W is None else tr.W.shape[1]
-        ln = size * (size + 1) // 2
-        ii, jj = _triu(size)
-        duals.append(float(np.sum(z[pos:pos + ln][ii == jj])))
-        pos += ln
-    return _Solution("optimal" if status == "Solved" else "optimal_inaccurate",
-                     float(x[i_t]), P, U, np.array(duals), dt)
-
-
-def _solve_lmi_cvxpy(trs: list[Transition], n: int, p_max: float = _P_MAX) -> _Solution:
-    """:func:`_solve_lmi` written with cvxpy (the reference for tests; slow to compile)."""
-    import cvxpy as cp
-
-    kinds = sorted({tr.kind_in for tr in trs} | {tr.kind_out for tr in trs})
-    P = {k: cp.Variable((n, n), symmetric=True) for k in kinds}
-    t = cp.Variable()
-    eye = np.eye(n)
-    cons = []
-    for Pk in P.values():
-        cons += [Pk >> eye, Pk << p_max * eye]
-    Us = []
-    for tr in trs:
-        Q = P[tr.kind_in] - tr.M.T @ P[tr.kind_out] @ tr.M
-        if tr.E is not None:
-            m = tr.E.shape[0]
-            U = cp.Variable((m, m), symmetric=True)
-            cons += [U >= 0, cp.diag(U) == 0]
-            Us.append(U)
-            Q = Q - tr.E.T @ U @ tr.E
-            size = n
-        else:
-            Us.append(None)
-            Q = tr.W.T @ Q @ tr.W
-            size = n - 1
-        cons.append((Q + Q.T) / 2 - t * np.eye(size) >> 0)
-    prob = cp.Problem(cp.Maximize(t), cons)
-    t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        prob.solve(solver=cp.CLARABEL)
-    return _Solution(str(prob.status), float(t.value),
-                     {k: np.array(v.value) for k, v in P.items()},
-                     [None if U is None else np.array(U.value) for U in Us],
-                     np.zeros(len(trs)), time.perf_counter() - t0)
-
-
-# ----------------------------------------------------------------------------------------------
-# verification (numpy only)
-# ----------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class SampledCheck:
-    """Independent check of a sampled certificate.
-
-    Attributes
-    ----------
-    margin : float
-        ``min_q lambda_min(Q_q) / lambda_max(P_in)`` with clipped ``U`` (must be
-        ``>= VERIFY_MARGIN``).
-    worst : str
-        Label of the transition with the smallest margin.
-    lambda_factor : float
-        ``1 - margin``: the decrease of ``V`` per checkpoint the check proves.
-    min_eig_P : float
-        ``min_k lambda_min(P_k) / max_k lambda_max(P_k)``; must be > 0.
-    clipped : float
-        Largest negative ``U`` entry that was clipped, relative to ``max |U|`` (0 if none).
-    passed : bool
-    """
-
-    margin: float
-    worst: str
-    lambda_factor: float
-    min_eig_P: float
-    clipped: float
-    passed: bool
-
-
-def _rebuild(loop: SampledLoop, tr: Transition) -> tuple[np.ndarray, np.ndarray | None,
-                                                        np.ndarray | None]:
-    """``(M, E, W)`` of ``tr`` from the loop with matrix powers (independent of
-    :func:`_transitions`)."""
-    mp = np.linalg.matrix_power
-    Phi, J, c = loop.Phi, loop.J, loop.c
-    JP = J @ Phi
-    if tr.name == "RR":
-        M = mp(Phi, tr.j - 1) @ JP
-        E = [-c] + [c @ mp(Phi, i) @ JP for i in tr.rows] + [-(c @ mp(Phi, tr.j) @ JP)]
-    elif tr.name == "TR":
-        M = mp(Phi, tr.j - 1)
-        E = [c @ mp(Phi, i) for i in tr.rows] + [-(c @ mp(Phi, tr.j))]
-    elif tr.name == "RT":
-        M = mp(Phi, tr.j) @ JP
-        E = [-c] + [c @ mp(Phi, i) @ JP for i in tr.rows]
-    elif tr.name == "TT":
-        M = mp(Phi, tr.j)
-        E = [c @ mp(Phi, i) for i in tr.rows]
-    elif tr.name == "RZ":
-        return Phi @ JP, None, scipy.linalg.null_space((c @ Phi)[None, :])
-    elif tr.name == "TZ":
-        return Phi @ J, None, scipy.linalg.null_space(c[None, :])
-    else:  # pragma: no cover - guarded by the dataclass users
-        raise AnalysisError(f"unknown transition {tr.name!r}")
-    return M, _unit(np.array(E)), None
-
-
-def verify_sampled_certificate(loop: SampledLoop, transitions: list[Transition], P: dict,
-                               U: list, margin: float = VERIFY_MARGIN) -> SampledCheck:
-    """Recompute every matrix inequality with numpy (see :class:`SampledCheck`).
-
-    ``loop`` must be in the coordinates of ``P`` (kind -> matrix; the scaled ones); ``U[q]`` is the
-    multiplier of ``transitions[q]`` (None for the equality transitions). Negative entries of
-    ``U`` are clipped to zero before use, so the S-procedure term is non-negative on the cone.
-    """
-    P = {k: (np.asarray(v, float) + np.asarray(v, float).T) / 2 for k, v in P.items()}
-    top = {k: float(np.linalg.eigvalsh(v).max()) for k, v in P.items()}
-    bottom = min(float(np.linalg.eigvalsh(v).min()) for v in P.values())
-    min_eig_P = bottom / max(top.values())
-    worst_margin, worst = np.inf, ""
-    clipped = 0.0
-    for tr, Uq in zip(transitions, U, strict=True):
-        M, E, W = _rebuild(loop, tr)
-        Q = P[tr.kind_in] - M.T @ P[tr.kind_out] @ M
-        if E is not None:
-            Uq = np.asarray(Uq, float)
-            Uq = (Uq + Uq.T) / 2
-            big = float(np.max(np.abs(Uq))) if Uq.size else 0.0
-            if big > 0 and Uq.min() < 0:
-                clipped = max(clipped, float(-Uq.min() / big))
-            Uq = np.clip(Uq, 0.0, None)
-            Q = Q - E.T @ Uq @ E
-        else:
-            Q = W.T @ Q @ W
-        lam = float(np.linalg.eigvalsh((Q + Q.T) / 2).min()) / top[tr.kind_in]
-        if lam < worst_margin:
-            worst_margin, worst = lam, tr.label
-    passed = bool(min_eig_P > 0 and worst_margin >= margin)
-    return SampledCheck(float(worst_margin), worst, float(1.0 - worst_margin), float(min_eig_P),
-                        float(clipped), passed)
-
-
-@dataclass(frozen=True)
-class TrajectoryCheck:
-    """``V`` along simulated trajectories, at every checkpoint.
-
-    Attributes
-    ----------
-    n_runs, n_checkpoints : int
-    max_ratio : float
-        Largest ``V_next / V_prev`` seen (must be ``<= lambda (1 + TRAJECTORY_TOL)``).
-    passed : bool
-    """
-
-    n_runs: int
-    n_checkpoints: int
-    max_ratio: float
-    passed: bool
-
-
-def check_trajectories(runs: SampledRuns, P: dict, lambda_factor: float,
-                       tol: float = TRAJECTORY_TOL) -> TrajectoryCheck:
-    """Evaluate ``V`` at every recorded checkpoint of ``runs`` (scaled coordinates; ``P``: kind
-    -> matrix)."""
-    P = {k: np.asarray(v, float) for k, v in P.items()}
-    worst = -np.inf
-    count = 0
-    for kinds, states, logs, _ in runs.checkpoints:
-        if kinds.size < 2:
-            continue
-        V = np.array([s @ P[k] @ s for k, s in zip(kinds, states, strict=True)])
-        logV = np.log(V) + 2 * logs
-        worst = max(worst, float(np.max(np.diff(logV))))
-        count += kinds.size
-    ratio = float(np.exp(worst)) if np.isfinite(worst) else 0.0
-    return TrajectoryCheck(len(runs.checkpoints), count, ratio,
-                           bool(ratio <= lambda_factor * (1 + tol)))
+#: ``t`` demanded by the feasibility solve (units where ``P >= I``): a feasibility problem
+#: instead of maximising ``t``, which ends in Clarabel NumericalError on CLOC-PI 1 and 2
+T_FEASIBLE = 1e-6
+#: upper bound of ``P`` in the improvement solve (coordinates where the feasible ``V_T`` is
+#: ``I``): 1e3 gave margin 2e-3 on CLOC-PI 1 against 4e-9 of the feasible point (issue 21)
+IMPROVE_P_MAX = 1e3
+#: iterations of the improvement solve: its iterate is verified independently, so it need not
+#: converge (Clarabel takes about 54 iterations to "AlmostSolved" on CgLp-PI)
+IMPROVE_ITERATIONS = 400
 
 
 # ----------------------------------------------------------------------------------------------
@@ -850,7 +143,9 @@ class SampledCertificate:
     simulated_decay_rate : float
         Worst decay rate of ``||x||`` over the simulations (1/s; negative = growth).
     diverged : bool
-        Some simulation grew by more than 1e3.
+        Some simulation grew by more than 1e3 (negative rate).
+    all_decay : bool
+        Every simulation dropped by more than 1e3 with a positive rate.
     spectral_radius : ndarray
         ``rho(J Phi^j)``, ``j = 1..N`` (scaled coordinates; similarity-invariant).
     P : dict of str to ndarray, or None
@@ -863,6 +158,12 @@ class SampledCertificate:
     transitions : list of Transition
     U : list
     note : str
+    size : dict
+        Size of the LMI (:func:`cloc_cli.stability.reset_map_lmi.lmi_size`).
+    estimate_seconds : float
+        Estimated time of one solve (s), given before solving.
+    feasible_margin : float
+        Verified margin of the feasibility solve's point (before the improvement).
     """
 
     certified: bool
@@ -888,6 +189,10 @@ class SampledCertificate:
     transitions: list = field(repr=False, default_factory=list)
     U: list = field(repr=False, default_factory=list)
     note: str = ""
+    size: dict = field(default_factory=dict)
+    estimate_seconds: float = np.nan
+    feasible_margin: float = np.nan
+    all_decay: bool = False
 
     def describe(self) -> str:
         """One sentence for the report."""
@@ -900,7 +205,10 @@ class SampledCertificate:
 def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
                         N: int | None = None, tail_factor: float = 1.5, max_refinements: int = 4,
                         n_samples: int | None = None, solve_if_diverged: bool = False,
-                        classes: tuple = ()) -> SampledCertificate:
+                        classes: tuple = (), *, sign_rows: int = SIGN_ROWS,
+                        improve: bool = True, n_check_runs: int | None = None,
+                        time_limit_s: float | None = None,
+                        progress: Callable[[str], None] | None = None) -> SampledCertificate:
     """Search, verify and test a certificate for the sampled loop (module docstring).
 
     Parameters
@@ -923,10 +231,23 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     classes : tuple of int
         Short intervals (samples) whose ``R`` checkpoints get their own quadratic form
         (:func:`_transitions`); ``()``: one ``V_R``.
+    sign_rows : int
+        Sign rows per interval and tail at first (spread evenly).
+    improve : bool
+        After a feasible point, maximise ``t`` in the coordinates where that point's ``V_T``
+        is the identity (``P <= IMPROVE_P_MAX``); kept when its verified margin is larger.
+    n_check_runs : int, optional
+        Runs (another seed) along which ``V`` is checked at every checkpoint; default the
+        ``n_runs`` simulations themselves.
+    time_limit_s : float, optional
+        Wall-time budget of the solves (s): a solve estimated at more than 3 times what is
+        left is not attempted, Clarabel stops at what is left.
+    progress : callable, optional
+        ``progress(message)`` before each solve (with the problem size and the estimate).
     """
     if not loop.has_reset:
         raise AnalysisError("the sampled reset-map LMI needs a controller with reset states")
-    T = lyapunov_scaling(loop.Phi)
+    T = lyapunov_scaling(loop.Phi, loop.J)
     zl = loop.transformed(T)
     x0 = initial_states(loop, T, n_runs, seed) @ T.T
     K = 2000 if n_samples is None else int(n_samples)
@@ -938,7 +259,9 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     longest = int(ints.max()) if ints.size else 1
     shortest = int(ints.min()) if ints.size else 0
     worst_rate = float(np.min(runs.decay_rate))
-    diverged = bool(np.any(runs.log_norm_final > np.log(1e3)))
+    # the one rule of cloc stability (sampled_verdict.VERDICT_RULE)
+    diverged = bool(np.any((runs.decay_rate < 0) & (runs.log_norm_final > np.log(1e3))))
+    all_decay = bool(np.all(runs.decay_rate > 0) & np.all(runs.log_norm_final < -np.log(1e3)))
     N_given = N
     if N is None:
         N = int(np.ceil(tail_factor * longest)) + 2
@@ -947,14 +270,15 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         raise AnalysisError(f"expected a tail length N >= 1; found {N}")
     rho = spectral_radius_reset_maps(zl, min(N, 5000))
     common = dict(N=N, simulated_intervals=(shortest, longest),
-                  simulated_decay_rate=worst_rate, diverged=diverged, spectral_radius=rho, T=T)
+                  simulated_decay_rate=worst_rate, diverged=diverged, spectral_radius=rho,
+                  all_decay=all_decay)
     if not ints.size and N_given is None:
         return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
                                   solve_seconds=0.0, n_solves=0, n_transitions=0, n_sign_rows=0,
                                   status="not solved", blocking=(), check=None,
                                   trajectories=None, note=f"no two resets within {K} samples "
                                   f"({K * loop.sample_time:.3g} s) of any simulation: no tail "
-                                  "length to choose (give N)", **common)
+                                  "length to choose (give N)", T=T, **common)
     if N * zl.n**2 > MAX_TAIL_SIZE:
         return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
                                   solve_seconds=0.0, n_solves=0, n_transitions=0, n_sign_rows=0,
@@ -962,24 +286,46 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
                                   trajectories=None, note=f"N = {N} samples for {zl.n} states "
                                   f"exceeds the LMI size limit (N n^2 <= {MAX_TAIL_SIZE}); a "
                                   "lower sample rate shortens the intervals in samples",
-                                  **common)
+                                  T=T, **common)
     if diverged and not solve_if_diverged:
         return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
                                   solve_seconds=0.0, n_solves=0, n_transitions=0, n_sign_rows=0,
                                   status="not solved", blocking=(), check=None,
                                   trajectories=None, note="a simulation diverges (LMI not "
-                                  "solved)", **common)
+                                  "solved)", T=T, **common)
     rows: dict = {}
     seconds = 0.0
     n_solves = 0
     sol = None
     trs = []
-    for _ in range(max_refinements + 1):
-        trs = _transitions(zl, N, rows, classes)
-        sol = _solve_lmi(trs, zl.n)
+    start = time.perf_counter()
+
+    def remaining():
+        return None if time_limit_s is None else time_limit_s - (time.perf_counter() - start)
+
+    def say(msg):
+        if progress is not None:
+            progress(msg)
+
+    size = {}
+    estimate = np.nan
+    note_stop = ""
+    for it in range(max_refinements + 1):
+        trs = _transitions(zl, N, rows, classes, k_rows=sign_rows)
+        size = lmi_size(trs, zl.n)
+        estimate = estimate_seconds(trs, zl.n)
+        left = remaining()
+        if left is not None and estimate > 3 * left:
+            note_stop = (f"not attempted: solve {it + 1} estimated at {estimate:.0f} s "
+                         f"({size['variables']} variables, {len(trs)} transitions) against "
+                         f"{max(left, 0):.0f} s left of the time limit")
+            break
+        say(f"solve {it + 1}: {len(trs)} transitions of {zl.n} states, {size['variables']} "
+            f"variables; estimate {estimate:.0f} s")
+        sol = _solve_lmi(trs, zl.n, t_min=T_FEASIBLE, time_limit_s=left)
         seconds += sol.seconds
         n_solves += 1
-        if sol.t > 0 or sol.P is None:
+        if sol.P is not None or "Infeasible" not in sol.status:
             break
         order = np.argsort(-sol.duals)
         weight = sol.duals[order] / max(sol.duals.sum(), 1e-300)
@@ -990,30 +336,67 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
             changed |= _refine(rows, trs[q])
         if not changed:
             break
+    if sol is None:
+        return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
+                                  solve_seconds=0.0, n_solves=0, n_transitions=len(trs),
+                                  n_sign_rows=0, status="not solved", blocking=(), check=None,
+                                  trajectories=None, note=note_stop, size=size,
+                                  estimate_seconds=estimate, T=T, **common)
     n_rows = sum(tr.E.shape[0] for tr in trs if tr.E is not None)
     blocking = ()
-    if sol.P is not None and sol.duals.sum() > 0:
+    if sol.duals.sum() > 0:
         order = np.argsort(-sol.duals)
         share = sol.duals[order] / sol.duals.sum()
         blocking = tuple(f"{trs[q].label} ({100 * s:.0f} %)" for q, s in zip(order[:4],
                                                                               share[:4],
                                                                               strict=True)
                          if s >= 0.01)
-    base = dict(common, t=sol.t, solve_seconds=seconds, n_solves=n_solves,
-                n_transitions=len(trs), n_sign_rows=n_rows, status=sol.status, blocking=blocking,
-                transitions=trs, U=sol.U, P=sol.P, classes=tuple(classes))
+    base = dict(common, solve_seconds=seconds, n_solves=n_solves, n_transitions=len(trs),
+                n_sign_rows=n_rows, blocking=blocking, classes=tuple(classes), size=size, T=T,
+                estimate_seconds=estimate)
     if sol.P is None:
-        return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, check=None,
-                                  trajectories=None, note=f"solver: {sol.status}", **base)
+        if "Infeasible" in sol.status:
+            note = (f"LMI infeasible after {n_solves} solves (blocking: "
+                    f"{', '.join(blocking) or '-'})")
+        elif "Time" in sol.status or (time_limit_s is not None and remaining() <= 0):
+            note = f"time limit of {time_limit_s:g} s reached in solve {n_solves}"
+        else:
+            note = f"solver: {sol.status}"
+        return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=sol.t,
+                                  check=None, trajectories=None, note=note, status=sol.status,
+                                  transitions=trs, **base)
     check = verify_sampled_certificate(zl, trs, sol.P, sol.U)
-    if sol.t <= 0:
-        note = (f"LMI infeasible (best t = {sol.t:.3g} after {n_solves} solves; blocking: "
-                f"{', '.join(blocking) or '-'})")
-        return SampledCertificate(False, lambda_factor=check.lambda_factor, margin=check.margin,
-                                  check=check, trajectories=None, note=note, **base)
-    runs_cp = simulate_sampled(zl, x0, K, n_tail=N, classes=tuple(classes))
-    traj = check_trajectories(runs_cp, sol.P, check.lambda_factor)
-    certified = bool(check.passed and traj.passed and not diverged)
+    best = (check, zl, trs, sol, T)
+    feasible_margin = check.margin
+    # improve: in the coordinates where the feasible V_T is the identity, maximise t with
+    # I <= P <= IMPROVE_P_MAX I (a well-conditioned problem; the solver's status may read
+    # "inaccurate": the numpy check decides)
+    left = remaining()
+    if improve and (left is None or estimate < left):
+        PT = (sol.P["T"] + sol.P["T"].T) / 2
+        L = np.linalg.cholesky(PT / np.linalg.eigvalsh(PT)[0]).T
+        zl2 = zl.transformed(L)
+        trs2 = _transitions(zl2, N, rows, classes, k_rows=sign_rows)
+        say(f"improving the margin (feasible margin {check.margin:.3g}); estimate "
+            f"{estimate:.0f} s")
+        sol2 = _solve_lmi(trs2, zl2.n, p_max=IMPROVE_P_MAX, time_limit_s=left,
+                          max_iter=IMPROVE_ITERATIONS, accept_unfinished=True)
+        seconds += sol2.seconds
+        n_solves += 1
+        if sol2.P is not None:
+            check2 = verify_sampled_certificate(zl2, trs2, sol2.P, sol2.U)
+            if check2.passed and check2.margin > check.margin:
+                best = (check2, zl2, trs2, sol2, L @ T)
+    check, zl_c, trs_c, sol_c, T_c = best
+    base.update(solve_seconds=seconds, n_solves=n_solves, t=sol_c.t, status=sol_c.status,
+                transitions=trs_c, U=sol_c.U, P=sol_c.P, T=T_c, feasible_margin=feasible_margin)
+    traj = None
+    if check.passed:
+        say("checking V along the simulations")
+        x0c = initial_states(loop, T, n_check_runs or n_runs, seed + (1 if n_check_runs else 0))
+        runs_cp = simulate_sampled(zl_c, x0c @ T_c.T, K, n_tail=N, classes=tuple(classes))
+        traj = check_trajectories(runs_cp, sol_c.P, check.lambda_factor)
+    certified = bool(check.passed and traj is not None and traj.passed and not diverged)
     note = ""
     if not check.passed:
         note = (f"numpy check failed (margin {check.margin:.3g} < {VERIFY_MARGIN:g} at "
@@ -1024,75 +407,3 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         note = "a simulation diverges"
     return SampledCertificate(certified, lambda_factor=check.lambda_factor, margin=check.margin,
                               check=check, trajectories=traj, note=note, **base)
-
-
-# ----------------------------------------------------------------------------------------------
-# the sampled part of a stability report
-# ----------------------------------------------------------------------------------------------
-
-VERDICT_SAMPLED_LINEAR = "certified stable (sampled, linear)"
-VERDICT_SAMPLED_UNSTABLE = "unstable (sampled)"
-VERDICT_SAMPLED_DECAY = "not certified (sampled); all simulations decay"
-VERDICT_SAMPLED_INCONCLUSIVE = "not certified (sampled); simulations inconclusive"
-
-
-@dataclass(frozen=True)
-class SampledAnalysis:
-    """Stability of the sampled loop: linear loops by the spectral radius of ``Phi``, reset loops
-    by :func:`sampled_certificate`.
-
-    Attributes
-    ----------
-    loop : SampledLoop
-    base_spectral_radius : float
-        ``rho(Phi)`` (< 1: the sampled base linear loop is stable).
-    certificate : SampledCertificate or None
-        None for a controller without reset states.
-    verdict : str
-    where : str
-        Words on the plant and limits of the sampled loop (set by the caller), e.g. "on the
-        surrogate; +-10 V saturation not modelled".
-    """
-
-    loop: SampledLoop = field(repr=False)
-    base_spectral_radius: float
-    certificate: SampledCertificate | None
-    verdict: str
-    where: str = ""
-
-    @property
-    def sample_rate_hz(self) -> float:
-        return 1.0 / self.loop.sample_time
-
-    def describe(self) -> str:
-        """One sentence for the report."""
-        head = (f"sampled at {self.sample_rate_hz:.6g} Hz ({self.loop.discretisation}, delay "
-                f"{self.loop.delay:g}{', ' + self.where if self.where else ''}): ")
-        if self.certificate is None:
-            return head + (f"linear loop, rho(Phi) = {self.base_spectral_radius:.6g}")
-        c = self.certificate
-        rho = c.spectral_radius
-        above = np.flatnonzero(rho > 1) + 1
-        tail = ("; rho(J Phi^j) <= 1 for all j <= N" if above.size == 0 else
-                f"; rho(J Phi^j) > 1 for j = {above.min()}..{above.max()} (max {rho.max():.3g}),"
-                f" so no reset-interval condition without sign conditions can hold there")
-        return head + c.describe() + tail
-
-
-def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
-                    where: str = "") -> SampledAnalysis:
-    """The sampled verdict (never "certified" for a loop that diverges in simulation)."""
-    rho = float(np.max(np.abs(np.linalg.eigvals(loop.Phi)))) if loop.n else 0.0
-    if not loop.has_reset:
-        verdict = VERDICT_SAMPLED_LINEAR if rho < 1 else VERDICT_SAMPLED_UNSTABLE
-        return SampledAnalysis(loop, rho, None, verdict, where)
-    cert = sampled_certificate(loop, seed=seed, n_runs=n_runs)
-    if cert.certified:
-        verdict = VERDICT_SAMPLED
-    elif cert.diverged:
-        verdict = VERDICT_SAMPLED_UNSTABLE
-    elif cert.simulated_decay_rate > 0:
-        verdict = VERDICT_SAMPLED_DECAY
-    else:
-        verdict = VERDICT_SAMPLED_INCONCLUSIVE
-    return SampledAnalysis(loop, rho, cert, verdict, where)

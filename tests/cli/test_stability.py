@@ -93,7 +93,7 @@ plant:
 def test_summary_columns_carry_units():
     # issue #9 item 5: every number's unit is in its column name, as in `cloc bode`; the old
     # names are gone (hbeta_margin_freq held a margin in rad/s, not a frequency)
-    from cloc_cli.cli.stability import COLUMNS
+    from cloc_cli.io.formats.stability import COLUMNS
 
     for old in ("hbeta_margin_freq", "base_margin", "hbeta_margin", "reset_interval_min",
                 "reset_interval_max", "simulated_decay_rate"):
@@ -109,7 +109,8 @@ def test_summary_columns_carry_units():
                 "sampled_max_rho_reset_map", "sampled_result", "sampled_verdict", "seed",
                 "verdict", "continuous_map_certified", "continuous_map_lambda",
                 "continuous_map_margin", "continuous_map_cells", "continuous_map_result",
-                "sampled_conditions"}
+                "sampled_conditions", "sampled_feasible_margin", "sampled_lmi_variables",
+                "sampled_check_runs", "sampled_check_max_ratio"}
     for col in COLUMNS:
         assert col in unitless or col.endswith(units), col
 
