@@ -101,17 +101,24 @@ def time_to_answer() -> list[str]:
         t_bad = _best(HELP, "bode", str(bad), "--out", tmp, ok=(2,))
         t_yp = _best("import yaml, pydantic")
         t_bode = _best(HELP, "bode", *PAPER, "--plant", PLANT, "--out", tmp, repeats=3)
+        t_nofig = _best(HELP, "bode", *PAPER, "--plant", PLANT, "--no-figures", "--out", tmp,
+                        repeats=3)
         t_np = _best("import numpy, scipy.linalg")
         t_fig = _figures_alone()
-    bad_ratio, bode_ratio = t_bad / t_yp, (t_bode - t_fig) / t_np
+    bad_ratio = t_bad / t_yp
+    # the figures' share measured alone; the rest (imports, specs, DF, CSVs) against the floor.
+    # On a loaded machine the two figure timings can differ by more than the rest: the
+    # --no-figures run is the same rest measured directly.
+    bode_ratio = max(t_bode - t_fig, t_nofig) / t_np
     lines += [
         f"bad spec refused by cloc bode:            {t_bad:.3f} s",
         f"python -c 'import yaml, pydantic':        {t_yp:.3f} s",
         f"bad spec / yaml+pydantic: {bad_ratio:.2f} (target <= {TARGET_BAD_SPEC_RATIO:.0f})",
         f"cloc bode, 5 paper loops, figures:        {t_bode:.3f} s",
-        f"  of which the figures alone (measured):  {t_fig:.3f} s",
+        f"  the figures alone (measured):           {t_fig:.3f} s",
+        f"cloc bode, 5 paper loops, --no-figures:   {t_nofig:.3f} s",
         f"python -c 'import numpy, scipy.linalg':   {t_np:.3f} s",
-        f"(bode - figures) / numpy+scipy.linalg: {bode_ratio:.2f} "
+        f"max(bode - figures, bode --no-figures) / numpy+scipy.linalg: {bode_ratio:.2f} "
         f"(target <= {TARGET_BODE_RATIO:.0f})",
     ]
     target(lines, bad_ratio <= TARGET_BAD_SPEC_RATIO,
