@@ -71,6 +71,8 @@ def plot_open_loops(data: list[BodeData], ax=None, title: str = "Open loop (DF)"
     ax_mag.axhline(0.0, color="k", lw=0.6)
     ax_ph.axhline(-180.0, color="k", lw=0.6)
     _style.finish_bode(ax_mag, ax_ph, title)
+    # above 0 dB past the crossover an open loop has no data: the legend goes there
+    _style.legend(ax_mag, loc="upper right", fontsize="x-small")
     _style.tight_frequency(ax_mag, *curves)
     return fig
 
