@@ -303,3 +303,21 @@ def test_library_equals_cli(tmp_path, runner, cli_app):
         assert (cli_root / f).read_bytes() == (lib_root / f).read_bytes(), f
     assert result.rows()[0]["identifier"] == "vc_cglp_pid"
     assert "vc_cglp_pid" in repr(result)
+
+
+def test_experiment_rate_1e9_refused_with_estimate():
+    """Issue 22.6: an experiment's `sample_rate_hz: 1e9` with recorded runs was a 7.55 GiB
+    _ArrayMemoryError traceback; now one SpecError on that key with the estimate, before any
+    allocation."""
+    import dataclasses
+
+    from cloc_cli.api.export import export
+    from cloc_cli.errors import SpecError
+    from cloc_cli.io.specs import load_experiment
+
+    from .. import _voicecoil as vc
+
+    exp = dataclasses.replace(load_experiment(vc.EXPERIMENT), sample_time=1e-9)
+    with pytest.raises(SpecError, match=r"about [0-9.]+ GiB") as err:
+        export(vc.PID, experiment=exp, precision="single", formats="json")
+    assert err.value.key_path == "sample_rate_hz" and err.value.file.endswith("experiment.yaml")
