@@ -119,6 +119,7 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
     xc_new = np.zeros(n_c)
     hist_len = delay + 2  # applied commands u[k], ..., u[k - delay - 1]
     hist = np.zeros(hist_len)
+    pos = 0
     u_prev = 0.0
     e_prev = 0.0
     clipped_prev = False
@@ -205,18 +206,36 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
                             xc_new[i] = xc[i]
                     else:
                         xc_new[i] += aw_gain[m] * (u - v)
-        if not fractional and delay == 0:  # the common cases without the ring buffer
+        # the applied command the plant sees: u[k - delay] (and u[k - delay - 1] with a
+        # fractional delay); the common cases without the ring buffer, the others with a
+        # ring index advanced by one per sample (no integer division in the loop)
+        u_b = 0.0
+        if delay == 0:
             u_a = u
-        elif not fractional and delay == 1:
+            if fractional:
+                u_b = u_prev
+                u_prev = u
+        elif delay == 1 and not fractional:
             u_a = u_prev
             u_prev = u
         else:
-            hist[k % hist_len] = u
-            u_a = hist[(k - delay) % hist_len] if k >= delay else 0.0
+            # hist holds u[k - hist_len + 1 .. k]; slot ``pos`` receives u[k]
+            hist[pos] = u
+            ia = pos - delay
+            if ia < 0:
+                ia += hist_len
+            u_a = hist[ia] if k >= delay else 0.0
+            if fractional:
+                ib = ia - 1
+                if ib < 0:
+                    ib += hist_len
+                u_b = hist[ib] if k >= delay + 1 else 0.0
+            pos += 1
+            if pos == hist_len:
+                pos = 0
         for i in range(n_p):
             xp_new[i] = gam_p[i] * u_a
         if fractional:
-            u_b = hist[(k - delay - 1) % hist_len] if k >= delay + 1 else 0.0
             for i in range(n_p):
                 xp_new[i] += gam_p_prev[i] * u_b
         if has_dist:
