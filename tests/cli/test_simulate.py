@@ -221,3 +221,22 @@ def test_gigahertz_experiment_is_one_error_line(tmp_path, runner, cli_app):
     errors = [line for line in res.output.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "sample_rate_hz" in errors[0] and "GiB" in errors[0]
     assert str(path) in errors[0]
+
+
+def test_library_results_equal_the_cli_files(tmp_path, runner, cli_app):
+    """issue 18: `cloc table2` / `cloc simulate` write what the library functions save."""
+    from cloc_cli.api.simulate import simulate
+    from cloc_cli.api.table2 import table2
+
+    res = runner.invoke(cli_app, ["table2", PID, "--experiment", EXACT, "--out",
+                                  str(tmp_path / "cli")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(cli_app, ["simulate", PID, "--reference", "step", "--experiment", EXACT,
+                                  "--out", str(tmp_path / "cli")])
+    assert res.exit_code == 0, res.output
+    table2([PID], experiment=EXACT).save(tmp_path / "lib")
+    simulate([PID], reference="step", experiment=EXACT).save(tmp_path / "lib")
+    csvs = sorted(p.relative_to(tmp_path / "cli") for p in (tmp_path / "cli").rglob("*.csv"))
+    assert len(csvs) == 7
+    for rel in csvs:
+        assert (tmp_path / "cli" / rel).read_bytes() == (tmp_path / "lib" / rel).read_bytes()
