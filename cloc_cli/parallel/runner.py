@@ -106,6 +106,7 @@ def run_chunks(fn: Callable[..., Any], context: Sequence, n_chunks: int, *,
                workers: int = 1, scheduler=None,
                scheduler_timeout_s: float = DEFAULT_TIMEOUT_S,
                progress: ProgressFn | None = None, warm_up: Callable[[], Any] | None = None,
+               prepare: Callable[[list[int], Callable], Sequence] | None = None,
                warn: bool = True) -> ChunkRun:
     """Evaluate ``fn(*context, chunk)`` for ``chunk in range(n_chunks)``, resumably.
 
@@ -141,6 +142,12 @@ def run_chunks(fn: Callable[..., Any], context: Sequence, n_chunks: int, *,
         ``progress(done_chunks, n_chunks)``: once after the store is read, then per chunk.
     warm_up : callable, optional
         Called once in this process before a pool forks.
+    prepare : callable, optional
+        ``prepare(todo, mapper) -> extra context``: called once with the chunks still to
+        compute (after the store is read, only if there are any); what it returns is appended
+        to ``context``. ``mapper(fn, context, items)`` maps on the same engine (yielding
+        ``(item, result)`` in completion order), so shared work (a campaign's designs) is done
+        once, in parallel, before the chunks.
     warn : bool
         Also issue each of :attr:`ChunkRun.warnings` as a :class:`~cloc_cli.errors.ClocWarning`.
 
@@ -187,9 +194,15 @@ def run_chunks(fn: Callable[..., Any], context: Sequence, n_chunks: int, *,
         if progress:
             progress(len(done), n_chunks)
         todo = [c for c in range(n_chunks) if c not in done]
+        def mapper(fn2, context2, items):
+            return map_chunks(fn2, tuple(context2), list(items), workers=workers,
+                              client=client, timeout_s=timeout_s, with_chunk=True)
+
         try:
             if todo:
-                for chunk, result in map_chunks(fn, tuple(context), todo, workers=workers,
+                extra = tuple(prepare(todo, mapper)) if prepare is not None else ()
+                for chunk, result in map_chunks(fn, tuple(context) + extra, todo,
+                                                workers=workers,
                                                 client=client, warm_up=warm_up,
                                                 timeout_s=timeout_s, with_chunk=True):
                     done[chunk] = result

@@ -29,10 +29,11 @@ from .build import (
     checkpoint_key,
 )
 from .evaluate import (
-    PREDESIGN_LIMIT,
+    SERIAL_COMPILE_LIMIT,
     CampaignRuns,
     campaign_chunk,
     clear_caches,
+    compile_one,
     evaluate_task,
     run_campaign,
     warm_up,
@@ -56,10 +57,10 @@ from .variants import controller_variants, variant_count, variant_text
 CampaignResult = CampaignRuns
 
 __all__ = ["CHECKPOINT_VERSION", "DESIGN_FIELDS", "FACTORS", "PERTURBATION_ORDER", "PHYSICAL",
-           "PREDESIGN_LIMIT", "RUN_FIELDS", "SAMPLE_COLUMNS", "STATUS_CODES", "Campaign",
+           "RUN_FIELDS", "SAMPLE_COLUMNS", "SERIAL_COMPILE_LIMIT", "STATUS_CODES", "Campaign",
            "CampaignController", "CampaignFile", "CampaignResult", "CampaignRuns",
            "Distribution", "ExtraResonanceSpec", "PerturbationsSpec", "PlantSample",
            "RankStatistics", "VariantGridSpec", "build_campaign", "campaign_chunk",
-           "check_sample_plants", "checkpoint_key", "clear_caches", "controller_variants",
-           "draw_samples", "evaluate_task", "rank_statistics", "run_campaign", "sample_plant",
-           "variant_count", "variant_text", "warm_up"]
+           "check_sample_plants", "checkpoint_key", "clear_caches", "compile_one",
+           "controller_variants", "draw_samples", "evaluate_task", "rank_statistics",
+           "run_campaign", "sample_plant", "variant_count", "variant_text", "warm_up"]

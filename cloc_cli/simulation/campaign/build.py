@@ -31,8 +31,8 @@ DESIGN_FIELDS = ("kp", "crossover_hz", "phase_margin_deg", "gain_margin_db",
                  "lower_gain_margin_db", "gain_slope_db_per_dec", "phase_slope_deg_per_dec",
                  "base_linear_stable")
 #: version of what a campaign checkpoint holds (part of the checkpoint key); 2: chunks carry
-#: their task range
-CHECKPOINT_VERSION = 2
+#: their task range; 3: design figures only in each controller's nominal task
+CHECKPOINT_VERSION = 3
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,9 @@
 """Evaluating a campaign: designs on the model, Table II per task, chunks on the one runner.
 
+A run has two phases on the same engine: every controller the remaining chunks need is
+compiled once (its gain solved on the model), then the chunks run with the compiled systems
+shipped to every worker; a controller's design figures (its loop summary, the costly part) are
+computed in the chunk of its nominal task, so they run in parallel with the Table II runs.
 Every task's Table II runs go through :func:`cloc_cli.simulation.table2.table2` (sample 0 is
 exactly ``cloc table2``); chunks are mapped by :func:`cloc_cli.parallel.run_chunks` (pool or
 dask, checkpointed, resumable; ``scheduler_timeout_s`` bounds every wait; a damaged stored
@@ -19,10 +23,6 @@ from ...errors import ClocError, SpecError
 from ..table2 import TABLE2_COLUMNS, TABLE2_REFERENCES, TABLE2_SOURCES, table2, table2_references
 from .build import DESIGN_FIELDS, RUN_FIELDS, STATUS_CODES, Campaign
 
-#: campaigns with at most this many controllers are designed once, before a pool forks (its
-#: workers inherit the designs); larger variant grids are designed by the workers, in parallel
-PREDESIGN_LIMIT = 64
-
 _DESIGNED: dict = {}
 _REFS: dict = {}
 
@@ -41,16 +41,24 @@ def _finite_system(system) -> bool:
                for k in ("A", "B", "C", "D"))
 
 
-def _designed(campaign: Campaign, c: int):
-    """Compiled controller ``c`` and its design figures (cached per process)."""
+def _fail(entry, err: BaseException) -> SpecError:
+    return SpecError(f"expected a finite design of controller {entry.label!r} on the model; "
+                     f"found non-finite values ({str(err)[:120]})",
+                     file=entry.controller.source, key_path=entry.key_path)
+
+
+def _model(campaign: Campaign, entry):
+    return campaign.experiment.model if campaign.experiment.model is not None \
+        else entry.controller.plant
+
+
+def _compiled(campaign: Campaign, c: int):
+    """``(system, model, kp)``: controller ``c`` compiled with its gain on the design model
+    (cached per process; cheap next to the Table II runs)."""
     key = (campaign.key or id(campaign), c)
     if key not in _DESIGNED:
-        from ...analysis.loop import loop_summary
-        from ...model.closedloop import close_loop
-
         entry = campaign.controllers[c]
-        model = campaign.experiment.model if campaign.experiment.model is not None \
-            else entry.controller.plant
+        model = _model(campaign, entry)
         try:
             with np.errstate(all="ignore"):
                 shape = entry.controller.shape()
@@ -59,21 +67,36 @@ def _designed(campaign: Campaign, c: int):
                 if not (np.isfinite(kp) and _finite_system(system)):
                     raise FloatingPointError(f"kp {kp:g}" if not np.isfinite(kp) else
                                              "its state-space matrices")
-                summ = loop_summary(entry.label, system, model, kp)
-                stable = close_loop(model, system).base_linear_stable
         except Exception as err:
             if not _numeric_failure(err):
                 raise
-            raise SpecError(f"expected a finite design of controller {entry.label!r} on the "
-                            f"model; found non-finite values ({str(err)[:120]})",
-                            file=entry.controller.source, key_path=entry.key_path) from None
-        design = np.array([getattr(summ, f) if f != "base_linear_stable" else float(stable)
-                           for f in DESIGN_FIELDS], dtype=float)
-        design = np.where([v is None for v in design], np.nan, design).astype(float)
+            raise _fail(entry, err) from None
         if len(_DESIGNED) > 4096:
             _DESIGNED.clear()
-        _DESIGNED[key] = (system, model, design)
+        _DESIGNED[key] = (system, model, kp)
     return _DESIGNED[key]
+
+
+def _design_figures(campaign: Campaign, c: int) -> np.ndarray:
+    """The design figures (:data:`DESIGN_FIELDS`; NaN where undefined) of controller ``c`` on
+    the model: its loop summary (the costly part of a design: computed once, in the chunk that
+    holds the controller's nominal task, so that designs run in parallel with the runs)."""
+    from ...analysis.loop import loop_summary
+    from ...model.closedloop import close_loop
+
+    system, model, kp = _compiled(campaign, c)
+    entry = campaign.controllers[c]
+    try:
+        with np.errstate(all="ignore"):
+            summ = loop_summary(entry.label, system, model, kp)
+            stable = close_loop(model, system).base_linear_stable
+    except Exception as err:
+        if not _numeric_failure(err):
+            raise
+        raise _fail(entry, err) from None
+    design = np.array([getattr(summ, f) if f != "base_linear_stable" else float(stable)
+                       for f in DESIGN_FIELDS], dtype=float)
+    return np.where([v is None for v in design], np.nan, design).astype(float)
 
 
 def _references(campaign: Campaign):
@@ -91,13 +114,15 @@ def clear_caches() -> None:
 
 
 def evaluate_task(campaign: Campaign, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Table II of task ``t``: ``(runs (4, len(RUN_FIELDS)), status (4,), design)``."""
+    """Table II of task ``t``: ``(runs (4, len(RUN_FIELDS)), status (4,), design)``; the design
+    figures only in the controller's nominal task (sample 0; NaN in the others)."""
     from dataclasses import replace
 
     from .samples import sample_plant
 
     c, s = campaign.task(t)
-    system, model, design = _designed(campaign, c)
+    system, model, _ = _compiled(campaign, c)
+    design = _design_figures(campaign, c) if s == 0 else np.full(len(DESIGN_FIELDS), np.nan)
     sample = campaign.samples[s]
     exp = campaign.experiment
     truth = sample_plant(exp.truth, sample)
@@ -126,11 +151,39 @@ def evaluate_task(campaign: Campaign, t: int) -> tuple[np.ndarray, np.ndarray, n
     return runs, status, design
 
 
-def campaign_chunk(campaign: Campaign, chunk: int) -> dict:
-    """Evaluate one chunk (a module-level function for :func:`cloc_cli.parallel.run_chunks`):
-    arrays ``runs``, ``status``, ``design`` and ``tasks`` (the task indices)."""
+def compile_one(campaign: Campaign, c: int):
+    """``(system, model, kp)`` of controller ``c`` (a module-level function for the
+    compile phase of :func:`run_campaign`)."""
     from .._blas import single_blas_thread
 
+    with single_blas_thread():
+        return _compiled(campaign, c)
+
+
+#: up to this many controllers are compiled in this process before the pool forks (cheap:
+#: about 15 ms each); more (variant grids) are compiled on the engine, in parallel
+SERIAL_COMPILE_LIMIT = 64
+
+
+def _compile_phase(campaign: Campaign, todo: list[int], mapper) -> tuple[dict]:
+    """Compile every controller the chunks ``todo`` need, once each; the compiled systems go
+    to every worker with the chunks (the design figures are computed in the chunks)."""
+    needed = sorted({campaign.task(t)[0] for chunk in todo
+                     for t in range(*campaign.chunk_range(chunk))})
+    if len(needed) <= SERIAL_COMPILE_LIMIT:
+        return ({c: compile_one(campaign, c) for c in needed},)
+    return (dict(mapper(compile_one, (campaign,), needed)),)
+
+
+def campaign_chunk(campaign: Campaign, compiled: dict, chunk: int) -> dict:
+    """Evaluate one chunk (a module-level function for :func:`cloc_cli.parallel.run_chunks`):
+    arrays ``runs``, ``status``, ``design`` and ``tasks`` (the task indices). ``compiled``
+    maps controller index to its ``(system, model, kp)`` (from the compile phase)."""
+    from .._blas import single_blas_thread
+
+    base = campaign.key or id(campaign)
+    for c, d in compiled.items():
+        _DESIGNED.setdefault((base, c), d)
     lo, hi = campaign.chunk_range(chunk)
     with single_blas_thread():
         parts = [evaluate_task(campaign, t) for t in range(lo, hi)]
@@ -249,7 +302,9 @@ def run_campaign(campaign: Campaign, workers: int = 1, scheduler=None, checkpoin
                      key=None if checkpoints is None else (campaign.key or _key(campaign)),
                      encode=dict, decode=_decoder(campaign), ranges=campaign.chunk_range,
                      workers=workers, scheduler=scheduler, scheduler_timeout_s=timeout,
-                     progress=progress, warm_up=lambda: _prepare(campaign), warn=warn)
+                     progress=progress, warm_up=lambda: _prepare(campaign),
+                     prepare=lambda todo, mapper: _compile_phase(campaign, todo, mapper),
+                     warn=warn)
     n_c, n_s = len(campaign.controllers), len(campaign.samples)
     runs = np.concatenate([r["runs"] for r in run.results])
     status = np.concatenate([r["status"] for r in run.results])
@@ -267,16 +322,13 @@ def _key(campaign: Campaign) -> str:
 
 
 def _prepare(campaign: Campaign) -> None:
-    """Before forking a pool: load the kernel, sample the references and, for a small campaign,
-    design every controller once (so the workers do not each design them again)."""
+    """Before forking the chunks' pool: load the kernel and sample the references (the workers
+    inherit both; the designs come from the design phase)."""
     from .._blas import single_blas_thread
 
     warm_up()
     with single_blas_thread():
         _references(campaign)
-        if len(campaign.controllers) <= PREDESIGN_LIMIT:
-            for c in range(len(campaign.controllers)):
-                _designed(campaign, c)
 
 
 def warm_up() -> None:
