@@ -11,12 +11,15 @@ sweep, against the machine's bare scaling, in one run (issue 23 goal 5).
 
 Each figure is the best of 3 runs alternating 1 and 2 workers (so slow phases of the machine hit
 both alike). Targets: each 2-worker scaling >= 0.9 x the bare scaling, and results identical for
-1 and 2 workers.
+1 and 2 workers. A last line gives the scaling the CPU accounting predicts for an idle machine
+(1-worker CPU over this process's CPU plus half the workers' in the 2-worker run): on a machine
+shared with other jobs the wall-clock ratios are noisy, the CPU accounting is not.
 """
 
 from __future__ import annotations
 
 import os
+import resource
 import time
 from pathlib import Path
 
@@ -39,23 +42,50 @@ def _busy(n: int, chunk: int) -> int:
     return chunk
 
 
+def _cpu() -> tuple[float, float]:
+    """CPU seconds (user + system) of this process and of its finished children."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
+
+
 def _best_of(run) -> tuple[dict, dict]:
-    """``run(workers) -> result``, alternated; best wall time (s) and last result per count."""
+    """``run(workers) -> result``, alternated; best wall time (s) and last result per count.
+    Also records the CPU time of this process and of the workers per run (``_CPU``)."""
     times: dict[int, list[float]] = {1: [], 2: []}
+    cpu: dict[int, list[tuple[float, float]]] = {1: [], 2: []}
     results = {}
     for _ in range(REPEATS):
         for workers in (1, 2):
+            c0 = _cpu()
             t0 = time.perf_counter()
             results[workers] = run(workers)
             times[workers].append(time.perf_counter() - t0)
+            c1 = _cpu()
+            cpu[workers].append((c1[0] - c0[0], c1[1] - c0[1]))
+    _CPU[run] = {w: min(v, key=sum) for w, v in cpu.items()}
     return {w: min(t) for w, t in times.items()}, results
 
 
-def _bare() -> float:
+_CPU: dict = {}
+
+
+def _cpu_scaling(run) -> float:
+    """The 2-worker scaling the CPU accounting predicts on an otherwise idle machine: the
+    1-worker CPU over (this process's CPU + the workers' CPU / 2) of the 2-worker run (the
+    serial part and every overhead counted; contention from other jobs is not)."""
+    one, two = _CPU[run][1], _CPU[run][2]
+    return sum(one) / (two[0] + two[1] / 2)
+
+
+def _bare() -> tuple[float, float]:
     from cloc_cli.parallel import map_chunks
 
-    best, _ = _best_of(lambda w: list(map_chunks(_busy, (1000000,), range(40), workers=w)))
-    return best[1] / best[2]
+    def run(w):
+        return list(map_chunks(_busy, (1000000,), range(40), workers=w))
+
+    best, _ = _best_of(run)
+    return best[1] / best[2], _cpu_scaling(run)
 
 
 def _campaign():
@@ -72,7 +102,7 @@ def _campaign():
     best, res = _best_of(run)
     same = all(np.array_equal(getattr(res[1], f), getattr(res[2], f), equal_nan=True)
                for f in ("runs", "status", "design"))
-    return camp, best, same
+    return camp, best, same, _cpu_scaling(run)
 
 
 def _sweep():
@@ -83,17 +113,21 @@ def _sweep():
     problem = load_tuning_spec(ROOT / "configs" / "tuning" / "cloc_pi_1.yaml")
     model = build_model(problem, 21)
     sweep(model, 0.5, top=5, workers=1)  # kernels compiled outside the timings
-    best, res = _best_of(lambda w: sweep(model, 0.02, top=5, workers=w))
+
+    def run(w):
+        return sweep(model, 0.02, top=5, workers=w)
+
+    best, res = _best_of(run)
     same = (np.array_equal(res[1].gammas, res[2].gammas)
             and np.array_equal(res[1].objective, res[2].objective))
-    return res[1].combinations, res[1].chunks, best, same
+    return res[1].combinations, res[1].chunks, best, same, _cpu_scaling(run)
 
 
 def main() -> list[str]:
     cores = os.cpu_count() or 1
-    bare = _bare()
-    camp, tc, same_c = _campaign()
-    combos, chunks, ts, same_s = _sweep()
+    bare, bare_cpu = _bare()
+    camp, tc, same_c, cpu_c = _campaign()
+    combos, chunks, ts, same_s, cpu_s = _sweep()
     sc, ss = tc[1] / tc[2], ts[1] / ts[2]
     lines = [
         f"bare pure-CPU loop on the engine: 2 workers {bare:.2f}x of 1 ({cores} cores, "
@@ -105,6 +139,9 @@ def main() -> list[str]:
         f"sweep: {combos:,} combinations in {chunks} chunks: 1 worker {ts[1]:.2f} s, 2 workers "
         f"{ts[2]:.2f} s, scaling {ss:.2f}x = {ss / bare:.2f} of bare (target >= "
         f"{TARGET_FRACTION}); identical: {same_s}",
+        f"CPU accounting (the scaling an idle machine would give: serial part and overheads "
+        f"counted, other jobs not): bare {bare_cpu:.2f}x, campaign {cpu_c:.2f}x = "
+        f"{cpu_c / bare_cpu:.2f} of bare, sweep {cpu_s:.2f}x = {cpu_s / bare_cpu:.2f} of bare",
     ]
     target(lines, same_c, "campaign results differ between 1 and 2 workers")
     target(lines, same_s, "sweep results differ between 1 and 2 workers")

@@ -73,12 +73,17 @@ class CampaignResult(Result):
     def resumed_chunks(self) -> int:
         return self.runs.resumed_chunks
 
+    def _table(self, table: str | None) -> str | None:
+        return f"{self.name}/{table}" if table is not None and "/" not in table else table
+
     def rows(self, table: str | None = None) -> list[dict]:
         """Rows of ``table`` (``"kendall_tau.csv"`` or ``"<name>/kendall_tau.csv"``; default
         the Kendall tau table)."""
-        if table is not None and "/" not in table:
-            table = f"{self.name}/{table}"
-        return super().rows(table)
+        return super().rows(self._table(table))
+
+    def to_pandas(self, table: str | None = None):
+        """``table`` (as in :meth:`rows`) as a ``pandas.DataFrame``."""
+        return super().to_pandas(self._table(table))
 
     def artifacts(self) -> ArtifactMap:
         from ..io.formats import campaign as fmt
