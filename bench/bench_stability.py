@@ -3,8 +3,9 @@
 * The LMI assembled for Clarabel directly against the same LMI through cvxpy (compile + solve),
   on the issue's Clegg loop at 100 Hz (N = 344 samples, 690 transitions): a ratio of the same
   run.
-* Solve time per paper loop at 10 kHz (Tustin, one solve without sign-row refinement), with its
-  ratio to the Clegg solve of the same run, the tail length N, the LMI size and the outcome.
+* Per paper loop at 10 kHz (Tustin): the feasibility solve and the margin improvement, with the
+  estimate given before solving, the ratio to the Clegg solve of the same run, the tail length
+  N, the LMI size, the verified margin and the outcome; the four together against 5 minutes.
 """
 
 from __future__ import annotations
@@ -44,16 +45,24 @@ def main() -> list[str]:
     # margins agree to 0.2 % here (1e-4 on the small problem of the tests)
     target(lines, abs(direct.t - ref.t) <= 1e-2 * abs(ref.t),
            "direct and cvxpy margins agree within 1 %")
+    total = 0.0
     for name in PAPER:
         ctrl = load_controller(ROOT / "configs" / "controllers" / f"{name}.yaml")
         sl = ss.sampled_loop(ctrl.plant, ctrl.compile(ctrl.plant), 1e-4)
         t0 = time.perf_counter()
         cert = ss.sampled_certificate(sl, seed=0, max_refinements=0)
         wall = time.perf_counter() - t0
+        total += wall
         lines.append(f"{ctrl.name} at 10 kHz: N = {cert.N}, {cert.n_transitions} transitions, "
-                     f"{cert.n_sign_rows} sign rows; solve {cert.solve_seconds:.1f} s "
-                     f"({cert.solve_seconds / t_direct:.1f}x the Clegg solve), whole "
-                     f"certificate {wall:.1f} s; {cert.status}, certified {cert.certified}")
+                     f"{cert.n_sign_rows} sign rows, {cert.size.get('variables')} variables; "
+                     f"estimate {cert.estimate_seconds:.0f} s per solve, {cert.n_solves} solves "
+                     f"{cert.solve_seconds:.1f} s ({cert.solve_seconds / t_direct:.1f}x the "
+                     f"Clegg solve), whole certificate {wall:.1f} s; {cert.status}, certified "
+                     f"{cert.certified}, margin {cert.margin:.3g}")
+        target(lines, cert.certified and cert.margin >= 100 * ss.VERIFY_MARGIN,
+               f"{ctrl.name} certified with margin >= 100x the threshold")
+    lines.append(f"four sampled certificates together: {total:.0f} s")
+    target(lines, total <= 300, "the paper's sampled certificates in under 5 minutes")
     return lines
 
 

@@ -143,6 +143,26 @@ def test_cli_sampled_certificate_of_unstable_base_loop(tmp_path):
     for word in ("contracts", "interval", "shrinks", "lambda ="):
         assert not any(word in line for line in rows)
     assert "sampled at 100 Hz (tustin, delay 0): V shrinks by lambda" in res.output
+    # issue 19 items 6 and 7: the verdict rule is stated; size and estimate before solving
+    assert "Rule: A simulation decays when" in res.output
+    assert "variables; estimate" in res.output
+
+
+def test_cli_time_limit_says_what_was_not_attempted(tmp_path):
+    # issue 19 item 7: a sampled certificate that does not fit the time limit is not attempted,
+    # the table says "not attempted" (no cells like "no (nan / 85)") and a sentence says why
+    (tmp_path / "p.yaml").write_text(PLANT_UNSTABLE_BASE)
+    (tmp_path / "c.yaml").write_text(CLEGG_UNSTABLE_BASE)
+    res = CliRunner().invoke(app, ["stability", str(tmp_path / "c.yaml"), "--plant",
+                                   str(tmp_path / "p.yaml"), "--samples", "4", "--sample-rate",
+                                   "100", "--time-limit", "1e-6", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 0, res.output
+    assert "nan" not in res.output and "not attempted" in res.output
+    assert "warning: clegg-0.3: sampled certificate not attempted: solve 1 estimated" in \
+        res.output
+    res = CliRunner().invoke(app, ["stability", str(tmp_path / "c.yaml"), "--time-limit", "0",
+                                   "--out", str(tmp_path / "o2")])
+    assert res.exit_code == 2 and "--time-limit: expected a positive number" in res.output
 
 
 def test_cli_sampled_with_the_testbed_says_what_it_models(tmp_path):
@@ -156,7 +176,10 @@ def test_cli_sampled_with_the_testbed_says_what_it_models(tmp_path):
     assert res.exit_code == 0, res.output
     row = next(csv.DictReader((tmp_path / "o" / "stability" / "summary.csv").open()))
     assert float(row["delay_samples"]) == pytest.approx(0.2)
-    assert "not the experiment's" in row["sampled_conditions"]
+    # issue 19 item 6: a sentence on which plant ran, not "on X, not the experiment's Y"
+    assert row["sampled_conditions"].startswith("on the loop's own plant integrator-lead: the "
+                                                "experiment's truth plant spyder-surrogate "
+                                                "stands for spyder, not for it")
     assert "not modelled" in row["sampled_conditions"]
 
 

@@ -58,3 +58,27 @@ def test_every_legend_entry_has_a_curve_and_ticks_do_not_collide(num, den):
         assert not _overlaps(fig, ax.yaxis) and not _overlaps(fig, ax.xaxis)
     assert fig.axes[0].get_xlabel() == "frequency [Hz]"
     assert fig.axes[1].get_xlabel() == "time [ms]"
+
+
+def test_the_sampled_verdict_gets_its_own_panel():
+    # issue 19 item 17: the continuous-time runs are drawn under the continuous-time verdict;
+    # the sampled verdict has a panel of its own with what it is about (V at the checkpoints
+    # of sampled runs against the certified bound lambda^k)
+    from cloc_cli.stability.sampled import sampled_loop
+
+    plant = plant_from_tf([1.0], [1.0, 1.0])
+    ctrl = ResetSystem([[0.0]], [1.0], [4.0], 0.0, [0.0], ("c",))
+    rep = analyse_stability(close_loop(plant, ctrl), seed=0, samples=4, horizon=40.0,
+                            run_other=False, sampled=sampled_loop(plant, ctrl, 0.05),
+                            sampled_runs=12)
+    fig = plot_stability(rep)
+    assert len(fig.axes) == 3
+    sim, smp = fig.axes[1], fig.axes[2]
+    assert sim.get_title().startswith("continuous-time loop, 4 simulations: ")
+    assert "sampled" not in sim.get_title().split("\n")[0]
+    assert smp.get_title().startswith("sampled loop at 20 Hz (tustin, delay 0): certified")
+    assert smp.get_ylabel() == "log10 V / V(first checkpoint)"
+    labels = [ln.get_label() for ln in smp.get_lines()]
+    assert "V at the checkpoints of sampled runs" in labels
+    assert any(lab.startswith("certified bound lambda^k") for lab in labels)
+    assert not _legend_without_curve(smp)
