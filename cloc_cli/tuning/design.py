@@ -24,7 +24,9 @@ Convergence (scale-free, stated here until the simulation's own verdict is scale
     the reference is constant) and the command's RMS there is at most the range's half-width.
 Objectives
     ``phase_slope``: the controller's DF phase slope at the crossover (the figure ``cloc bode``
-    reports, :func:`cloc_cli.analysis.loop.local_slopes`), larger is better;
+    reports, :func:`cloc_cli.analysis.loop.local_slopes`), larger is better up to the complex
+    order's own ``beta ln 10`` (125 deg/dec for CLOC-1, 150 for CLOC-2), then the smaller peak
+    command;
     ``low_frequency_gain``: ``|L_1|`` at ``low_frequency_hz``; ``table2_rms``: mean Table II RMS
     (nm) over the family.
 Search
@@ -327,9 +329,11 @@ def exact_checks(problem: ClocProblem, cand: Candidate) -> None:
 
 def converged(sim, quantum: float, half_range: float) -> tuple[bool, str]:
     """The scale-free convergence verdict of one run (module docstring)."""
-    if sim.diverged:
-        return False, f"stopped on a divergence bound at {sim.diverged_at * 1e3:.4g} ms"
     u = sim.u_demand if sim.u_demand is not None else sim.u
+    if sim.diverged:
+        k = min(sim.diverged_index, sim.e.size - 1)
+        return False, (f"diverged at {sim.diverged_at * 1e3:.4g} ms (|e| {abs(sim.e[k]):.3g} m, "
+                       f"|u| {abs(u[k]):.3g} there)")
     if not (np.all(np.isfinite(sim.e)) and np.all(np.isfinite(u))):
         return False, "non-finite samples"
     k = max(1, sim.e.size // 5)
@@ -495,12 +499,16 @@ def _front(cands: list[Candidate]) -> None:
         sim[k].on_front = True
 
 
-def _score(c: Candidate, objective: str) -> float:
+def _score(c: Candidate, objective: str, order_slope: float) -> tuple[float, float]:
+    """Larger is better. ``phase_slope``: the DF phase slope up to the complex order's own
+    ``beta ln 10`` (a slope beyond the order asked is no better), ties broken by the smaller
+    peak command."""
+    peak = -(c.peak_command if c.peak_command is not None else math.inf)
     if objective == "phase_slope":
-        return c.phase_slope
+        return min(c.phase_slope, order_slope), peak
     if objective == "low_frequency_gain":
-        return c.low_frequency_gain_db
-    return -(c.table2_rms_nm if c.table2_rms_nm is not None else math.inf)
+        return c.low_frequency_gain_db, peak
+    return -(c.table2_rms_nm if c.table2_rms_nm is not None else math.inf), peak
 
 
 def design_cloc(problem: ClocProblem, experiment, workers: int = 1, checkpoints=None,
@@ -547,12 +555,15 @@ def design_cloc(problem: ClocProblem, experiment, workers: int = 1, checkpoints=
     _front(cands)
     ok = [c for c in front if c.realisable and (target is None or c.phase_slope >= target)]
     real = [c for c in front if c.realisable]
-    chosen = max(ok or real, key=lambda c: _score(c, d.objective)) if (ok or real) else None
+    order_slope = problem.target_slopes[1]
+    chosen = max(ok or real, key=lambda c: _score(c, d.objective, order_slope)) \
+        if (ok or real) else None
     closest = sorted((c for c in front if target is None or c.phase_slope >= target),
                      key=lambda c: c.peak_command if c.peak_command is not None else math.inf)[:3]
     if target is not None and not ok:
         best = max(real, key=lambda c: c.phase_slope) if real else None
-        near = "; ".join(f"{c.label} {c.phase_slope:.4g} deg/dec: {c.reason or 'realisable'}"
+        near = "; ".join(f"{c.label} {c.phase_slope:.4g} deg/dec (predicted reset jump "
+                         f"{c.jump:.3g} per output unit of error): {c.reason or 'realisable'}"
                          f" (peak |u| {c.peak_command:.4g})" for c in closest) or \
             "no DF candidate reaches it"
         warnings.append(

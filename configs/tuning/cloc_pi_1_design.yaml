@@ -15,7 +15,7 @@ experiment: ../experiments/spyder.yaml
 design:
   variables:
     centre_hz: [40, 400]
-    decades: [0.7, 2.5]
+    decades: [0.8, 2.5]   # around the paper's 2 decades
     nonreset_factor: [0.3, 4]
     lowpass_hz: [300, 2000]
   constraints:
