@@ -324,13 +324,20 @@ def loop_measures(problem: ClocProblem, gammas, margins: bool = True) -> dict[st
     """:data:`LOOP_COLUMNS` of a batch (S, N): the fast model at the crossover, and with
     ``margins`` the gain margins of :func:`loop_figures` (one core-path summary per point; NaN
     without) with the gain-margin constraints added to the violation."""
-    lf = evaluate_loop(loop_model(problem, margins=False), gammas)
+    lf = evaluate_loop(loop_model(problem, margins=True), gammas)
     S = gammas.shape[0]
     cols = {k: np.full(S, np.nan) for k in ("gain_margin_db", "gain_margin_freq_hz",
                                              "lower_gain_margin_db", "lower_gain_margin_freq_hz")}
-    violation = np.array(lf.violation, float)
+    c = problem.constraints
+    # the fast model's PM and |L3/L1| shortfalls (as evaluate_loop sums them); gain margins
+    # only by the one definition below
+    violation = np.zeros(S)
+    if c.phase_margin_deg is not None:
+        violation += np.maximum(0.0, c.phase_margin_deg - lf.phase_margin_deg)
+    if c.third_harmonic_max_db is not None:
+        violation += np.maximum(0.0, lf.third_harmonic_max_db - c.third_harmonic_max_db)
+    violation = np.where(np.isnan(violation), np.inf, violation)
     if margins:
-        c = problem.constraints
         for i, g in enumerate(gammas):
             s = loop_figures(problem, g)
             for k in cols:
