@@ -307,6 +307,17 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
         if not scans or any(not lp.plant.is_model for lp in loops):
             raise SpecError("expected scan references 1, 2, 3 and model plants for "
                             "--references", file=str(experiment), key_path="references")
+    if method != "hosisf":  # bounded work per orbit, refused before any
+        from ..model.closedloop import close_loop
+        from ..steady.flow import check_orbit_work
+
+        for lp in loops:
+            if lp.plant.is_model:
+                loop = close_loop(lp.plant, lp.system)
+                check_orbit_work(loop, omega, name="freq", scale=1 / (2 * np.pi), unit="Hz")
+                if validate:
+                    check_orbit_work(loop, v_omega, name="validate_freq",
+                                     scale=1 / (2 * np.pi), unit="Hz")
     total = sum(omega.size for lp in loops if lp.plant.is_model) if method != "hosisf" else 0
     step = progress("exact orbits", max(total, 1))
     preds = [predict_steady_state(lp.system, lp.plant, omega, orders, method, input,
@@ -315,11 +326,13 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
     vals = []
     if validate:
         vstep = progress("validation", v_omega.size * len(loops))
+        v_orders = tuple(dict.fromkeys((1,) + orders))
         for lp in loops:
-            vpred = predict_steady_state(lp.system, lp.plant, v_omega, (1,), "auto", input,
+            vpred = predict_steady_state(lp.system, lp.plant, v_omega, v_orders, "auto", input,
                                          max_harmonic, workers=workers)
             vals.append(validate_steady_state(lp.name, lp.system, lp.plant, v_omega, vpred,
-                                              input=input, workers=workers, progress=vstep))
+                                              input=input, workers=workers, progress=vstep,
+                                              harmonics=v_orders))
     ref_rows = _reference_rows(loops, exp, scans, workers, progress) if references else []
     result = PredictResult(loops=loops, harmonics=orders, predictions=preds, validations=vals,
                            reference_rows=ref_rows)

@@ -24,6 +24,12 @@ from ..model.closedloop import ClosedLoop
 INPUTS = ("reference", "disturbance")
 #: eigenvectors of the balanced augmented matrix better conditioned than this: closed-form flow
 EIG_CONDITION_LIMIT = 1e8
+#: points evaluated at a time on the closed-form path (memory: CHUNK x N complex)
+CHUNK = 2**15
+#: grid points per input period an orbit may need (16 per period of the loop's fastest mode,
+#: at least ``points_per_period``): beyond, the work per orbit (about 1 us per point and state)
+#: is refused up front (:func:`orbit_work`)
+MAX_POINTS_PER_PERIOD = 2_000_000
 #: a zero of e within T 2^-33 (~1e-10 T) after a reset is the same event (a grazing touch
 
 
@@ -193,7 +199,12 @@ class Flow:
         s = np.asarray(s, dtype=float)
         if self.eig:
             coef = self.rowsV[which] * (self.Vinv @ z)
-            return (_exp(np.multiply.outer(s, self.lam)) @ coef).real
+            flat = s.ravel()
+            out = np.empty(flat.size)
+            for a in range(0, flat.size, CHUNK):  # bounded memory: (CHUNK, N) at a time
+                out[a:a + CHUNK] = (_exp(np.multiply.outer(flat[a:a + CHUNK], self.lam))
+                                    @ coef).real
+            return out.reshape(s.shape)
         vec = self.rows[which]
         return np.array([vec @ (scipy.linalg.expm(self.M * si) @ z) for si in s.ravel()]
                         ).reshape(s.shape)
@@ -201,7 +212,7 @@ class Flow:
     def signals(self, z: np.ndarray, s: np.ndarray, which=("e", "de")) -> list:
         """Several signals at offsets ``s`` from one evaluation of the exponentials."""
         s = np.asarray(s, dtype=float)
-        if not self.eig:
+        if not self.eig or s.size > CHUNK:
             return [self.signal(z, s, w) for w in which]
         ex = _exp(np.multiply.outer(s, self.lam))
         c = self.Vinv @ z
@@ -257,3 +268,39 @@ class Flow:
         return fe, fu, float(self.h @ (Eb[N:, N:].T @ Eb[:N, N:]) @ self.h)
 
 
+
+
+def fastest_rate(loop: ClosedLoop) -> float:
+    """Largest oscillation rate (rad/s) of the base linear closed loop's modes."""
+    return float(np.max(np.abs(np.linalg.eigvals(loop.A).imag), initial=0.0))
+
+
+def orbit_points(loop: ClosedLoop, omega, points_per_period: int = 1024) -> np.ndarray:
+    """Grid points per input period of the exact path at each ``omega`` (rad/s): what
+    :meth:`Flow.points` gives for one period (16 per period of the fastest mode)."""
+    omega = np.asarray(omega, dtype=float)
+    fastest = np.maximum(fastest_rate(loop), omega)
+    return np.maximum(max(16, int(points_per_period)), np.ceil(16 * fastest / omega))
+
+
+def check_orbit_work(loop: ClosedLoop, omega, points_per_period: int = 1024,
+                     name: str = "omega", scale: float = 1.0, unit: str = "rad/s") -> None:
+    """Refuse, before any work, frequencies at which one orbit needs more than
+    :data:`MAX_POINTS_PER_PERIOD` grid points (memory and time grow as ``1 / omega``).
+
+    ``scale`` and ``unit`` express the frequencies of the message (``1 / 2 pi``, ``"Hz"``)."""
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    pts = orbit_points(loop, omega, points_per_period)
+    bad = np.flatnonzero(pts > MAX_POINTS_PER_PERIOD)
+    if bad.size:
+        i = bad[np.argmin(omega[bad])]
+        lowest = 16 * fastest_rate(loop) / MAX_POINTS_PER_PERIOD
+        seconds = pts[i] * loop.n_states * 1e-6
+        raise ParameterError(name, f"expected frequencies at which one exact orbit needs at "
+                             f"most {MAX_POINTS_PER_PERIOD:.0e} grid points per period (16 per "
+                             f"period of the loop's fastest mode, "
+                             f"{fastest_rate(loop) * scale:.4g} {unit}), i.e. at least "
+                             f"{lowest * scale:.3g} {unit}; found {omega[i] * scale:.3g} "
+                             f"{unit}: {pts[i]:.3g} points per period (about {seconds:.3g} s "
+                             "per orbit): raise the frequency or use the HOSISF alone "
+                             "(method hosisf)")

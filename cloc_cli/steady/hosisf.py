@@ -46,6 +46,30 @@ from ..model.plant import as_plant
 from ..model.system import ResetSystem, from_linear
 
 INPUTS = ("reference", "disturbance")
+#: working memory of one block of frequencies (bytes): larger grids are computed block by block
+BLOCK_BYTES = 256 * 2**20
+#: per (frequency x harmonic): the DF's working arrays (about 96 B per controller state, as
+#: measured for ``cloc bode``) and about 20 complex arrays here
+_BYTES_PER_STATE, _BYTES_PER_CELL = 96, 320
+_ROW_FIELDS = ("error", "command", "linear_sensitivity", "peak_error", "rms_error",
+               "peak_command", "crossings_per_period", "reset_phase_deg", "df_valid",
+               "harmonics_complete")
+
+
+def _samples(max_harmonic: int) -> int:
+    """Grid points per period of the reconstruction (a power of two, 16 per highest order)."""
+    return int(2 ** np.ceil(np.log2(16 * (max_harmonic + 1))))
+
+
+def bytes_per_frequency(n_states: int, max_harmonic: int) -> float:
+    """Estimated working memory of one frequency of :func:`hosisf` (bytes)."""
+    H = (int(max_harmonic) + 1) // 2
+    return H * (_BYTES_PER_STATE * n_states + _BYTES_PER_CELL) + 48.0 * _samples(max_harmonic)
+
+
+def frequencies_per_block(n_states: int, max_harmonic: int) -> int:
+    """Frequencies computed together so that a block stays within :data:`BLOCK_BYTES`."""
+    return max(1, int(BLOCK_BYTES // bytes_per_frequency(n_states, max_harmonic)))
 
 
 @dataclass(frozen=True)
@@ -183,6 +207,12 @@ def hosisf(controller: ResetSystem, plant, omega, input: str = "reference",
     controller = from_linear(controller)
     omega = check_frequencies(omega)
     harmonics = np.arange(1, int(max_harmonic) + 1, 2)
+    block = frequencies_per_block(controller.n_states, int(max_harmonic))
+    if omega.size > block:  # bounded memory: blocks of frequencies (rows are independent)
+        parts = [hosisf(controller, plant, omega[a:a + block], input, max_harmonic)
+                 for a in range(0, omega.size, block)]
+        return Hosisf(omega, input, harmonics, *(np.concatenate([getattr(h, f) for h in parts])
+                                                 for f in _ROW_FIELDS))
     nw = np.multiply.outer(omega, harmonics)  # (K, H)
     P = plant.frequency_response(nw, outside="nan") if not plant.is_model else \
         plant.frequency_response(nw)
@@ -206,7 +236,7 @@ def hosisf(controller: ResetSystem, plant, omega, input: str = "reference",
         U[:, 0] = C_n[:, 0] * E1
     E = np.where(np.isfinite(E), E, 0.0)  # harmonics outside an FRF's range: left out
     U = np.where(np.isfinite(U), U, 0.0)
-    samples = int(2 ** np.ceil(np.log2(16 * (harmonics[-1] + 1))))
+    samples = _samples(harmonics[-1])
     peak_e, crossings = _series_extrema(E, harmonics, samples)
     peak_u, _ = _series_extrema(U, harmonics, samples)
     rms_e = np.sqrt(np.sum(np.abs(E) ** 2, axis=1) / 2)

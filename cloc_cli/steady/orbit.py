@@ -14,6 +14,7 @@ grid search refined by bounded minimisation.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +58,9 @@ class PeriodicOrbit:
         Newton iterations (all solves).
     step : float
         Last Newton step (relative).
+    numbers_valid : bool
+        The harmonics, RMS and peaks passed :func:`_consistent` (all finite, RMS below the
+        peak, Parseval); where not, they are NaN (never written).
     """
 
     omega: float
@@ -74,6 +78,7 @@ class PeriodicOrbit:
     peak_command: float = np.nan
     iterations: int = 0
     step: float = np.nan
+    numbers_valid: bool = True
 
     @property
     def converged(self) -> bool:
@@ -106,9 +111,26 @@ class PeriodicOrbit:
 
 
 
+#: Gauss-Legendre nodes per grid interval of the RMS quadrature (the grid has at least 16 points
+#: per period of the fastest mode: relative truncation far below 1e-12)
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
+
+
+def _energy(F: Flow, z0, span: float, count: int) -> float:
+    """``int_0^span e^2`` by composite Gauss-Legendre quadrature on ``count`` intervals.
+
+    Pointwise values of ``e`` lose ``eps sum|terms|`` to cancellation; the closed form
+    ``sum_ij a_i a_j phi1((lam_i + lam_j) span)`` loses its square (the PID's RMS came out 0 or
+    empty, a CgLp-PID's 4.2e9 per unit): the quadrature keeps the relative error near
+    ``eps sum|terms| / |e|``."""
+    s = span * (np.arange(count)[:, None] + (_GL_NODES[None, :] + 1) / 2) / count
+    e = F.signal(z0, s.ravel()).reshape(s.shape)
+    return float(np.sum(e**2 @ _GL_WEIGHTS) * span / (2 * count))
+
+
 def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period):
-    """Harmonics and RMS (closed form), peaks (grid, then bounded refinement of the segments
-    whose grid maximum is within 1 % of the largest)."""
+    """Harmonics (closed form), RMS (quadrature, :func:`_energy`), peaks (grid, then bounded
+    refinement of the segments whose grid maximum is within 1 % of the largest)."""
     T = F.period
     P = ends[-1] - starts[0]
     fe = np.zeros(harmonics.size, dtype=complex)
@@ -119,8 +141,9 @@ def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period):
         span = ends[i] - starts[i]
         z0 = F.z(X[i], starts[i])
         a, b, c = F.integrals(z0, starts[i], span, harmonics)
-        fe, fu, energy = fe + a, fu + b, energy + c
         count = F.points(span, points_per_period)
+        fe, fu = fe + a, fu + b
+        energy += _energy(F, z0, span, count) if F.eig else c
         for which in ("e", "u"):
             vals = np.abs(F.grid(z0, span, count, which))
             grids[which].append((float(vals.max()), int(np.argmax(vals)), count, span, z0))
@@ -141,11 +164,36 @@ def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period):
     return fe * factor, fu * factor, np.sqrt(max(energy, 0.0) / P), peak["e"], peak["u"]
 
 
+def _consistent(E_n, harmonics, rms: float, peak: float, mean: float = 0.0) -> bool:
+    """The orbit's numbers bound each other: all finite, ``rms <= peak`` and Parseval's
+    ``mean^2 + sum_n |E_n|^2 / 2 <= rms^2`` over the distinct harmonics (1e-9 slack). A value
+    computed through an overflow or a cancellation fails one of them."""
+    vals = np.concatenate([np.abs(E_n), [rms, peak]])
+    if not np.all(np.isfinite(vals)):
+        return False
+    _, first = np.unique(harmonics, return_index=True)
+    bessel = np.sum(np.abs(E_n[first]) ** 2) / 2 + mean**2
+    return bool(rms <= peak * (1 + 1e-9) and bessel <= rms**2 * (1 + 1e-9))
+
 
 def _default_guess(F: Flow) -> np.ndarray:
     return np.array([0.25, 0.75]) * F.period
 
 
+def _quiet(func):
+    """Run ``func`` with numpy's floating-point warnings off: an overflow inside a trial (a
+    long look-ahead on an unstable mode) shows as a non-finite value, which every step checks
+    and which is never reported (:func:`_consistent`)."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        with np.errstate(all="ignore"):
+            return func(*args, **kwargs)
+
+    return wrapper
+
+
+@_quiet
 def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="reference",
                    amplitude: float = 1.0, guess_times=None, max_period_multiple: int = 8,
                    points_per_period: int = 1024, tol: float = 1e-13,
@@ -211,13 +259,22 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
             starts, ends, Xs = np.zeros(1), np.array([P]), X
             mu = np.linalg.eigvals(F.expm(P)[:n, :n])
             mu = mu[np.argsort(-np.abs(mu))]
-        E_n, U_n, rms, pe, pu = _orbit_quantities(F, starts, Xs, ends, harmonics,
-                                                  points_per_period)
+        with np.errstate(all="ignore"):
+            E_n, U_n, rms, pe, pu = _orbit_quantities(F, starts, Xs, ends, harmonics,
+                                                      points_per_period)
+        if not F.reset_any:  # a linear loop answers at the input's orders only, exactly
+            E_n = np.where(np.isin(harmonics, F.series.orders), E_n, 0.0)
+            U_n = np.where(np.isin(harmonics, F.series.orders), U_n, 0.0)
+        valid = _consistent(E_n, harmonics, rms, pe, F.series.mean) and \
+            bool(np.all(np.isfinite(U_n)) and np.isfinite(pu))
+        if not valid:  # never report a number computed through an overflow or cancellation
+            E_n, U_n = np.full_like(E_n, np.nan), np.full_like(U_n, np.nan)
+            rms = pe = pu = np.nan
         shift = np.floor(times[0] / P + 1e-12) * P if times.size else 0.0
         states = X[: times.size] * F.d[None, :] / amplitude
         return PeriodicOrbit(omega, input, status, k, times - shift, states, mu, harmonics,
                              E_n / amplitude, U_n / amplitude, pe / amplitude, rms / amplitude,
-                             pu / amplitude, iterations, step)
+                             pu / amplitude, iterations, step, valid)
 
     if not F.reset_any:
         E = F.expm(T)

@@ -19,6 +19,7 @@ from ..model.df import check_frequencies
 from ..model.plant import as_plant
 from ..model.system import ResetSystem, from_linear
 from ..parallel import map_chunks
+from .flow import check_orbit_work
 from .hosisf import INPUTS, Hosisf, hosisf
 from .orbit import PeriodicOrbit, periodic_orbit
 
@@ -174,6 +175,7 @@ def predict_steady_state(controller: ResetSystem, plant, omega, harmonics=(1, 3,
     orbits: list[PeriodicOrbit | None] = [None] * K
     if want_exact:
         loop = close_loop(plant, controller)
+        check_orbit_work(loop, omega, points_per_period)
         guesses = [np.array([t0, t0 + np.pi / w]) if ok else None for t0, w, ok in
                    zip(np.radians(np.nan_to_num(hs.reset_phase_deg)) / omega, omega,
                        hs.df_valid, strict=True)]

@@ -164,11 +164,17 @@ class Validation:
                                          r["period_multiple"] == 1))]
         return max(vals) if vals else float("nan")
 
+    def within_targets(self, method: str) -> bool | None:
+        """Every row of ``method`` with a target meets it (None: no such row)."""
+        flags = [r["within_target"] for r in self.rows if r["method"] == method and
+                 r["within_target"] is not None]
+        return all(flags) if flags else None
+
 
 def validate_steady_state(name: str, controller: ResetSystem, plant, omega,
                           prediction: SteadyStatePrediction | None = None,
                           sample_rates=(1e4, 1e6), input: str = "reference",
-                          progress=None, workers: int = 1) -> Validation:
+                          progress=None, workers: int = 1, harmonics=(1,)) -> Validation:
     """Set the exact and HOSISF paths against the independent exact simulation.
 
     Parameters
@@ -187,23 +193,32 @@ def validate_steady_state(name: str, controller: ResetSystem, plant, omega,
         Called after each frequency.
     workers : int
         Local processes (frequencies are independent).
+    harmonics : sequence of int
+        Error harmonics compared (1 is always included); ``prediction`` must hold them.
 
     Returns
     -------
     Validation
-        Quantities: ``e1_mag`` (``|E_1|``), ``peak_error``, ``rms_error``; targets: exact
-        ``1e-6`` on ``e1_mag`` and ``peak_error``; HOSISF 5 % (``e1_mag``) and 10 %
-        (``peak_error``) where the loop resets twice per period.
+        Every number a row of ``predict/<name>.csv`` holds on the exact path, as quantities
+        (:data:`QUANTITIES`): ``e1_mag`` (``|E_1|``), ``peak_error``, ``rms_error`` (relative
+        errors), ``e1_phase_deg`` (its error is ``|E_1 - E_1^sim| / |E_1^sim|``, magnitude and
+        phase at once), ``e<n>_mag`` for the other harmonics (error ``|E_n - E_n^sim| /
+        |E_1^sim|``: relative to the fundamental, since ``E_n`` of a linear loop is exactly 0),
+        ``peak_command`` (relative) and ``resets_per_period`` (absolute, target 0); targets:
+        exact ``1e-6`` on every quantity but the resets (equal); HOSISF 5 % (``e1_mag``) and
+        10 % (``peak_error``) where the loop resets twice per period. Not validated here:
+        ``max_multiplier`` (no simulated counterpart) and the base linear loop's columns.
     """
     plant = as_plant(plant)
     controller = from_linear(controller)
     omega = check_frequencies(omega)
+    harmonics = tuple(dict.fromkeys((1,) + tuple(int(n) for n in harmonics)))
     if prediction is None:
-        prediction = predict_steady_state(controller, plant, omega, (1,), "exact", input)
+        prediction = predict_steady_state(controller, plant, omega, harmonics, "exact", input)
     loop = close_loop(plant, controller)
     rates = tuple(float(fs) for fs in sample_rates)
     results: dict = {}
-    context = (loop, controller, plant, omega, input, rates)
+    context = (loop, controller, plant, omega, input, rates, harmonics)
     warm = (lambda: _warm_up_kernel(controller, plant, rates[0])) if rates else None
     for i, sim, samp in map_chunks(_validation_chunk, context, range(omega.size), workers,
                                    warm_up=warm):
@@ -219,42 +234,8 @@ def validate_steady_state(name: str, controller: ResetSystem, plant, omega,
             sampled[fs].append(samp[fs])
         if sim is None:  # the simulation could not reach a steady state: no row to compare
             continue
-        truth = {"e1_mag": abs(sim.harmonic(1)), "peak_error": sim.peak_error,
-                 "rms_error": sim.rms_error}
-        two = sim.resets_per_period == 2 and sim.period_multiple == 1
         o = prediction.orbits[i] if prediction.orbits else None
-        hs = prediction.hosisf
-        paths = []
-        if o is not None and o.converged:
-            paths.append(("exact", {"e1_mag": abs(o.harmonic(1)), "peak_error": o.peak_error,
-                                    "rms_error": o.rms_error},
-                          {"e1_mag": EXACT_TARGET, "peak_error": EXACT_TARGET}))
-        if hs.df_valid[i]:
-            paths.append(("hosisf", {"e1_mag": abs(hs.error[i, 0]),
-                                     "peak_error": hs.peak_error[i],
-                                     "rms_error": hs.rms_error[i]},
-                          {"e1_mag": HOSISF_S1_TARGET, "peak_error": HOSISF_PEAK_TARGET}
-                          if two else {}))
-        for method, values, targets in paths:
-            for qty, pred in values.items():
-                true = truth[qty]
-                rel = abs(pred / true - 1) if true else None
-                target = targets.get(qty)
-                row = {"controller": name, "freq_hz": hz(w), "method": method,
-                       "resets_per_period": sim.resets_per_period, "quantity": qty,
-                       "predicted": pred, "simulated": true, "rel_error": rel,
-                       "target": target,
-                       "within_target": None if target is None or rel is None else
-                       bool(rel <= target),
-                       "period_multiple": sim.period_multiple}
-                for fs, key in ((1e4, "10khz"), (1e6, "1mhz")):
-                    s = samp.get(fs)
-                    val = None if s is None else {"e1_mag": abs(s.e1), "peak_error":
-                                                  s.peak_error, "rms_error": s.rms_error}[qty]
-                    row[f"simulate_{key}"] = val
-                    row[f"rel_error_{key}"] = None if val is None or not true else \
-                        abs(val / true - 1)
-                rows.append(row)
+        rows += _rows(name, w, sim, samp, o, prediction, i, harmonics)
     return Validation(name, rows, sims, sampled)
 
 
@@ -266,12 +247,12 @@ def _warm_up_kernel(controller, plant, rate: float) -> None:
     simulate(discretise_loop(plant, controller, 1.0 / rate), np.zeros(4))
 
 
-def _validation_chunk(loop, controller, plant, omega, input, rates, i):
+def _validation_chunk(loop, controller, plant, omega, input, rates, harmonics, i):
     from ..simulation.exact import simulate_steady_state
 
     w = omega[i]
     try:
-        sim = simulate_steady_state(loop, w, (1,), input)
+        sim = simulate_steady_state(loop, w, harmonics, input)
     except AnalysisError:
         sim = None  # diverged, or no steady state within the simulator's bounds
     samp = {}
@@ -282,3 +263,78 @@ def _validation_chunk(loop, controller, plant, omega, input, rates, i):
             samp[fs] = None
     return i, sim, samp
 
+
+
+def _values(E, harmonics, peak, rms, peak_u, resets):
+    """The compared quantities of one path: ``{quantity: (value, complex or None)}``."""
+    out = {"e1_mag": (abs(E[1]), None), "peak_error": (peak, None), "rms_error": (rms, None),
+           "e1_phase_deg": (float(np.degrees(np.angle(E[1]))) if np.isfinite(E[1]) else np.nan,
+                            E[1])}
+    for n in harmonics:
+        if n != 1:
+            out[f"e{n}_mag"] = (abs(E[n]), E[n])
+    out["peak_command"] = (peak_u, None)
+    if resets is not None:
+        out["resets_per_period"] = (resets, None)
+    return out
+
+
+def _error(qty, pred, true, scale) -> float | None:
+    """The ``rel_error`` of one quantity (see :func:`validate_steady_state`)."""
+    (p, zp), (t, zt) = pred, true
+    if not (np.isfinite(p) and np.isfinite(t)):
+        return None
+    if qty == "resets_per_period":
+        return abs(p - t)
+    if qty == "e1_phase_deg" or (qty.startswith("e") and zp is not None):
+        return float(abs(zp - zt) / scale) if scale else None
+    return abs(p / t - 1) if t else None
+
+
+def _rows(name, w, sim, samp, o, prediction, i, harmonics) -> list[dict]:
+    """Rows of one frequency: each path's quantities against the exact simulation."""
+    E_sim = {n: sim.harmonic(n) for n in harmonics}
+    truth = _values(E_sim, harmonics, sim.peak_error, sim.rms_error, sim.peak_command,
+                    sim.resets_per_period)
+    scale = abs(E_sim[1])
+    two = sim.resets_per_period == 2 and sim.period_multiple == 1
+    hs = prediction.hosisf
+    paths = []
+    if o is not None and o.converged:
+        E = {n: o.harmonic(n) for n in harmonics}
+        paths.append(("exact", _values(E, harmonics, o.peak_error, o.rms_error,
+                                       o.peak_command, o.resets_per_period),
+                       {q: (0.0 if q == "resets_per_period" else EXACT_TARGET)
+                        for q in truth}))
+    if hs.df_valid[i]:
+        E = {n: (hs.error[i, (n - 1) // 2] if n % 2 == 1 and n <= hs.harmonics.max() else 0j)
+             for n in harmonics}
+        paths.append(("hosisf", _values(E, harmonics, hs.peak_error[i], hs.rms_error[i],
+                                        hs.peak_command[i], None),
+                      {"e1_mag": HOSISF_S1_TARGET, "peak_error": HOSISF_PEAK_TARGET}
+                      if two else {}))
+    rows = []
+    for method, values, targets in paths:
+        for qty, pred in values.items():
+            rel = _error(qty, pred, truth[qty], scale)
+            target = targets.get(qty)
+            row = {"controller": name, "freq_hz": hz(w), "method": method,
+                   "resets_per_period": sim.resets_per_period, "quantity": qty,
+                   "predicted": pred[0], "simulated": truth[qty][0], "rel_error": rel,
+                   "target": target,
+                   "within_target": None if target is None or rel is None else
+                   bool(rel <= target),
+                   "period_multiple": sim.period_multiple}
+            for fs, key in ((1e4, "10khz"), (1e6, "1mhz")):
+                s = samp.get(fs)
+                val = None
+                if s is not None:
+                    val = {"e1_mag": abs(s.e1), "peak_error": s.peak_error,
+                           "rms_error": s.rms_error,
+                           "resets_per_period": s.resets_per_period}.get(qty)
+                true = truth[qty][0]
+                row[f"simulate_{key}"] = val
+                row[f"rel_error_{key}"] = None if val is None or not true else \
+                    abs(val / true - 1)
+            rows.append(row)
+    return rows

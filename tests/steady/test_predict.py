@@ -187,7 +187,12 @@ def test_validation_rows_meet_the_targets(clegg_loop):
     omega = TWO_PI * np.array([5.0, 100.0])
     v = validate_steady_state("clegg", clegg, plant, omega, sample_rates=())
     exact = [r for r in v.rows if r["method"] == "exact" and r["target"] is not None]
-    assert len(exact) == 4 and all(r["within_target"] for r in exact)
+    # every number of the exact path's row, at both frequencies (issue 19 item 1)
+    assert {r["quantity"] for r in exact} == {"e1_mag", "peak_error", "rms_error",
+                                              "e1_phase_deg", "peak_command",
+                                              "resets_per_period"}
+    assert len(exact) == 12 and all(r["within_target"] for r in exact), \
+        [(r["quantity"], r["rel_error"]) for r in exact if not r["within_target"]]
     hs = [r for r in v.rows if r["method"] == "hosisf" and r["freq_hz"] == 100.0]
     assert all(r["within_target"] for r in hs if r["target"] is not None)
     # five resets per half period at 5 Hz: HOSISF rows there carry no target

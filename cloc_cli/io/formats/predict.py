@@ -91,7 +91,9 @@ SUMMARY_COLUMNS = ("name", "input", "points", "exact_rows", "hosisf_rows", "unan
                    "linear_sensitivity_max", "validation_exact_e1_max_rel_error",
                    "validation_exact_peak_max_rel_error",
                    "validation_hosisf_e1_max_rel_error_two_resets",
-                   "validation_hosisf_peak_max_rel_error_two_resets", "plant")
+                   "validation_hosisf_peak_max_rel_error_two_resets",
+                   "validation_exact_rms_max_rel_error", "validation_exact_within_targets",
+                   "plant")
 
 
 def summary_row(name: str, pred: SteadyStatePrediction, plant_name: str = "",
@@ -144,6 +146,8 @@ def summary_row(name: str, pred: SteadyStatePrediction, plant_name: str = "",
             "hosisf", "e1_mag", True)
         row["validation_hosisf_peak_max_rel_error_two_resets"] = validation.worst(
             "hosisf", "peak_error", True)
+        row["validation_exact_rms_max_rel_error"] = validation.worst("exact", "rms_error")
+        row["validation_exact_within_targets"] = validation.within_targets("exact")
     return row
 
 
