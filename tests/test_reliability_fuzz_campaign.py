@@ -21,7 +21,7 @@ from cloc_cli import ClocError
 from cloc_cli.api.campaign import campaign, load
 
 from ._reliability import CONFIGS, assert_one_error_line
-from .test_reliability_fuzz import FUZZ, NUMBERS, _mutate, documents
+from .io.test_reliability_fuzz import FUZZ, NUMBERS, _mutate, documents
 
 #: Bounds per document: CPU time of this process (s; wall time is meaningless on a machine
 #: shared by other jobs) and growth of its peak RSS (MiB).
