@@ -87,14 +87,22 @@ def table2_vs_paper_rows(table) -> list[dict]:
 
 
 def kendall_rows(table) -> list[dict]:
-    """``kendall_tau.csv``: tau per column, the number of controllers it is taken over, and why
-    it is undefined where it is."""
-    return [{"column": c, "kendall_tau": float(table.kendall_tau[j]),
-             "n_controllers": int(np.sum(np.isfinite(table.simulated[:, j])
-                                         & np.isfinite(table.paper[:, j]))),
-             "note": "" if np.isfinite(table.kendall_tau[j]) else
-             "undefined (a column is constant or has < 2 finite values)"}
-            for j, c in enumerate(TABLE2_COLUMNS)]
+    """``kendall_tau.csv``: tau per column, the number of controllers it is taken over (by the
+    rule of :mod:`cloc_cli.simulation.ranking`: every controller with a paper value, a diverged
+    run ranked worst), how many of them diverged, and why tau is undefined where it is."""
+    from ...simulation.ranking import compared
+
+    rows = []
+    for j, c in enumerate(TABLE2_COLUMNS):
+        ok = compared(table.simulated[:, j], table.paper[:, j])
+        diverged = int(np.sum(ok & ~np.isfinite(table.simulated[:, j])))
+        note = "" if np.isfinite(table.kendall_tau[j]) else \
+            "undefined (a column is constant or has < 2 finite values)"
+        if diverged and not note:
+            note = f"{diverged} diverged run(s) ranked worst"
+        rows.append({"column": c, "kendall_tau": float(table.kendall_tau[j]),
+                     "n_controllers": int(ok.sum()), "note": note})
+    return rows
 
 
 def all_runs(table) -> list[RunResult]:
