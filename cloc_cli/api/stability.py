@@ -50,6 +50,7 @@ class StabilityResult(Result):
         m = ArtifactMap("cloc stability")
         m["summary.csv"] = csv(fmt.COLUMNS, [fmt.summary_row(r, self.seed)
                                              for r in self.reports])
+        m["timing.csv"] = csv(fmt.TIMING_COLUMNS, [fmt.timing_row(r) for r in self.reports])
         for r, name in zip(self.reports, self.names, strict=True):
             if isinstance(r, SkippedLoop):
                 continue          # nothing to draw; the row and a warning say why

@@ -66,7 +66,7 @@ def register(app: typer.Typer) -> None:
 
         \b
         Writes DIR/stability/ (NAME: each spec's name, file-safe):
-          summary.csv, NAME.png (one per loop)
+          summary.csv, timing.csv (wall times), NAME.png (one per loop)
         """
         from ..api.stability import check_stability
         from ..arguments import check_sample_rate, check_time_limit

@@ -98,13 +98,15 @@ class ContinuousCertificate:
     note: str = ""
     P: dict | None = field(repr=False, default=None)
 
-    def describe(self) -> str:
+    def describe(self, timing: bool = True) -> str:
+        """One sentence; ``timing=False`` leaves out the wall time (for byte-stable CSVs)."""
         if not self.attempted:
             return f"continuous reset-map LMI not attempted: {self.note}"
         if self.certified:
+            took = f", {self.solve_seconds:.1f} s" if timing else ""
             return (f"continuous reset-map LMI: V shrinks by lambda = {self.lambda_factor:.6g}"
                     f" per reset (tau_max = {1e3 * self.tau_max:.4g} ms, {self.n_cells} cells,"
-                    f" margin {self.margin:.3g}, {self.solve_seconds:.1f} s)")
+                    f" margin {self.margin:.3g}{took})")
         return f"continuous reset-map LMI: not certified ({self.note})"
 
 

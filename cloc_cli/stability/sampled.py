@@ -56,6 +56,7 @@ evaluated along simulated trajectories at every checkpoint and must shrink by ``
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -194,12 +195,19 @@ class SampledCertificate:
     feasible_margin: float = np.nan
     all_decay: bool = False
 
-    def describe(self) -> str:
-        """One sentence for the report."""
+    def describe(self, timing: bool = True) -> str:
+        """One sentence for the report; ``timing=False`` leaves out the wall time (the CSV
+        keeps it in timing.csv, so that summary.csv is byte-stable)."""
         if self.certified:
+            took = f", {self.solve_seconds:.1f} s" if timing else ""
             return (f"V shrinks by lambda = {self.lambda_factor:.9g} per checkpoint (N = {self.N}"
-                    f" samples, margin {self.margin:.3g}, {self.solve_seconds:.1f} s)")
-        return f"not certified: {self.note}"
+                    f" samples, margin {self.margin:.3g}{took})")
+        note = self.note
+        if not timing:      # a time limit's leftover seconds vary from run to run
+            note = re.sub(r"time limit of [0-9.e+-]+ s", "time limit", note)
+            note = re.sub(r"against [0-9.e+-]+ s left of the time limit",
+                          "against what was left of the time limit", note)
+        return f"not certified: {note}"
 
 
 def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,

@@ -48,8 +48,8 @@ class SampledAnalysis:
     def sample_rate_hz(self) -> float:
         return 1.0 / self.loop.sample_time
 
-    def describe(self) -> str:
-        """One sentence for the report."""
+    def describe(self, timing: bool = True) -> str:
+        """One sentence for the report (``timing``: :meth:`SampledCertificate.describe`)."""
         head = (f"sampled at {self.sample_rate_hz:.6g} Hz ({self.loop.discretisation}, delay "
                 f"{self.loop.delay:g}{', ' + self.where if self.where else ''}): ")
         if self.certificate is None:
@@ -60,7 +60,7 @@ class SampledAnalysis:
         tail = ("; rho(J Phi^j) <= 1 for all j <= N" if above.size == 0 else
                 f"; rho(J Phi^j) > 1 for j = {above.min()}..{above.max()} (max {rho.max():.3g}),"
                 f" so no reset-interval condition without sign conditions can hold there")
-        return head + c.describe() + tail
+        return head + c.describe(timing) + tail
 
 
 def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,

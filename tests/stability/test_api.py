@@ -105,3 +105,19 @@ def test_plant_object_and_result_plot(tmp_path):
     res = check_stability([spec], plant=plant_from_tf([1.0], [1.0, 1.0]), samples=4)
     fig = res.plot()
     assert fig.axes and np.isfinite(res.rows()[0]["base_margin_rad_s"])
+
+
+def test_summary_is_byte_stable_and_wall_times_go_to_timing_csv(tmp_path):
+    # identical inputs give a byte-identical summary.csv; before, sampled_solve_s and the
+    # seconds in sampled_result differed on every run
+    spec, plant = _clegg(tmp_path)
+    out = []
+    for k in range(2):
+        res = check_stability([spec], plant=plant, samples=4, sample_rate_hz=100.0,
+                              experiment=vc.EXPERIMENT, sampled_runs=12)
+        res.save(tmp_path / f"o{k}")
+        out.append(tmp_path / f"o{k}" / "stability")
+    a, b = ((o / "summary.csv").read_bytes() for o in out)
+    assert a == b and b"sampled_solve_s" not in a
+    timing = res.rows("timing.csv")[0]
+    assert timing["sampled_solve_s"] > 0 and timing["sampled_n_solves"] >= 1

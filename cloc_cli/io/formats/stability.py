@@ -13,17 +13,37 @@ COLUMNS = ["name", "n_states", "n_reset", "base_linear_stable", "base_margin_rad
            "simulated_decay_rate_median_per_s", "max_amplification", "n_simulations",
            "reset_interval_min_s", "reset_interval_max_s", "continuous_map_certified",
            "continuous_map_lambda", "continuous_map_margin", "continuous_map_cells",
-           "continuous_map_tau_max_s", "continuous_map_solve_s", "continuous_map_result",
+           "continuous_map_tau_max_s", "continuous_map_result",
            "continuous_verdict",
            "sample_rate_hz", "discretisation", "delay_samples", "sampled_conditions",
            "sampled_base_spectral_radius",
            "sampled_certified", "sampled_tail_samples", "sampled_lambda", "sampled_margin",
-           "sampled_solve_s", "sampled_lmi_status", "sampled_blocking",
+           "sampled_lmi_status", "sampled_blocking",
            "sampled_reset_interval_min_samples", "sampled_reset_interval_max_samples",
            "sampled_max_rho_reset_map", "sampled_rho_reset_map_above_1_from_samples",
            "sampled_decay_rate_per_s", "sampled_result", "sampled_verdict",
            "sampled_feasible_margin", "sampled_estimate_s", "sampled_lmi_variables",
            "sampled_check_runs", "sampled_check_max_ratio", "seed", "verdict"]
+
+#: timing.csv: wall times, which vary from run to run (kept out of summary.csv so that identical
+#: inputs give a byte-identical summary)
+TIMING_COLUMNS = ["name", "continuous_map_solve_s", "sampled_solve_s", "sampled_n_solves",
+                  "sampled_estimate_s"]
+
+
+def timing_row(report) -> dict:
+    """The timing.csv row of one report."""
+    row = {"name": report.name}
+    cm = getattr(report, "continuous_map", None)
+    if cm is not None and cm.attempted:
+        row["continuous_map_solve_s"] = cm.solve_seconds
+    s = getattr(report, "sampled", None)
+    if s is not None and s.certificate is not None:
+        c = s.certificate
+        row.update(sampled_solve_s=c.solve_seconds, sampled_n_solves=c.n_solves,
+                   sampled_estimate_s=c.estimate_seconds)
+    return row
+
 
 #: columns of the printed table (short cells; the sentences are printed under it)
 SHORT_COLUMNS = ["loop", "base margin [rad/s]", "H_beta margin LMI / freq [rad/s]",
@@ -71,8 +91,7 @@ def summary_row(report, seed: int) -> dict:
             "continuous_map_lambda": cm.lambda_factor if cm.attempted else None,
             "continuous_map_margin": cm.margin if cm.attempted else None,
             "continuous_map_cells": cm.n_cells, "continuous_map_tau_max_s": cm.tau_max,
-            "continuous_map_solve_s": cm.solve_seconds if cm.attempted else None,
-            "continuous_map_result": cm.describe(),
+            "continuous_map_result": cm.describe(timing=False),
         })
     s = report.sampled
     if s is not None:
@@ -87,7 +106,6 @@ def summary_row(report, seed: int) -> dict:
             "sampled_tail_samples": c.N if c else None,
             "sampled_lambda": c.lambda_factor if c else None,
             "sampled_margin": c.margin if c else None,
-            "sampled_solve_s": c.solve_seconds if c else None,
             "sampled_lmi_status": c.status if c else None,
             "sampled_blocking": "; ".join(c.blocking) if c else None,
             "sampled_reset_interval_min_samples": c.simulated_intervals[0] if c else None,
@@ -95,7 +113,7 @@ def summary_row(report, seed: int) -> dict:
             "sampled_max_rho_reset_map": float(rho.max()) if rho is not None else None,
             "sampled_rho_reset_map_above_1_from_samples": above[0] if above else None,
             "sampled_decay_rate_per_s": c.simulated_decay_rate if c else None,
-            "sampled_result": s.describe(), "sampled_verdict": s.verdict,
+            "sampled_result": s.describe(timing=False), "sampled_verdict": s.verdict,
             "sampled_feasible_margin": c.feasible_margin if c else None,
             "sampled_estimate_s": c.estimate_seconds if c else None,
             "sampled_lmi_variables": c.size.get("variables") if c else None,
