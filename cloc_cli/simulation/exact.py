@@ -51,6 +51,8 @@ _LADDER = 53  # expm(M h 2^-q), q = 0..52
 #: a zero of e within T 2^-33 (~1e-10 T) after a reset is the same event: a grazing touch
 #: after a reset that left the state unchanged would otherwise repeat without end
 MERGE_BITS = 33
+#: pieces whose largest sample is within this factor of the largest are refined (peaks)
+PEAK_REFINE = 0.95
 #: kernel status codes
 OK, TOO_MANY_RESETS, NOT_FINITE = 0, 1, 2
 
@@ -675,6 +677,8 @@ def _window(L, c_u, strobes, resets, k, diff, T, spp, omega, harmonics, amplitud
     cuts = np.unique(np.concatenate([grid, window_resets]))
     reset_set = set(window_resets.tolist())
     nodes_full = np.array([scipy.linalg.expm(L.M * (h * (c + 1) / 2)) for c in _GL_NODES])
+    near = 2.0 ** -np.arange(12, 0, -1)  # a reset excites fast real modes: a spike after it
+    after_reset = True  # the window starts at a strobe; probing there too costs little
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         frac = (b - a) / h
         if frac <= 0:
@@ -685,28 +689,38 @@ def _window(L, c_u, strobes, resets, k, diff, T, spp, omega, harmonics, amplitud
             zs = np.array([L.flow(z, frac * (c + 1) / 2) for c in _GL_NODES])
         nodes = a + (b - a) * (_GL_NODES + 1) / 2
         e = zs @ L.c_e
-        u = zs @ c_u
         wts = _GL_WEIGHTS * (b - a) / 2
         coef += np.exp(-1j * omega * np.multiply.outer(harmonics, nodes)) @ (wts * e)
         energy += wts @ e**2
         z_b = L.flow(z, frac)
-        pieces.append({"frac": frac, "z": z,
-                       "e": max(np.max(np.abs(e)), abs(L.c_e @ z), abs(L.c_e @ z_b)),
-                       "u": max(np.max(np.abs(u)), abs(c_u @ z), abs(c_u @ z_b))})
-        z = L.a_r * z_b if b in reset_set else z_b
+        at = [0.0] + list(frac * (_GL_NODES + 1) / 2) + [frac]
+        ze = [z] + list(zs) + [z_b]
+        if after_reset:
+            at += list(frac * near * 0.5)  # below the first Gauss node
+            ze += [L.flow(z, f) for f in frac * near * 0.5]
+        order = np.argsort(at)
+        at, ze = np.asarray(at)[order], np.asarray(ze)[order]
+        pieces.append({"frac": frac, "z": z, "at": at, "e": np.abs(ze @ L.c_e),
+                       "u": np.abs(ze @ c_u)})
+        after_reset = b in reset_set
+        z = L.a_r * z_b if after_reset else z_b
     P = k * T
     E_n = 2j * coef / P
 
     def peak(vec, key):
-        # every piece whose largest value at its ends and quadrature nodes is within 1 % of the
-        # largest of all is searched (a smooth maximum lies inside such a piece or at its end)
-        best = max(p[key] for p in pieces)
+        # every piece whose largest sample (ends, quadrature nodes, probes after a reset) is
+        # within 5 % of the largest of all is searched between that sample's neighbours
+        best = max(float(p[key].max()) for p in pieces)
+        top = best
         for p in pieces:
-            if p[key] >= 0.99 * best:
-                opt = minimize_scalar(lambda s, zz=p["z"]: -abs(vec @ L.flow(zz, s)),
-                                      bounds=(0.0, p["frac"]), method="bounded",
-                                      options={"xatol": 1e-13})
-                best = max(best, -opt.fun)
+            j = int(np.argmax(p[key]))
+            if p[key][j] >= PEAK_REFINE * top:
+                lo, hi = p["at"][max(j - 1, 0)], p["at"][min(j + 1, p["at"].size - 1)]
+                if hi > lo:
+                    opt = minimize_scalar(lambda s, zz=p["z"]: -abs(vec @ L.flow(zz, s)),
+                                          bounds=(lo, hi), method="bounded",
+                                          options={"xatol": 1e-13})
+                    best = max(best, -opt.fun)
         return best
 
     return SteadyStateSimulation(float(omega), k, window_resets.size / k, window_resets,

@@ -114,6 +114,8 @@ class PeriodicOrbit:
 #: Gauss-Legendre nodes per grid interval of the RMS quadrature (the grid has at least 16 points
 #: per period of the fastest mode: relative truncation far below 1e-12)
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
+#: segments whose grid maximum is within this factor of the largest are refined (peaks)
+PEAK_REFINE = 0.95
 
 
 def _energy(F: Flow, z0, span: float, count: int) -> float:
@@ -144,20 +146,30 @@ def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period):
         count = F.points(span, points_per_period)
         fe, fu = fe + a, fu + b
         energy += _energy(F, z0, span, count) if F.eig else c
-        for which in ("e", "u"):
+        step = span / count
+        near = step * 2.0 ** -np.arange(12, 0, -1)  # a reset's jump excites the fast real
+        for which in ("e", "u"):                    # modes: a spike right after it
             vals = np.abs(F.grid(z0, span, count, which))
-            grids[which].append((float(vals.max()), int(np.argmax(vals)), count, span, z0))
+            j = int(np.argmax(vals))
+            bounds = (max(j - 1, 0) * step, min(j + 1, count) * step)
+            first = np.abs(F.signal(z0, near, which))
+            if first.max() > vals[j]:
+                k = int(np.argmax(first))
+                bounds = (near[k - 1] if k else 0.0, near[k + 1] if k + 1 < near.size else step)
+            grids[which].append((float(max(vals[j], first.max())), bounds, z0))
     peak = {}
     for which, rows in grids.items():
         best = max(r[0] for r in rows)
         top = best
-        for value, j, count, span, z0 in rows:
-            if value < 0.99 * top or not 0 < j < count:
-                continue  # the command jumps at resets: an end value is its own maximum
+        for value, bounds, z0 in rows:
+            # 16 grid points per period of the fastest mode: a grid maximum may lie up to
+            # 1 - cos(pi / 16) = 1.9 % below the true one (the CLOC-PI 1 command at 200 Hz was
+            # 2.1 % low with a 1 % threshold); the refinement never lowers ``best``
+            if value < PEAK_REFINE * top:
+                continue
             g = F.along(z0, which)
-            opt = minimize_scalar(lambda u, g=g: -abs(g(u)),
-                                  bounds=((j - 1) * span / count, (j + 1) * span / count),
-                                  method="bounded", options={"xatol": 1e-13 * T})
+            opt = minimize_scalar(lambda u, g=g: -abs(g(u)), bounds=bounds, method="bounded",
+                                  options={"xatol": 1e-13 * T})
             best = max(best, -opt.fun)
         peak[which] = best
     factor = 2j / P  # sine convention: coefficient of sin(n w t + phi) is j c_n
