@@ -2,7 +2,7 @@
 
 The exact periodic orbit (:func:`cloc_cli.steady.prediction.predict_steady_state`,
 ``method="exact"``: HOSISF, then multiple shooting per frequency) against simulating the loop
-to its steady state (:func:`cloc_cli.simulation.exact.simulate_steady_state`, exact
+to its steady state (:func:`cloc_cli.steady.simulated.simulate_steady_state`, exact
 flow from rest until the strobed state repeats to 1e-10), on the same frequencies, three paper
 loops (one with a stable base loop and period-3 responses, two with unstable base loops that
 reset hundreds of times per period at low frequency). Both must agree on ``|e1|`` to 1e-6
@@ -26,8 +26,8 @@ FREQS_HZ = (1.0, 5.0, 20.0, 50.0, 150.0, 500.0, 1000.0)
 def main() -> list[str]:
     from cloc_cli.io.specs import load_controller, load_plant
     from cloc_cli.model.closedloop import close_loop
-    from cloc_cli.simulation.exact import simulate_steady_state
     from cloc_cli.steady.prediction import predict_steady_state
+    from cloc_cli.steady.simulated import simulate_steady_state
 
     plant = load_plant(ROOT / "configs" / "plant" / "spyder.yaml")
     omega = 2 * np.pi * np.array(FREQS_HZ)

@@ -1,7 +1,8 @@
 """Validation of the steady-state predictions (``cloc predict --validate``).
 
 :func:`validate_steady_state` sets the exact and HOSISF paths against the independent exact
-simulation (:func:`cloc_cli.simulation.exact.simulate_steady_state`) and against the
+simulation (:func:`cloc_cli.steady.simulated.simulate_steady_state`, on the one exact simulator of
+:mod:`cloc_cli.simulation.exact`) and against the
 sampled-data loop of ``cloc simulate`` (:mod:`cloc_cli.simulation`) at given sample rates,
 without quantisation, noise or feedforward, run to steady state.
 """
@@ -248,7 +249,7 @@ def _warm_up_kernel(controller, plant, rate: float) -> None:
 
 
 def _validation_chunk(loop, controller, plant, omega, input, rates, harmonics, i):
-    from ..simulation.exact import simulate_steady_state
+    from .simulated import simulate_steady_state
 
     w = omega[i]
     try:

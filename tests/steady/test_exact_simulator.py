@@ -9,7 +9,8 @@ import pytest
 
 from cloc_cli.io.specs import load_controller, load_plant
 from cloc_cli.model.closedloop import close_loop
-from cloc_cli.simulation.exact import OK, ExactFlow, decay_runs, simulate_steady_state
+from cloc_cli.simulation.exact import OK, ExactFlow, decay_runs
+from cloc_cli.steady.simulated import simulate_steady_state
 
 from ..conftest import CONFIGS
 from . import _plain_exact

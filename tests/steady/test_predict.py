@@ -18,10 +18,10 @@ from cloc_cli.io.specs import load_controller, load_plant
 from cloc_cli.model.closedloop import close_loop
 from cloc_cli.model.plant import Plant, plant_from_linear
 from cloc_cli.model.system import ResetSystem
-from cloc_cli.simulation.exact import simulate_steady_state
 from cloc_cli.steady.hosisf import hosisf
 from cloc_cli.steady.orbit import FourierInput, periodic_orbit
 from cloc_cli.steady.prediction import predict_steady_state
+from cloc_cli.steady.simulated import simulate_steady_state
 from cloc_cli.steady.validation import validate_steady_state
 
 from ..conftest import CONFIGS, PLANT
