@@ -16,13 +16,20 @@ from ..steady.validation import Validation
 
 
 def _db(x):
+    """dB of ``|x|``; exact zeros (the higher harmonics of a linear loop) are not drawn."""
+    x = np.abs(np.asarray(x))
     with np.errstate(divide="ignore", invalid="ignore"):
-        return 20 * np.log10(np.abs(x))
+        return np.where(x > 0, 20 * np.log10(np.where(x > 0, x, 1.0)), np.nan)
 
 
 def plot_prediction(pred: SteadyStatePrediction, name: str = "", axes=None):
     """One loop: ``|E_n|`` per harmonic (exact solid, HOSISF dashed), peak error per unit and
     pseudo-sensitivity beside ``|S_lin|``, and resets per period (period-k rows marked).
+
+    Every value is drawn as a point on its line, so that a single exact frequency (a row
+    between HOSISF rows, or a run with ``--freq``) is visible; harmonics that are exactly zero
+    (a linear loop) are left out and said so in the legend; a period-``k`` orbit's resets per
+    period are ``m / k`` (``m`` resets over ``k`` input periods), annotated ``m/k``.
 
     Parameters
     ----------
@@ -44,17 +51,19 @@ def plot_prediction(pred: SteadyStatePrediction, name: str = "", axes=None):
     for j, n in enumerate(pred.harmonics):
         c = colors[j % len(colors)]
         vals = np.where(exact, pred.error[:, j], np.nan)
-        ax.semilogx(f, _db(vals), color=c, lw=1.4, label=f"|S{n}| exact")
-        if n % 2 == 1 and n <= hs.harmonics.max():
-            ax.semilogx(f, _db(hs.harmonic(n)), color=c, lw=1.0, ls="--",
+        zero = bool(np.any(exact) and np.all(vals[exact] == 0))
+        ax.semilogx(f, _db(vals), color=c, lw=1.4, marker="o", ms=3,
+                    label=f"|S{n}| exact" + (" (0: linear loop)" if zero else ""))
+        if n % 2 == 1 and n <= hs.harmonics.max() and not zero:
+            ax.semilogx(f, _db(hs.harmonic(n)), color=c, lw=1.0, ls="--", marker="x", ms=3,
                         label=f"|S{n}| HOSISF")
     ax.set_ylabel("error harmonic per unit [dB]")
     ax.legend(fontsize=7, ncol=2, loc="best")
     ax = axes[1]
     ax.semilogx(f, _db(pred.linear_sensitivity), "k:", lw=1.2, label="|S| base linear")
     ax.semilogx(f, _db(np.where(exact, pred.peak_error, np.nan)), color=colors[0], lw=1.4,
-                label="peak error per unit (exact)")
-    ax.semilogx(f, _db(hs.peak_error), color=colors[1], lw=1.0, ls="--",
+                marker="o", ms=3, label="peak error per unit (exact)")
+    ax.semilogx(f, _db(hs.peak_error), color=colors[1], lw=1.0, ls="--", marker="x", ms=3,
                 label="pseudo-sensitivity (HOSISF)")
     ax.set_ylabel("per unit [dB]")
     ax.legend(fontsize=7, loc="best")
@@ -64,15 +73,18 @@ def plot_prediction(pred: SteadyStatePrediction, name: str = "", axes=None):
     sub = exact & (pred.period_multiple > 1)
     if np.any(sub):
         ax.semilogx(f[sub], pred.resets_per_period[sub], "rs", ms=5, mfc="none",
-                    label="period-k response")
+                    label="period-k orbit: m resets over k periods, m/k per period")
         for fi, k, r in zip(f[sub], pred.period_multiple[sub], pred.resets_per_period[sub],
                             strict=True):
-            ax.annotate(f"k={k}", (fi, r), fontsize=6, xytext=(2, 4),
+            ax.annotate(f"{int(round(r * k))}/{k}", (fi, r), fontsize=6, xytext=(2, 4),
                         textcoords="offset points")
     ax.axhline(2, color="k", lw=0.6, ls=":")
+    if np.any(exact) and np.all(pred.resets_per_period[exact] == 0):
+        ax.text(0.5, 0.5, "no resets on the exact orbits (a linear loop)",
+                transform=ax.transAxes, ha="center", va="center", fontsize=8)
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
-    ax.set_ylabel("resets per period")
+    ax.set_ylabel("resets per input period")
     ax.set_xlabel("input frequency [Hz]")
     ax.legend(fontsize=7, loc="best")
     for a in axes:
@@ -97,7 +109,8 @@ def plot_overview(preds, ax=None):
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (name, p) in enumerate(preds):
         c = colors[i % len(colors)]
-        axes[0].semilogx(p.freq_hz, _db(p.peak_error), color=c, lw=1.3, label=f"{name} peak")
+        axes[0].semilogx(p.freq_hz, _db(p.peak_error), color=c, lw=1.3, marker="o", ms=2.5,
+                         label=f"{name} peak")
         axes[0].semilogx(p.freq_hz, _db(p.linear_sensitivity), color=c, lw=0.8, ls=":")
         axes[1].semilogx(p.freq_hz, p.resets_per_period, ".-", color=c, ms=2, lw=0.8,
                          label=name)
