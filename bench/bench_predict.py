@@ -1,12 +1,15 @@
-"""Benchmark of ``cloc predict``'s exact path (issue #12).
+"""Benchmark of ``cloc predict``'s exact path (issues #12 and 23 goal 2).
 
 The exact periodic orbit (:func:`cloc_cli.steady.prediction.predict_steady_state`,
 ``method="exact"``: HOSISF, then multiple shooting per frequency) against simulating the loop
-to its steady state (:func:`cloc_cli.steady.simulated.simulate_steady_state`, exact
-flow from rest until the strobed state repeats to 1e-10), on the same frequencies, three paper
-loops (one with a stable base loop and period-3 responses, two with unstable base loops that
-reset hundreds of times per period at low frequency). Both must agree on ``|e1|`` to 1e-6
-(the validation target) for the ratio to count.
+to its steady state (:func:`cloc_cli.steady.simulated.simulate_steady_state` on the one exact
+simulator, a numba kernel since the steady-state refactor: exact flow from rest until the
+strobed state repeats to 1e-10), on the same frequencies, three paper loops (one with a stable
+base loop, two with unstable base loops that reset hundreds of times per period at low
+frequency). Both must agree on ``|e1|`` to 1e-6 (the validation target) for the ratio to
+count. Targets: the issue's 50x (the earlier 10x was set against the plain-Python simulator,
+3-7x slower than the kernel), and the voice-coil stage's 3 loops x 4 frequencies (12 orbits,
+the library call ``cloc predict`` makes) in under a minute.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from bench._targets import target
 ROOT = Path(__file__).resolve().parents[1]
 LOOPS = ("cglp_pid", "cglp_pi", "cloc_pi_2")
 FREQS_HZ = (1.0, 5.0, 20.0, 50.0, 150.0, 500.0, 1000.0)
+VC_FREQS_HZ = (1.0, 10.0, 80.0, 400.0)
 
 
 def main() -> list[str]:
@@ -55,9 +59,26 @@ def main() -> list[str]:
         t_sim_all += t_sim
     ratio = t_sim_all / t_exact_all
     lines.append(f"predict: all {len(LOOPS)} loops x {len(FREQS_HZ)} frequencies: exact "
-                 f"{t_exact_all:.2f} s vs {t_sim_all:.2f} s: {ratio:.1f}x (target >= 10x, "
+                 f"{t_exact_all:.2f} s vs {t_sim_all:.2f} s: {ratio:.1f}x (target >= 50x, "
                  f"agreement <= 1e-6)")
     target(lines, worst <= 1e-6, f"exact path and simulation differ by {worst:.1e} > 1e-6")
-    target(lines, ratio >= 10, f"exact path only {ratio:.1f}x faster than simulating to "
-                               "steady state (< 10x)")
+    target(lines, ratio >= 50, f"exact path only {ratio:.1f}x faster than simulating to "
+                               "steady state (< 50x)")
+    lines += _voicecoil()
+    return lines
+
+
+def _voicecoil() -> list[str]:
+    """The voice-coil stage's 12 orbits through the library function of ``cloc predict``."""
+    from cloc_cli.api.predict import predict
+
+    folder = ROOT / "configs" / "examples" / "voicecoil"
+    specs = [folder / f"{n}.yaml" for n in ("pid", "cglp_pid", "cloc_pi")]
+    t0 = time.perf_counter()
+    res = predict(specs, freq=VC_FREQS_HZ, workers=1)
+    elapsed = time.perf_counter() - t0
+    exact = sum(int((p.method == "exact").sum()) for p in res.predictions)
+    lines = [f"predict: voice-coil stage, 3 loops x {len(VC_FREQS_HZ)} frequencies: "
+             f"{elapsed:.1f} s ({exact} exact orbits; target < 60 s)"]
+    target(lines, elapsed < 60, f"voice-coil stage's 12 orbits took {elapsed:.1f} s (>= 60 s)")
     return lines

@@ -1,19 +1,27 @@
-"""The loop run forward from rest, event by event on the exact flow, until its state repeats:
-the first guess of a (possibly subharmonic or chattering) orbit for Newton."""
+"""The loop run forward from rest on the one exact simulator until its state repeats: the first
+guess of a (possibly subharmonic or chattering) orbit for Newton.
+
+The run is :class:`cloc_cli.simulation.exact.ExactFlow` on the orbit's own flow (the matrices of
+:class:`.flow.Flow`: balanced loop and the input's generator), on a grid of 64 steps per period of
+the fastest mode (and at least 400 per input period, an even number: the state is sampled every
+half period), every zero of the error a reset, any number per step.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .events import _zeros_along
+from ..simulation.exact import MERGE_BITS, OK, ExactFlow
 from .flow import Flow
 
 #: bound on the forward run (resets), so that a chattering loop ends in bounded time
 MAX_FORWARD_RESETS = 200_000
+#: grid steps per input period at least (the exact simulation's default)
+MIN_STEPS_PER_PERIOD = 400
 
 
 class _ForwardRun:
-    """The loop run forward event by event from rest (the exact flow of :class:`Flow`).
+    """The loop run forward from rest (the exact flow of :class:`Flow`, on the exact simulator).
 
     The state is sampled every half period. :meth:`candidate` continues the run until it
     repeats after ``k`` periods, or (``symmetric``, for inputs with half-wave symmetry) until
@@ -24,10 +32,14 @@ class _ForwardRun:
     def __init__(self, F: Flow, points_per_period: int, max_k: int, symmetric: bool):
         self.F = F
         n = F.n
+        T = F.period
+        steps = max(MIN_STEPS_PER_PERIOD, int(np.ceil(4 * T / F.max_step)))
+        self.half_steps = (steps + 1) // 2
+        self.h = T / (2 * self.half_steps)
+        self.flow = ExactFlow(F.M, F.h, F.r, self.h, T * 2.0**-MERGE_BITS, n_state=n)
         self.z = F.z(np.zeros(n), 0.0)
         self.t = 0.0
-        self.points_per_period = points_per_period
-        self.window = F.period / 8  # look-ahead: twice the last reset interval, at most T/8
+        self.half = 0
         self.max_k = max_k
         self.symmetric = symmetric
         self.strobes: list = []  # (state, resets so far), every half period
@@ -36,39 +48,21 @@ class _ForwardRun:
         self.scale = np.zeros(n)
         self.first_size = 0.0
         # at rest at t = 0; for r = sin, e(0) = 0 and e leaves zero as after a reset
-        self.after_reset = bool(F.h @ self.z == 0)
+        e0 = float(F.h @ self.z)
+        self.sign = float(np.sign(e0)) if e0 != 0 else self.flow.leaving_sign(self.z, 1.0)
 
     def _half(self):
         """Advance half an input period (to the next strobe ``t = j T / 2``)."""
-        F = self.F
-        T, n = F.period, F.n
-        t_end = (np.floor(2 * self.t / T + 1e-9) + 1) * T / 2
-        while True:
-            horizon = t_end - self.t
-            span = min(self.window, horizon)
-            zeros, ok = _zeros_along(F, self.z, span, self.points_per_period,
-                                     from_reset=self.after_reset, first_only=True,
-                                     include_end=True)
-            if not ok:
-                return False
-            if zeros:
-                tau = zeros[0]
-                self.z = F.r * F.propagate(self.z, tau)[0]
-                self.t += tau
-                self.window = min(T / 8, max(2 * tau, 16 * F.max_step))
-                self.resets.append(self.t)
-                self.states.append(self.z[:n].copy())
-                self.after_reset = True
-                if len(self.resets) > MAX_FORWARD_RESETS:
-                    return False
-                continue
-            self.z = F.propagate(self.z, span)[0]
-            self.t += span
-            self.after_reset = False
-            self.window = min(T / 8, 2 * self.window)
-            if span == horizon:
-                self.t = t_end
-                return True
+        n = self.F.n
+        room = MAX_FORWARD_RESETS - len(self.resets) + 1
+        t0 = self.half * self.half_steps * self.h
+        self.sign, offsets, states, status, _ = self.flow.march(
+            self.z, self.sign, self.half_steps, room, store_states=True)
+        self.half += 1
+        self.t = self.half * self.half_steps * self.h
+        self.resets.extend((t0 + offsets * self.h).tolist())
+        self.states.extend(list(states[:, :n]))
+        return status == OK and len(self.resets) <= MAX_FORWARD_RESETS
 
     def _close(self, a, b, sign, tol) -> bool:
         return bool(np.all(np.abs(self.strobes[a][0] - sign * self.strobes[b][0])

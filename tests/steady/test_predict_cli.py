@@ -109,3 +109,33 @@ def test_frf_plant_answers_with_hosisf_and_refuses_exact(tmp_path):
                                    "--freq", "150", "--method", "exact", "--out",
                                    str(tmp_path / "o2")])
     assert res.exit_code == 2 and "model plant" in res.output
+
+
+@pytest.mark.parametrize("extra,needle", [
+    (["--freq", "1e-9"], "--freq"),
+    (["--validate", "--validate-freq", "1e-300"], "--validate-freq"),
+    (["--workers", "0"], "--workers"),
+    (["--max-harmonic", "10002"], "--max-harmonic"),
+])
+def test_unbounded_work_and_bad_numbers_are_refused_in_one_line(tmp_path, clegg_specs, extra,
+                                                                 needle):
+    """Issue 22 item 4: --freq 1e-9 gave a 12 TiB allocation traceback."""
+    spec, plant = clegg_specs
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["predict", str(spec), "--plant", str(plant), "--out",
+                                   str(out)] + extra)
+    assert res.exit_code == 2, res.output
+    assert needle in res.output and res.output.count("\n") == 1, res.output
+    assert not (out / "predict").exists()
+
+
+def test_a_spec_named_summary_is_refused_and_nothing_written(tmp_path, clegg_specs):
+    """Issue 22 item 1: ``name: summary`` overwrote summary.csv with exit 0."""
+    _, plant = clegg_specs
+    spec = tmp_path / "summary.yaml"
+    spec.write_text(CLEGG.replace("name: clegg loop", "name: summary"))
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["predict", str(spec), "--plant", str(plant), "--freq", "10",
+                                   "--out", str(out)])
+    assert res.exit_code == 2 and "name" in res.output and "summary.csv" in res.output
+    assert res.output.count("\n") == 1 and not (out / "predict").exists()
