@@ -125,9 +125,15 @@ def _energy(F: Flow, z0, span: float, count: int) -> float:
     ``sum_ij a_i a_j phi1((lam_i + lam_j) span)`` loses its square (the PID's RMS came out 0 or
     empty, a CgLp-PID's 4.2e9 per unit): the quadrature keeps the relative error near
     ``eps sum|terms| / |e|``."""
-    s = span * (np.arange(count)[:, None] + (_GL_NODES[None, :] + 1) / 2) / count
+    step = span / count
+    # intervals: [0, step 2^-12], then doubling to step (a reset's jump excites fast real modes
+    # that decay within the first grid interval), then the uniform grid
+    edges = np.concatenate([[0.0], step * 2.0 ** -np.arange(12, -1, -1),
+                            step * np.arange(2, count + 1)])
+    a, b = edges[:-1], edges[1:]
+    s = a[:, None] + (b - a)[:, None] * (_GL_NODES[None, :] + 1) / 2
     e = F.signal(z0, s.ravel()).reshape(s.shape)
-    return float(np.sum(e**2 @ _GL_WEIGHTS) * span / (2 * count))
+    return float(np.sum((e**2 @ _GL_WEIGHTS) * (b - a)) / 2)
 
 
 def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period):
