@@ -83,7 +83,9 @@ def test_every_exact_number_equals_the_simulation_on_the_paper_loops(spyder, spe
     exact = [r for r in v.rows if r["method"] == "exact"]
     assert {r["freq_hz"] for r in exact} == {5.0, 200.0}
     rms = [r for r in exact if r["quantity"] == "rms_error"]
-    assert len(rms) == 2 and all(r["rel_error"] < 1e-6 for r in rms)
+    # the target is 1e-6; the quadrature reaches 1e-9 (a uniform grid after the resets left
+    # CLOC-PI 1 7.6e-7 off at 5 Hz, the closed form loses digits to cancellation)
+    assert len(rms) == 2 and all(r["rel_error"] < 1e-8 for r in rms), rms
     assert all(r["within_target"] for r in exact), \
         [(r["freq_hz"], r["quantity"], r["rel_error"]) for r in exact if not r["within_target"]]
 
