@@ -71,3 +71,14 @@ def test_pulse_runs_of_a_linear_loop_decay_at_the_eigenvalue_rate():
     # linear loop decay rate: -max Re eig = 1 (s^2 + 2 s + 2), 0.5 %
     assert ev.decay_rates == pytest.approx(1.0, rel=5e-3)
     assert ev.all_decay and not ev.any_diverge
+
+
+def test_a_loop_without_reset_states_has_no_resets():
+    """The evidence runs on the one exact simulator (cloc_cli.simulation.exact): a linear loop
+    has no reset events (the old kernel counted sign changes of e as resets of a loop without
+    reset states, e.g. one for the paper PID)."""
+    pi = ResetSystem([[0.0]], [1.0], [2.0], 1.0, [1.0], ("pi",))
+    cl = close_loop(plant_from_tf([1.0], [1.0, 1.0]), pi)
+    ev = simulate_evidence(cl, n_initial=2, n_pulses=2, seed=3)
+    assert ev.n_resets_min == 0
+    assert np.all(np.isnan(ev.reset_interval_range))
