@@ -75,6 +75,19 @@ _EXPORTS = {
     "check_stability": "api.stability",
     "predict": "api.predict",
     "export": "api.export",
+    "BodeResult": "api.bode",
+    "describing_function_response": "api.bode",
+    "DescribingFunctionResponse": "api.bode",
+    "KpChoice": "model.controller",
+    "TuneReport": "api.tune",
+    "DesignReport": "api.tune",
+    "CglpReport": "api.tune",
+    "SimulateResult": "api.simulate",
+    "Table2Result": "api.table2",
+    "CampaignResult": "api.campaign",
+    "StabilityResult": "api.stability",
+    "PredictResult": "api.predict",
+    "ExportResult": "api.export",
 }
 _MODULES = {"blocks"}
 
@@ -94,14 +107,4 @@ def __dir__() -> list[str]:
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "AnalysisError", "ClocError", "ClocWarning", "ClosedLoop", "Controller", "HarmonicResponse",
-    "LoopSummary", "ParameterError",
-    "Plant", "ResetSystem", "SpecError", "close_loop", "complex_order_response",
-    "crone_poles_zeros", "crossover_frequency", "describing_function", "from_linear",
-    "gain_margin", "kp_for_crossover", "lower_gain_margin", "phase_crossings", "load_controller",
-    "load_plant", "local_slopes",
-    "loop_summary", "open_loop", "plant_from_linear", "plant_from_tf", "read_frf_csv", "series",
-    "target_slopes", "BodeData", "bode_data", "NyquistCheck", "StabilityMargins",
-    "base_linear_nyquist", "phase_margin", "stability_margins", "blocks", "linear_phase_deg",
-]
+__all__ = sorted(_EXPORTS)

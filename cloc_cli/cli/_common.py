@@ -74,8 +74,11 @@ def load_specs(specs, plant_path=None, need_plant: bool = False, resolve_kp: boo
 
 
 #: Library argument names whose CLI option is not ``--<name>`` (see :func:`cli_flag`).
-_FLAGS = {"fmin_hz": "--fmin", "fmax_hz": "--fmax", "name": "--reference", "freq_hz": "--freq",
-          "scheduler_timeout_s": "--scheduler-timeout"}
+_FLAGS = {"fmin_hz": "--fmin", "fmax_hz": "--fmax", "name": "spec name", "freq_hz": "--freq",
+          "scheduler_timeout_s": "--scheduler-timeout", "controllers": "--controller",
+          "spec": "SPEC", "sample_rate_hz": "--sample-rate", "formats": "--format",
+          "references": "--reference", "time_limit_s": "--time-limit", "horizon_s": "--horizon",
+          "sampled_check_runs": "--check-runs", "sampled_horizon_s": "--sampled-horizon"}
 
 
 def cli_flag(parameter: str) -> str:

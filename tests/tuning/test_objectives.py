@@ -22,7 +22,7 @@ import yaml
 
 from cloc_cli.analysis.loop import loop_summary
 from cloc_cli.errors import SpecError
-from cloc_cli.io.formats import cglp_controller, tuned_controller
+from cloc_cli.io.formats.tune import cglp_controller, tuned_controller
 from cloc_cli.io.specs import load_controller, load_tuning_spec
 from cloc_cli.model.df import describing_function
 from cloc_cli.tuning.cglp_design import design_cglp

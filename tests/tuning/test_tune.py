@@ -19,7 +19,7 @@ import pytest
 from cloc_cli.analysis.periodic import simulated_harmonics
 from cloc_cli.errors import SpecError
 from cloc_cli.io.checkpoints import ChunkStore
-from cloc_cli.io.formats import best_columns, tuned_controller
+from cloc_cli.io.formats.tune import best_columns, tuned_controller
 from cloc_cli.io.specs import load_controller, load_tuning_spec
 from cloc_cli.model.df import describing_function
 from cloc_cli.tuning.cglp_design import design_cglp

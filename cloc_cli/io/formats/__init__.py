@@ -2,18 +2,8 @@
 
 Each module turns that command's computation results into CSV tables (columns + rows), npz
 bytes or spec text; the command's :class:`cloc_cli.api.Result` lists them and
-:class:`cloc_cli.io.artifacts.ArtifactSet` writes them. Names of the tune formats are
-re-exported here for compatibility.
+:class:`cloc_cli.io.artifacts.ArtifactSet` writes them. Import the command's module
+(``from cloc_cli.io.formats import tune``): the package imports nothing, so loading one
+command's formats never pulls in another's dependencies.
 """
 
-from .tune import (  # noqa: F401
-    best_columns,
-    best_rows,
-    cglp_controller,
-    family_columns,
-    family_rows,
-    landscape_arrays,
-    npz_bytes,
-    summary_rows,
-    tuned_controller,
-)
