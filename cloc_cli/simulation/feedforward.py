@@ -38,15 +38,12 @@ def inverse_feedforward(plant: Plant, poles_hz) -> control.TransferFunction:
     rel_deg = den.size - num.size
     if len(poles) <= rel_deg:
         need = rel_deg + 1
-        example = ", ".join([f"{max(float(f) for f in poles_hz):g}" if poles_hz else "1500"]
-                            * need)
+        # short: callers (export) append their own advice within the 500-character limit
         raise SpecError(
-            f"expected at least {need} feedforward poles; found {len(poles)}: the plant model "
+            f"expected at least {need} feedforward poles; found {len(poles)}: model "
             f"{plant.name!r} has {den.size - 1} poles and {num.size - 1} zeros (relative degree "
-            f"{rel_deg}), so F = G^-1 / prod(1 + s/w_m) needs {need} poles to be strictly "
-            f"proper. Give feedforward.poles_hz {need} entries in the experiment spec (e.g. "
-            f"[{example}], about 10x the crossover), or feedforward.type: none",
-            key_path="feedforward.poles_hz")
+            f"{rel_deg}); give feedforward.poles_hz {need} entries (about 10x the crossover) or "
+            "feedforward.type: none", key_path="feedforward.poles_hz")
     zeros = np.roots(num) if num.size > 1 else np.zeros(0)
     if np.any(zeros.real >= 0):
         raise SpecError(f"expected a minimum-phase plant model to invert; found zeros "

@@ -109,7 +109,8 @@ def test_feedforward_poles_error_says_what_to_change():
     text = str(err.value)
     assert "expected at least 3 feedforward poles; found 1" in text
     assert "4 poles and 2 zeros (relative degree 2)" in text
-    assert "feedforward.poles_hz 3 entries" in text and "[800, 800, 800]" in text
+    assert "feedforward.poles_hz 3 entries" in text and "feedforward.type: none" in text
+    assert len(err.value.detail) < 220  # room for the export's own advice (500 characters)
 
 
 def test_a_spec_named_metrics_is_refused_before_running(tmp_path):
