@@ -368,6 +368,11 @@ def voicecoil():
     exp = load_experiment(vc.EXPERIMENT)
     exp = dataclasses.replace(exp, options=dataclasses.replace(
         exp.options, saturation=(-0.02, 0.02), max_state=1e300, max_error=1.0))
+    # the scale-free verdict (simulation/divergence) judges the demand against the range: a
+    # 20 mA limit on a loop demanding ~300 A is "diverged" by design; opened here, as the test
+    # is about the anti-windup arithmetic, not about the verdict
+    exp = dataclasses.replace(exp, divergence=exp.divergence.model_copy(update={
+        "error_factor": 1e6, "command_factor": 1e12, "state_factor": 1e300}))
     return load_controller(vc.CLOC_PI), exp
 
 
