@@ -269,19 +269,3 @@ def reference_task(tasks, refs, j):
     sampled = {fs: simulate_periodic_reference(system, plant, ref, fs, poles)
                for fs in (1e4, 1e6)}
     return j, pred, sampled
-
-
-
-def kendall_tau(values, paper) -> float | None:
-    """Kendall's tau between two orderings over the entries finite in both (rounded to 12
-    digits), or None with fewer than two such entries or a constant one.
-
-    Used by ``predict``'s ordering table (:func:`cloc_cli.io.formats.predict.ordering_rows`).
-    """
-    import scipy.stats
-
-    vals, paper = np.asarray(values, dtype=float), np.asarray(paper, dtype=float)
-    ok = np.isfinite(vals) & np.isfinite(paper)
-    if ok.sum() >= 2 and np.ptp(vals[ok]) > 0 and np.ptp(paper[ok]) > 0:
-        return round(float(scipy.stats.kendalltau(vals[ok], paper[ok]).statistic), 12)
-    return None

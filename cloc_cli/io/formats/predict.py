@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...simulation import ranking
 from ...steady.prediction import SteadyStatePrediction
-from ...steady.references import ReferencePrediction, kendall_tau
+from ...steady.references import ReferencePrediction
 from ...steady.validation import VALIDATION_COLUMNS, Validation, hz
 
 __all__ = ["VALIDATION_COLUMNS", "prediction_columns", "prediction_rows", "RESET_COLUMNS",
@@ -211,7 +212,9 @@ def ordering_rows(rows: list[dict]) -> list[dict]:
             if not np.any(np.isfinite(vals)):
                 continue
             order = np.argsort(np.where(np.isfinite(vals), vals, np.inf), kind="stable")
-            tau = kendall_tau(vals, paper)
+            # the one ranking rule (simulation/ranking); a source's missing values are left out
+            tau = ranking.kendall_tau(vals, paper, include=np.isfinite(vals))
+            tau = None if not np.isfinite(tau) else tau
             out.append({"reference": ref, "source": src.removesuffix("_rms_nm"),
                         "ordering": " < ".join(sub[i]["controller"] for i in order),
                         "values_nm": ";".join(f"{vals[i]:.6g}" for i in order),
