@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 CLOC   := $(BIN)/cloc
 OUT    ?= results
 
-.PHONY: all setup paper test test-all bench lint clean
+.PHONY: all setup paper test test-slow bench lint clean
 
 all: test
 
@@ -33,6 +33,16 @@ paper: $(STAMP)
 	$(CLOC) tune configs/tuning/cglp_pi_loop.yaml --out $(OUT)
 	$(CLOC) bode configs/controllers/cloc_pi_1_tuned.yaml configs/controllers/cloc_pi_2_tuned.yaml \
 	    --plant configs/plant/spyder.yaml --out $(OUT)/tuned
+	$(CLOC) tune configs/tuning/cloc_pi_1_design.yaml --workers 2 --out $(OUT)
+	$(CLOC) tune configs/tuning/cloc_pi_2_design.yaml --workers 2 --out $(OUT)
+	$(CLOC) tune configs/tuning/voicecoil_cloc_design.yaml --workers 2 --out $(OUT)
+	for n in 1 2; do sed 's#^plant: .*/configs/plant/#plant: ../plant/#; s#$(CURDIR)/configs/#configs/#g' \
+	    $(OUT)/tune/cloc_pi_$${n}_designed/tuned.yaml > $(OUT)/tune/cloc_pi_$${n}_designed.yaml && \
+	    { cmp -s $(OUT)/tune/cloc_pi_$${n}_designed.yaml configs/controllers/cloc_pi_$${n}_designed.yaml || \
+	      { cp $(OUT)/tune/cloc_pi_$${n}_designed.yaml configs/controllers/cloc_pi_$${n}_designed.yaml; \
+	        echo "configs/controllers/cloc_pi_$${n}_designed.yaml updated from the design"; }; } || exit 1; done
+	$(CLOC) bode configs/controllers/cloc_pi_1_designed.yaml configs/controllers/cloc_pi_2_designed.yaml \
+	    --plant configs/plant/spyder.yaml --out $(OUT)/designed
 	$(CLOC) table2 --out $(OUT)
 	$(CLOC) table2 --experiment configs/experiments/spyder_exact.yaml --out $(OUT)/exact_model
 	$(CLOC) table2 configs/controllers/pid.yaml configs/controllers/cglp_pid_realisable.yaml \
@@ -40,8 +50,18 @@ paper: $(STAMP)
 	    configs/controllers/cloc_pi_2_realisable.yaml --out $(OUT)/realisable
 	$(CLOC) table2 --experiment configs/experiments/spyder_1mhz.yaml --out $(OUT)/oversampled
 	$(CLOC) table2 --experiment configs/experiments/spyder_zoh.yaml --out $(OUT)/zoh
+	$(CLOC) table2 configs/controllers/pid.yaml configs/controllers/cglp_pid.yaml \
+	    configs/controllers/cglp_pi.yaml configs/controllers/cloc_pi_1_designed.yaml \
+	    configs/controllers/cloc_pi_2_designed.yaml \
+	    --experiment configs/experiments/spyder_disturbed.yaml --out $(OUT)/disturbed
 	$(CLOC) campaign configs/campaigns/table2_robustness.yaml --out $(OUT)
 	$(CLOC) campaign configs/campaigns/table2_robustness_realisable.yaml --out $(OUT)
+	$(CLOC) campaign configs/campaigns/table2_robustness.yaml \
+	    --experiment configs/experiments/spyder_disturbed.yaml \
+	    --controller configs/controllers/pid.yaml --controller configs/controllers/cglp_pid.yaml \
+	    --controller configs/controllers/cglp_pi.yaml \
+	    --controller configs/controllers/cloc_pi_1_designed.yaml \
+	    --controller configs/controllers/cloc_pi_2_designed.yaml --out $(OUT)/disturbed
 	$(CLOC) stability configs/controllers/pid.yaml configs/controllers/cglp_pid.yaml \
 	    configs/controllers/cglp_pi.yaml configs/controllers/cloc_pi_1.yaml \
 	    configs/controllers/cloc_pi_2.yaml --plant configs/plant/spyder.yaml --seed 0 --out $(OUT)
@@ -50,9 +70,14 @@ paper: $(STAMP)
 	for ref in step 1 2 3 steady; do $(CLOC) simulate --reference $$ref --out $(OUT) || exit 1; done
 	$(CLOC) export --verify --out $(OUT)
 	OPENBLAS_NUM_THREADS=1 $(CLOC) predict --validate --references --out $(OUT)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python docs/api_flow.py $(OUT)/api
+	$(BIN)/python docs/api_flow.py --compare $(OUT)/api $(OUT)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow
 
 bench: $(STAMP)
 	$(BIN)/python -m bench
