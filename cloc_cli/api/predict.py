@@ -146,35 +146,17 @@ def _check_names(loops) -> None:
 def _load_loops(controllers, plant) -> list[PredictedLoop]:
     """Controllers as spec paths or :class:`~cloc_cli.model.controller.Controller` objects;
     ``plant`` (a path or Plant) overrides each one's own."""
-    from ..io.artifacts import safe_name
-    from ..io.specs import load_controller, load_plant
-    from ..model.plant import as_plant
+    from ..io.specs import load_loops
 
     if controllers is None:
         root = Path(__file__).resolve().parents[2] / "configs" / "controllers"
         controllers = [root / f"{n}.yaml" for n in _PAPER]
     if isinstance(controllers, str | Path) or not isinstance(controllers, Sequence):
         controllers = [controllers]
-    if isinstance(plant, str | Path):
-        plant = load_plant(plant)
-    plant = as_plant(plant) if plant is not None else None
-    loaded = [load_controller(c, plant=plant) if isinstance(c, str | Path) else c
-              for c in controllers]
+    loaded = load_loops(controllers, plant, need_plant=True)
     if not loaded:
         raise ParameterError("controllers", "expected at least one controller; found none")
-    names = [safe_name(c.name) for c in loaded]
-    dupes = sorted({n for n in names if names.count(n) > 1})
-    if dupes:
-        raise SpecError(f"expected distinct spec names; found {dupes} more than once",
-                        key_path="name")
-    loops = []
-    for c, name in zip(loaded, names, strict=True):
-        the_plant = plant or c.plant
-        if the_plant is None:
-            raise SpecError("expected a plant (give --plant or 'plant:' in the spec); found none",
-                            file=getattr(c, "source", None), key_path="plant")
-        loops.append(PredictedLoop(name, c, c.compile(the_plant), the_plant))
-    return loops
+    return [PredictedLoop(name, c, c.compile(p), p) for name, c, p in loaded]
 
 
 def _harmonics(harmonics) -> tuple[int, ...]:

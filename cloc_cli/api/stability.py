@@ -93,26 +93,9 @@ def _same_plant(a, b) -> bool:
 
 def _load(specs, plant):
     """(file-safe name, Controller, Plant) per spec (paths or Controller objects)."""
-    from ..io.artifacts import safe_name
-    from ..io.specs import load_controller, load_plant
+    from ..io.specs import load_loops
 
-    if isinstance(plant, (str, Path)):
-        plant = load_plant(plant)
-    controllers = [c if hasattr(c, "compile") else load_controller(c, plant=plant)
-                   for c in specs]
-    names = [safe_name(c.name) for c in controllers]
-    dupes = sorted({n for n in names if names.count(n) > 1})
-    if dupes:
-        raise SpecError(f"expected distinct spec names; found {dupes} more than once",
-                        key_path="name")
-    out = []
-    for c, name in zip(controllers, names, strict=True):
-        the_plant = plant or c.plant
-        if the_plant is None:
-            raise SpecError("expected a plant (give --plant or 'plant:' in the spec); found none",
-                            file=getattr(c, "source", None), key_path="plant")
-        out.append((name, c, the_plant))
-    return out
+    return load_loops(specs, plant, need_plant=True)
 
 
 def _sampled_setup(experiment, sample_rate_hz, discretisation):

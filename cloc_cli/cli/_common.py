@@ -52,25 +52,9 @@ def load_specs(specs, plant_path=None, need_plant: bool = False, resolve_kp: boo
         ``file_name`` is the spec name made file-safe; names must be distinct. The plant is the
         ``--plant`` one or the spec's own; with ``need_plant`` a missing plant is an error.
     """
-    from ..errors import SpecError
-    from ..io.artifacts import safe_name
-    from ..io.specs import load_controller, load_plant
+    from ..io.specs import load_loops
 
-    plant = load_plant(plant_path) if plant_path is not None else None
-    controllers = [load_controller(p, plant=plant, resolve_kp=resolve_kp) for p in specs]
-    names = [safe_name(c.name) for c in controllers]
-    dupes = sorted({n for n in names if names.count(n) > 1})
-    if dupes:
-        raise SpecError(f"expected distinct spec names; found {dupes} more than once",
-                        key_path="name")
-    out = []
-    for c, name in zip(controllers, names, strict=True):
-        the_plant = plant or c.plant
-        if need_plant and the_plant is None:
-            raise SpecError("expected a plant (give --plant or 'plant:' in the spec); found none",
-                            file=c.source, key_path="plant")
-        out.append((name, c, the_plant))
-    return out
+    return load_loops(specs, plant_path, need_plant=need_plant, resolve_kp=resolve_kp)
 
 
 #: Library argument names whose CLI option is not ``--<name>`` (see :func:`cli_flag`).
