@@ -115,6 +115,7 @@ def test_summary_columns_carry_units():
         assert col in unitless or col.endswith(units), col
 
 
+@pytest.mark.slow  # sampled LMI solves (20-65 s): `make test-slow`, run by CI
 def test_cli_sampled_certificate_of_unstable_base_loop(tmp_path):
     # the loop at 100 Hz: certified as sampled, the table keeps to short cells and the
     # sentences come below it
@@ -165,6 +166,7 @@ def test_cli_time_limit_says_what_was_not_attempted(tmp_path):
     assert res.exit_code == 2 and "--time-limit: expected a positive number" in res.output
 
 
+@pytest.mark.slow  # sampled LMI solves (20-65 s): `make test-slow`, run by CI
 def test_cli_sampled_with_the_testbed_says_what_it_models(tmp_path):
     # the default experiment is the testbed: 0.2 samples of command delay, +-10 V limits and a
     # surrogate stage that stands for the Spyder model only; a loop on another plant keeps it

@@ -57,6 +57,7 @@ def test_frf_plant_skips_its_loop_with_a_sentence(tmp_path):
     assert "summary.csv" in files and len([f for f in files if f.endswith(".png")]) == 1
 
 
+@pytest.mark.slow  # sampled LMI solves (20-65 s): `make test-slow`, run by CI
 def test_library_arguments_of_every_option(tmp_path):
     spec, plant = _clegg(tmp_path)
     res = check_stability([spec], plant=plant, samples=4, seed=1, horizon_s=5.0,
@@ -107,6 +108,7 @@ def test_plant_object_and_result_plot(tmp_path):
     assert fig.axes and np.isfinite(res.rows()[0]["base_margin_rad_s"])
 
 
+@pytest.mark.slow  # sampled LMI solves (20-65 s): `make test-slow`, run by CI
 def test_summary_is_byte_stable_and_wall_times_go_to_timing_csv(tmp_path):
     # identical inputs give a byte-identical summary.csv; before, sampled_solve_s and the
     # seconds in sampled_result differed on every run
