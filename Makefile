@@ -70,7 +70,7 @@ paper: $(STAMP)
 	for ref in step 1 2 3 steady; do $(CLOC) simulate --reference $$ref --out $(OUT) || exit 1; done
 	$(CLOC) export --verify --out $(OUT)
 	OPENBLAS_NUM_THREADS=1 $(CLOC) predict --validate --references --out $(OUT)
-	OPENBLAS_NUM_THREADS=1 $(BIN)/python docs/api_flow.py $(OUT)/api
+	$(BIN)/python docs/api_flow.py $(OUT)/api
 	$(BIN)/python docs/api_flow.py --compare $(OUT)/api $(OUT)
 
 test: $(STAMP)

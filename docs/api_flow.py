@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import cloc_cli as cloc
+from cloc_cli.simulation._blas import single_blas_thread
 
 PAPER = [f"configs/controllers/{n}.yaml"
          for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")]
@@ -28,7 +29,8 @@ def flow(out: str) -> None:
     print(table)
     table.save(out)
 
-    pred = cloc.predict(validate=True, references=True)                # closed-loop steady state
+    with single_blas_thread():    # as `make paper` runs `cloc predict` (OPENBLAS_NUM_THREADS=1)
+        pred = cloc.predict(validate=True, references=True)            # closed-loop steady state
     print(pred)
     pred.save(out)
 
