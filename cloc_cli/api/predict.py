@@ -146,7 +146,7 @@ def _check_names(loops) -> None:
 def _load_loops(controllers, plant) -> list[PredictedLoop]:
     """Controllers as spec paths or :class:`~cloc_cli.model.controller.Controller` objects;
     ``plant`` (a path or Plant) overrides each one's own."""
-    from ..io.specs import load_loops
+    from ..io.loops import load_loops
 
     if controllers is None:
         root = Path(__file__).resolve().parents[2] / "configs" / "controllers"

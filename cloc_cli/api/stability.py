@@ -93,7 +93,7 @@ def _same_plant(a, b) -> bool:
 
 def _load(specs, plant):
     """(file-safe name, Controller, Plant) per spec (paths or Controller objects)."""
-    from ..io.specs import load_loops
+    from ..io.loops import load_loops
 
     return load_loops(specs, plant, need_plant=True)
 

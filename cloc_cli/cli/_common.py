@@ -52,7 +52,7 @@ def load_specs(specs, plant_path=None, need_plant: bool = False, resolve_kp: boo
         ``file_name`` is the spec name made file-safe; names must be distinct. The plant is the
         ``--plant`` one or the spec's own; with ``need_plant`` a missing plant is an error.
     """
-    from ..io.specs import load_loops
+    from ..io.loops import load_loops
 
     return load_loops(specs, plant_path, need_plant=need_plant, resolve_kp=resolve_kp)
 
