@@ -163,15 +163,17 @@ def test_sigint_swallowed_in_a_destructor_still_aborts(tmp_path, runner, cli_app
     swallowed by Python ("Exception ignored in ..."), and the command used to finish with exit
     0 and its artifacts. The guard remembers the signal: exit 130, nothing written."""
     import importlib
-    import os
     import signal
+    import threading
     import time
 
     cmd = importlib.import_module("cloc_cli.api.table2")
 
     class Swallows:
         def __del__(self):
-            os.kill(os.getpid(), signal.SIGINT)
+            # to the main thread itself: os.kill may hand the signal to a BLAS thread, and the
+            # handler would then run after __del__ returns (not swallowed: not this case)
+            signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
             time.sleep(0.05)  # the handler runs here, inside __del__: its exception is lost
 
     real = cmd.table2
