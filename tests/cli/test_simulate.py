@@ -177,16 +177,24 @@ def test_sigint_swallowed_in_a_destructor_still_aborts(tmp_path, runner, cli_app
             time.sleep(0.05)  # the handler runs here, inside __del__: its exception is lost
 
     real = cmd.table2
+    # the guard leaves an inherited SIG_IGN alone (a background job keeps ignoring Ctrl-C);
+    # this case is about a process that takes Ctrl-C, whatever the test process inherited
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def table2_with_lost_interrupt(*args, **kwargs):
         Swallows()  # collected at once
         return real(*args, **kwargs)
 
     monkeypatch.setattr(cmd, "table2", table2_with_lost_interrupt)
-    res = runner.invoke(cli_app, ["table2", "--experiment", EXACT, "--out", str(tmp_path)])
+    try:
+        res = runner.invoke(cli_app, ["table2", "--experiment", EXACT, "--out",
+                                      str(tmp_path)])
+        after = signal.getsignal(signal.SIGINT)  # the guard restores the handler it found
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert res.exit_code == 130, res.output
     assert not (tmp_path / "table2").exists()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert after is signal.default_int_handler
 
 
 def test_reference_help_is_truthful(runner, cli_app):
