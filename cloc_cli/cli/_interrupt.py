@@ -37,6 +37,7 @@ def check_interrupt() -> None:
 @contextmanager
 def interrupt_guard() -> Iterator[None]:
     """Record every SIGINT while the body runs; re-raise a swallowed one at the end."""
+    _STATE["interrupted"] = False  # an earlier command's interrupt is not this one's
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -44,7 +45,6 @@ def interrupt_guard() -> Iterator[None]:
     if previous == signal.SIG_IGN:
         yield
         return
-    _STATE["interrupted"] = False
     signal.signal(signal.SIGINT, _on_sigint)
     try:
         yield

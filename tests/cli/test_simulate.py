@@ -250,3 +250,20 @@ def test_library_results_equal_the_cli_files(tmp_path, runner, cli_app):
     assert len(csvs) == 7
     for rel in csvs:
         assert (tmp_path / "cli" / rel).read_bytes() == (tmp_path / "lib" / rel).read_bytes()
+
+
+def test_a_stale_interrupt_does_not_abort_the_next_command(monkeypatch):
+    """An interrupt recorded by one command must not abort the next in the same process, also
+    when that one runs with SIGINT ignored (the guard then stands aside): on the old guard the
+    stale flag raised KeyboardInterrupt at the next command's commit."""
+    import signal
+
+    from cloc_cli.cli import _interrupt
+
+    monkeypatch.setitem(_interrupt._STATE, "interrupted", True)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with _interrupt.interrupt_guard():
+            _interrupt.check_interrupt()
+    finally:
+        signal.signal(signal.SIGINT, previous)
