@@ -20,6 +20,7 @@ Subclasses implement :meth:`artifacts` and :meth:`plot`; everything else is shar
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -111,7 +112,7 @@ class ArtifactMap(dict):
 
 
 @dataclass(repr=False)
-class Result:
+class Result(ABC):
     """Base class of every command's result (see the module docstring)."""
 
     #: Sub-folder under the output folder (``OUT/<command>/``).
@@ -121,14 +122,14 @@ class Result:
     #: Warnings (one sentence each) the computation raised; the CLI prints them.
     warnings: list[str] = field(default_factory=list, kw_only=True)
 
-    # -- to implement ---------------------------------------------------------------------
+    # -- each command's result defines these ------------------------------------------------
+    @abstractmethod
     def artifacts(self) -> ArtifactMap:
         """Every file the command writes, by path relative to ``OUT/<command>/``."""
-        raise NotImplementedError
 
+    @abstractmethod
     def plot(self, ax=None):
         """The command's main figure (on ``ax`` when given); returns the Figure."""
-        raise NotImplementedError
 
     # -- shared -----------------------------------------------------------------------------
     def files(self) -> list[str]:
