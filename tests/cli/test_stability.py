@@ -166,20 +166,20 @@ def test_cli_time_limit_says_what_was_not_attempted(tmp_path):
     assert res.exit_code == 2 and "--time-limit: expected a positive number" in res.output
 
 
-@pytest.mark.slow  # sampled LMI solves (20-65 s): `make test-slow`, run by CI
 def test_cli_sampled_with_the_testbed_says_what_it_models(tmp_path):
     # the default experiment is the testbed: 0.2 samples of command delay, +-10 V limits and a
-    # surrogate stage that stands for the Spyder model only; a loop on another plant keeps it
-    (tmp_path / "p.yaml").write_text(PLANT_UNSTABLE_BASE)
-    (tmp_path / "c.yaml").write_text(CLEGG_UNSTABLE_BASE)
-    res = CliRunner().invoke(app, ["stability", str(tmp_path / "c.yaml"), "--plant",
-                                   str(tmp_path / "p.yaml"), "--samples", "4", "--sampled",
-                                   "--sample-rate", "100", "--out", str(tmp_path / "o")])
+    # surrogate stage that stands for the Spyder model only; a loop on another plant keeps it.
+    # The loop is the small one at 20 Hz (a 5,000-variable LMI, under a second; the Clegg loop
+    # on the integrator-lead plant at 100 Hz took 20-65 s): what is modelled does not depend on it
+    plant, spec = _write(tmp_path)
+    res = CliRunner().invoke(app, ["stability", str(spec), "--plant", str(plant), "--samples",
+                                   "4", "--sampled", "--sample-rate", "20", "--out",
+                                   str(tmp_path / "o")])
     assert res.exit_code == 0, res.output
     row = next(csv.DictReader((tmp_path / "o" / "stability" / "summary.csv").open()))
     assert float(row["delay_samples"]) == pytest.approx(0.2)
     # issue 19 item 6: a sentence on which plant ran, not "on X, not the experiment's Y"
-    assert row["sampled_conditions"].startswith("on the loop's own plant integrator-lead: the "
+    assert row["sampled_conditions"].startswith("on the loop's own plant first_order: the "
                                                 "experiment's truth plant spyder-surrogate "
                                                 "stands for spyder, not for it")
     assert "not modelled" in row["sampled_conditions"]

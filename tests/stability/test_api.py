@@ -38,6 +38,33 @@ def _clegg(tmp_path):
     return tmp_path / "c.yaml", tmp_path / "p.yaml"
 
 
+# A loop whose sampled certificate is cheap: Clegg 4/s on 1/(s + 1) (stable base, H_beta holds;
+# tests/stability/test_sampled.py certifies it at 20 Hz). At 20 Hz its reset-map LMI has about
+# 5,000 variables (0.6 s) against 130,000 (15-65 s) for the Clegg loop above at 100 Hz: the
+# tests of arguments and of byte-stability below do not depend on which loop is solved.
+CLEGG_SMALL = """
+name: clegg-4
+controller:
+  kp: 4.0
+  blocks:
+    - type: clegg
+      gamma: 0
+"""
+FIRST_ORDER = """
+name: first_order
+plant:
+  type: transfer_function
+  num: [1.0]
+  den: [1.0, 1.0]
+"""
+
+
+def _small(tmp_path):
+    (tmp_path / "c_small.yaml").write_text(CLEGG_SMALL)
+    (tmp_path / "p_small.yaml").write_text(FIRST_ORDER)
+    return tmp_path / "c_small.yaml", tmp_path / "p_small.yaml"
+
+
 def test_frf_plant_skips_its_loop_with_a_sentence(tmp_path):
     # issue 19 item 7: the voice-coil stage's measured FRF cannot be analysed (no model); that
     # loop is skipped with a sentence, the other loop (on the model) is analysed
@@ -57,22 +84,21 @@ def test_frf_plant_skips_its_loop_with_a_sentence(tmp_path):
     assert "summary.csv" in files and len([f for f in files if f.endswith(".png")]) == 1
 
 
-@pytest.mark.slow  # sampled LMI solves (20-65 s): `make test-slow`, run by CI
 def test_library_arguments_of_every_option(tmp_path):
-    spec, plant = _clegg(tmp_path)
+    spec, plant = _small(tmp_path)  # the cheap loop: the options, not the loop, are under test
     res = check_stability([spec], plant=plant, samples=4, seed=1, horizon_s=5.0,
-                          experiment=vc.EXPERIMENT, sample_rate_hz=100.0,
+                          experiment=vc.EXPERIMENT, sample_rate_hz=20.0,
                           discretisation="zoh", sampled_runs=9, sampled_horizon_s=40.0,
                           time_limit_s=120.0)
     r = res.reports[0]
     assert r.simulation.t[-1] == pytest.approx(5.0, rel=1e-6)
     s = r.sampled
-    assert s.sample_rate_hz == 100.0 and s.loop.discretisation == "zoh"
+    assert s.sample_rate_hz == 20.0 and s.loop.discretisation == "zoh"
     assert s.loop.delay == 1.0          # the voice-coil experiment's computation delay
     assert "command limits [-3, 3] not modelled" in s.where
     row = res.rows()[0]
     assert row["sampled_estimate_s"] > 0 and row["sampled_lmi_variables"] > 0
-    assert "reset-map LMI" in repr(res) or "clegg-0.3" in repr(res)
+    assert "reset-map LMI" in repr(res) or "clegg-4" in repr(res)
     for bad, name in (({"samples": 1}, "samples"), ({"sampled_runs": 2}, "sampled_runs"),
                       ({"time_limit_s": -1}, "time_limit_s"), ({"seed": -1}, "seed"),
                       ({"discretisation": "euler"}, "discretisation"),
@@ -108,14 +134,14 @@ def test_plant_object_and_result_plot(tmp_path):
     assert fig.axes and np.isfinite(res.rows()[0]["base_margin_rad_s"])
 
 
-@pytest.mark.slow  # sampled LMI solves (20-65 s): `make test-slow`, run by CI
 def test_summary_is_byte_stable_and_wall_times_go_to_timing_csv(tmp_path):
     # identical inputs give a byte-identical summary.csv; before, sampled_solve_s and the
-    # seconds in sampled_result differed on every run
-    spec, plant = _clegg(tmp_path)
+    # seconds in sampled_result differed on every run (on any loop with a sampled solve: the
+    # cheap one)
+    spec, plant = _small(tmp_path)
     out = []
     for k in range(2):
-        res = check_stability([spec], plant=plant, samples=4, sample_rate_hz=100.0,
+        res = check_stability([spec], plant=plant, samples=4, sample_rate_hz=20.0,
                               experiment=vc.EXPERIMENT, sampled_runs=12)
         res.save(tmp_path / f"o{k}")
         out.append(tmp_path / f"o{k}" / "stability")
