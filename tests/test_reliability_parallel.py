@@ -177,9 +177,11 @@ def test_losing_every_dask_worker_stops_with_one_line(dask_cluster, tmp_path):
     address, worker = dask_cluster
     spec = write(tmp_path, "t.yaml", TUNE_BIG.format(name="big"))
     out = tmp_path / "out"
-    # step 0.02: 101^3 combinations in 32 chunks, a few seconds on one dask worker thread
+    # step 0.02: 101^3 combinations in 32 chunks, a few seconds on one dask worker thread;
+    # scheduler timeout 10 s: with 3 s a scheduler busy on a loaded machine (or beside another
+    # pytest-xdist worker) once did not answer before the first chunk (waited < 40 s still holds)
     proc = subprocess.Popen(cloc_argv("tune", spec, "--step", "0.02", "--scheduler", address,
-                                      "--scheduler-timeout", "3", "--out", out),
+                                      "--scheduler-timeout", "10", "--out", out),
                             env=cloc_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     try:
