@@ -97,38 +97,11 @@ def _as_plant(plant):
 
 
 def _controllers(specs, plant, resolve_kp: bool):
-    """``[(file_name, Controller)]`` from spec paths and/or Controller objects."""
-    import os
+    """``[(file_name, Controller)]`` from spec paths and/or Controller objects (the one loader,
+    :func:`cloc_cli.io.loops.load_loops`)."""
+    from ..io.loops import load_loops
 
-    from ..io.artifacts import safe_name
-    from ..io.specs import load_controller
-
-    # spec paths are loaded (validated before scipy is imported); anything else must be a
-    # Controller (not imported here for an isinstance: that would import scipy first)
-    if isinstance(specs, str | os.PathLike) or hasattr(specs, "kp_choice"):
-        specs = [specs]
-    out = []
-    for s in specs:
-        if isinstance(s, str | os.PathLike):
-            c = load_controller(s, plant=plant, resolve_kp=resolve_kp)
-        elif hasattr(s, "kp_choice"):
-            c = s
-            if resolve_kp and not c.resolve_kp:
-                import dataclasses
-
-                c = dataclasses.replace(c, resolve_kp=True)
-        else:
-            raise ParameterError("specs", "expected controller spec paths or Controller objects; "
-                                 f"found {type(s).__name__}")
-        out.append((safe_name(c.name), c))
-    if not out:
-        raise ParameterError("specs", "expected at least one controller; found none")
-    names = [n for n, _ in out]
-    dupes = sorted({n for n in names if names.count(n) > 1})
-    if dupes:
-        raise SpecError(f"expected distinct spec names; found {dupes} more than once",
-                        key_path="name")
-    return out
+    return [(n, c) for n, c, _ in load_loops(specs, plant, resolve_kp=resolve_kp)]
 
 
 def _is_paper_plant(p) -> bool:

@@ -85,8 +85,28 @@ class CampaignResult(Result):
         """``table`` (as in :meth:`rows`) as a ``pandas.DataFrame``."""
         return super().to_pandas(self._table(table))
 
+    def kp_rows(self) -> list[dict]:
+        """Per controller (campaign order): ``kp_unit`` and ``kp_source`` of the K_p it was
+        designed with on the experiment's model (``kp`` itself is a design figure)."""
+        out, exp = [], self.campaign.experiment
+        for e in self.campaign.controllers:
+            # the plant the campaign designs on (simulation.campaign.evaluate)
+            model = exp.model if exp.model is not None else e.controller.plant
+            out.append({"kp_unit": model.controller_unit if model is not None else "",
+                        "kp_source": e.controller.kp_source(model)})
+        return out
+
+    def kp_lines(self) -> list[str]:
+        """One printed line per listed (ranked) controller: its K_p and where it came from."""
+        from ..io.formats.kp import kp_lines
+
+        ranked = {e.label for e in self.campaign.controllers if e.ranked}
+        return kp_lines((r["controller"], r) for r in self.rows("variants.csv")
+                        if r["controller"] in ranked and r["kp"] is not None)
+
     def artifacts(self) -> ArtifactMap:
         from ..io.formats import campaign as fmt
+        from ..io.formats.kp import add_kp, with_kp
 
         r, stats, base = self.runs, self.stats, self.name
         out = ArtifactMap(f"cloc campaign {base}")
@@ -95,7 +115,8 @@ class CampaignResult(Result):
         out[f"{base}/table2.csv"] = csv(fmt.TABLE2_ROW_COLUMNS, fmt.table2_rows(r))
         out[f"{base}/ranks.csv"] = csv(fmt.RANK_COLUMNS, fmt.rank_rows(r, stats))
         out[f"{base}/kendall_tau.csv"] = csv(fmt.TAU_COLUMNS, fmt.tau_rows(stats))
-        out[f"{base}/variants.csv"] = csv(fmt.VARIANT_COLUMNS, fmt.variant_rows(r, self.limit))
+        out[f"{base}/variants.csv"] = csv(with_kp(fmt.VARIANT_COLUMNS), add_kp(
+            fmt.variant_rows(r, self.limit), self.kp_rows()))
         out[f"{base}/vs_paper.csv"] = csv(fmt.VS_PAPER_COLUMNS, fmt.vs_paper_rows(r, stats))
         out[f"{base}/kendall_tau_nominal.csv"] = csv(fmt.NOMINAL_TAU_COLUMNS,
                                                      fmt.nominal_tau_rows(r, stats))
@@ -175,30 +196,22 @@ def _experiment(experiment):
     return experiment
 
 
-def _controllers(controllers, experiment) -> list:
-    from ..io.specs import load_controller
+def _controllers(controllers, experiment, resolve_kp: bool = False) -> list:
+    from ..io.loops import load_loops
 
     if isinstance(controllers, str | os.PathLike) or not isinstance(controllers, Sequence):
         raise ParameterError("controllers", "expected a list of controller spec paths or "
                              f"Controller objects; found {type(controllers).__name__}")
-    out = []
-    for c in controllers:
-        if isinstance(c, str | os.PathLike):
-            out.append(load_controller(Path(c), plant=experiment.model))
-        elif hasattr(c, "blocks") and hasattr(c, "name"):
-            out.append(c)
-        else:
-            raise ParameterError("controllers", "expected controller spec paths or Controller "
-                                 f"objects; found {type(c).__name__}")
-    if not out:
-        raise ParameterError("controllers", "expected at least one controller; found none")
-    return out
+    return [c for _, c, _ in load_loops(controllers, experiment.model, resolve_kp=resolve_kp,
+                                        argument="controllers")]
 
 
 def load(spec=None, *, controllers=None, experiment=None, samples: int | None = None,
-         seed: int | None = None):
+         seed: int | None = None, resolve_kp: bool = False):
     """The :class:`~cloc_cli.simulation.campaign.Campaign` :func:`campaign` runs (arguments as
     there), without running it."""
+    import dataclasses
+
     from ..io.specs import load_campaign
     from ..simulation.campaign import Campaign, CampaignFile, build_campaign
 
@@ -210,12 +223,15 @@ def load(spec=None, *, controllers=None, experiment=None, samples: int | None = 
     if isinstance(spec, Campaign):
         camp = spec
     elif spec is not None:
-        camp = load_campaign(Path(spec), default_controllers=PAPER_SPECS, samples=samples)
+        camp = load_campaign(Path(spec), default_controllers=PAPER_SPECS, samples=samples,
+                             resolve_kp=resolve_kp)
         samples = None  # applied by the loader (as the CLI always did)
     else:
         camp = None
+    # a built campaign re-solves its controllers' kp: auto here (a spec file's: when loaded)
+    rebuild = resolve_kp and isinstance(spec, Campaign)
     if camp is not None and samples is None and seed is None and controllers is None \
-            and experiment is None:
+            and experiment is None and not rebuild:
         return camp
     exp = _experiment(experiment) if experiment is not None else camp.experiment
     file = camp.spec if camp is not None and camp.spec is not None else CampaignFile(
@@ -223,10 +239,13 @@ def load(spec=None, *, controllers=None, experiment=None, samples: int | None = 
     updates = {k: v for k, v in (("samples", samples), ("seed", seed)) if v is not None}
     file = file.model_copy(update=updates)
     if controllers is not None:
-        ctrls = _controllers(controllers, exp)
+        ctrls = _controllers(controllers, exp, resolve_kp)
     else:
         ctrls = [e.controller for e in camp.controllers if e.ranked]
     bases = list(camp.bases) if camp is not None else []
+    if rebuild:
+        ctrls, bases = ([dataclasses.replace(c, resolve_kp=True) for c in cs]
+                        for cs in (ctrls, bases))
     if camp is None:
         file = file.model_copy(update={"variants": []})
     text = (camp.spec_text if camp is not None else "") + "".join(
@@ -235,6 +254,8 @@ def load(spec=None, *, controllers=None, experiment=None, samples: int | None = 
         text += "\n# controllers overridden: " + ", ".join(c.name for c in ctrls) + "\n"
     if experiment is not None:
         text += f"\n# experiment overridden: {exp.name}\n"
+    if resolve_kp and "# resolve_kp" not in text:  # part of the checkpoint key
+        text += "\n# resolve_kp: kp: auto re-solved on the experiment's model\n"
     name = camp.name if camp is not None else "campaign"
     return build_campaign(file, name, exp, ctrls, bases, spec_text=text)
 
@@ -244,7 +265,8 @@ def campaign(spec=None, *, controllers: Sequence | None = None, experiment=None,
              scheduler=None, scheduler_timeout_s: float = DEFAULT_TIMEOUT_S,
              checkpoint_dir: str | Path | None = None,
              progress: Callable[[int, int], None] | None = None,
-             log: Callable[[str], None] | None = None) -> CampaignResult:
+             log: Callable[[str], None] | None = None,
+             resolve_kp: bool = False) -> CampaignResult:
     """Table II over a family of plants and controllers; rank statistics against the paper.
 
     Parameters
@@ -256,6 +278,10 @@ def campaign(spec=None, *, controllers: Sequence | None = None, experiment=None,
         Replace the spec's listed controllers (``--controller``); its variant grids stay.
     experiment : path or Experiment, optional
         Replace the spec's experiment (``--experiment``), e.g. the disturbance testbed.
+    resolve_kp : bool
+        Re-solve ``kp: auto`` on the experiment's model (``--resolve-kp``); by default each
+        controller keeps the K_p solved on its spec's own plant (variants.csv: ``kp``,
+        ``kp_unit``, ``kp_source``).
     samples : int, optional
         Plant samples (``--samples``, 1 to 100000; default: the spec's); sample 0 is the
         unperturbed plant.
@@ -289,7 +315,7 @@ def campaign(spec=None, *, controllers: Sequence | None = None, experiment=None,
                            scheduler_timeout_s=scheduler_timeout_s)
     workers, timeout = args["workers"], args["scheduler_timeout_s"]
     camp = load(spec, controllers=controllers, experiment=experiment, samples=samples,
-                seed=seed)
+                seed=seed, resolve_kp=resolve_kp)
     if log is not None:
         log(f"cloc campaign {camp.name}: {len(camp.controllers)} controllers x "
             f"{len(camp.samples)} plant samples = {camp.n_tasks} Table II evaluations in "

@@ -128,6 +128,13 @@ class ExportResult(Result):
         out["summary.csv"] = csv(SUMMARY_COLUMNS, [c.row for c in self.controllers])
         return out
 
+    def kp_lines(self) -> list[str]:
+        """One printed line per controller: the K_p exported and where it came from."""
+        from ..io.formats.kp import kp_lines
+
+        return kp_lines((c.controller.name, c.row) for c in self.controllers
+                        if c.row.get("kp") is not None)
+
     def plot(self, ax=None):
         raise AnalysisError("expected a command with a figure; found cloc export, which writes "
                             "code and tables only (see .rows() and .controllers)")
@@ -165,34 +172,12 @@ def _experiment(experiment, sample_rate_hz, discretisation):
     return exp
 
 
-def _controllers(specs, plant):
-    """``[(file name, Controller, Plant or None)]`` from spec paths and/or Controllers."""
-    from ..io.artifacts import safe_name
-    from ..io.specs import load_controller, load_plant
-    from ..model.controller import Controller
-    from ..model.plant import Plant
-
-    if plant is not None and not isinstance(plant, Plant):
-        plant = load_plant(plant)
-    items = list(PAPER_SPECS if specs is None else
-                 [specs] if isinstance(specs, str | Path | Controller) else specs)
-    if not items:
-        raise ParameterError("specs", "expected at least one controller spec; found none")
-    controllers = [s if isinstance(s, Controller) else load_controller(s, plant=plant)
-                   for s in items]
-    names = [safe_name(c.name) for c in controllers]
-    dupes = sorted({n for n in names if names.count(n) > 1})
-    if dupes:
-        raise SpecError(f"expected distinct spec names; found {dupes} more than once",
-                        key_path="name")
-    return [(n, c, plant or c.plant) for n, c in zip(names, controllers, strict=True)]
-
-
 def export(specs: Sequence | str | Path | None = None, *, plant=None,
            experiment=DEFAULT_EXPERIMENT, sample_rate_hz: float | None = None,
            discretisation: str | None = None, formats: Sequence[str] | None = None,
            precision: str = "double", coordinates: str = "simulation", verify: bool = False,
-           references: Sequence[str] | None = None, seed: int | None = None) -> ExportResult:
+           references: Sequence[str] | None = None, seed: int | None = None,
+           resolve_kp: bool = False) -> ExportResult:
     """Export controllers for a real-time target: C99 (+ header), JSON data, MATLAB function.
 
     The library face of ``cloc export`` (same arguments, same files via ``.save(out)``).
@@ -202,8 +187,8 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
     specs : path, Controller or sequence of them, optional
         Controller specs (default: the five paper controllers, :data:`PAPER_SPECS`).
     plant : path or Plant, optional
-        Plant overriding the specs' own (``--plant``): ``kp: auto`` is solved on it and the
-        runs use it.
+        Plant overriding the specs' own (``--plant``): the runs use it; ``kp: auto`` keeps the
+        K_p solved on the spec's own plant unless ``resolve_kp``.
     experiment : path or Experiment
         Sample rate, discretisation, saturation, references (``--experiment``).
     sample_rate_hz : float, optional
@@ -224,6 +209,9 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
         steady).
     seed : int, optional
         Sensor-noise seed of the runs (default: the experiment spec's).
+    resolve_kp : bool
+        Re-solve ``kp: auto`` on ``plant`` (``--resolve-kp``); the header, the JSON and
+        summary.csv (``kp``, ``kp_unit``, ``kp_source``) say which K_p was exported.
 
     Returns
     -------
@@ -244,6 +232,7 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
     from ..io.export.json import json_text
     from ..io.export.matlab import matlab_code
     from ..io.formats.export import summary_row
+    from ..io.loops import load_loops
     from ..simulation.realisation import (
         COORDINATES,
         TABLE2_REFERENCES,
@@ -278,7 +267,7 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
                                 "found none on PATH")
     exp = _experiment(experiment, sample_rate_hz, discretisation)
     refs = tuple(dict.fromkeys(references)) if references else TABLE2_REFERENCES
-    loaded = _controllers(specs, plant)
+    loaded = load_loops(PAPER_SPECS if specs is None else specs, plant, resolve_kp=resolve_kp)
     for name, c, _ in loaded:
         if name.casefold() in {f.casefold() for f in TOP_FILES}:
             raise SpecError(f"expected a name whose folder differs from the export's own files "
@@ -299,7 +288,8 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
     jobs = []
     for (name, c, the_plant), prefix in zip(loaded, prefixes, strict=True):
         shape = c.shape()
-        kp = c.gain(the_plant, shape)
+        choice = c.kp_choice(the_plant, shape)
+        kp = choice.value
         system = shape.scaled(kp)
         warnings.extend(_rate_warnings(c, exp, sample_rate_hz is not None))
         try:
@@ -313,7 +303,7 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
             output_unit=the_plant.output_unit, output_scale=the_plant.output_scale,
             input_unit=the_plant.input_unit)
         prov = Provenance(c.name, c.source, the_plant.name if the_plant else None, exp.source,
-                          **units)
+                          **units, kp_source=choice.source)
         runs = None
         model = the_plant is not None and the_plant.system is not None
         if (verify or precision == "single") and not model:
@@ -365,7 +355,7 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
             name, prefix, ctrl, prov, files, code, runs, rep, v,
             summary_row(ctrl, prefix, precision, kp=prov.kp_per_output_unit(ctrl),
                         kp_unit=prov.kp_unit, conditioning=rep,
-                        verification=v)))
+                        verification=v, kp_source=prov.kp_source)))
     return ExportResult(tuple(exports), precision, coordinates, exp.discretisation,
                         1.0 / exp.sample_time, formats, bool(verify), warnings=warnings)
 

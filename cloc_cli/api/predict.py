@@ -33,12 +33,14 @@ _PAPER = ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")
 
 @dataclass(frozen=True)
 class PredictedLoop:
-    """One loop of a prediction: its file-safe name, controller, compiled system and plant."""
+    """One loop of a prediction: its file-safe name, controller, compiled system and plant,
+    and the K_p it used (:func:`~cloc_cli.io.formats.kp.kp_cells`)."""
 
     file_name: str
     controller: object
     system: object
     plant: object
+    kp: dict = field(default_factory=dict, compare=False)
 
     @property
     def name(self) -> str:
@@ -71,14 +73,23 @@ class PredictResult(Result):
     reference_rows: list = field(default_factory=list)
 
     def summary_rows(self) -> list[dict]:
+        from ..io.formats.kp import add_kp
         from ..io.formats.predict import summary_row
 
         vals = self.validations or [None] * len(self.loops)
-        return [summary_row(lp.name, pr, lp.plant.name, v)
-                for lp, pr, v in zip(self.loops, self.predictions, vals, strict=True)]
+        return add_kp([summary_row(lp.name, pr, lp.plant.name, v)
+                       for lp, pr, v in zip(self.loops, self.predictions, vals, strict=True)],
+                      [lp.kp for lp in self.loops])
+
+    def kp_lines(self) -> list[str]:
+        """One printed line per loop: the K_p it used and where it came from."""
+        from ..io.formats.kp import kp_lines
+
+        return kp_lines((lp.name, lp.kp) for lp in self.loops if lp.kp)
 
     def artifacts(self) -> ArtifactMap:
         from ..io.formats import predict as fmt
+        from ..io.formats.kp import with_kp
         from ..plotting.predict import plot_prediction, plot_validation
 
         art = ArtifactMap("cloc predict")
@@ -86,7 +97,7 @@ class PredictResult(Result):
             art[f"{lp.file_name}.csv"] = csv(fmt.prediction_columns(self.harmonics),
                                              fmt.prediction_rows(pr))
             art[f"resets_{lp.file_name}.csv"] = csv(fmt.RESET_COLUMNS, fmt.reset_rows(pr))
-        art["summary.csv"] = csv(fmt.SUMMARY_COLUMNS, self.summary_rows())
+        art["summary.csv"] = csv(with_kp(fmt.SUMMARY_COLUMNS), self.summary_rows())
         if self.validations:
             art["validation.csv"] = csv(fmt.VALIDATION_COLUMNS,
                                         fmt.validation_rows(self.validations))
@@ -143,9 +154,11 @@ def _check_names(loops) -> None:
             seen[name.casefold()] = lp
 
 
-def _load_loops(controllers, plant) -> list[PredictedLoop]:
+def _load_loops(controllers, plant, resolve_kp: bool = False) -> list[PredictedLoop]:
     """Controllers as spec paths or :class:`~cloc_cli.model.controller.Controller` objects;
-    ``plant`` (a path or Plant) overrides each one's own."""
+    ``plant`` (a path or Plant) overrides each one's own (``resolve_kp``: ``kp: auto``
+    re-solved on it)."""
+    from ..io.formats.kp import kp_cells
     from ..io.loops import load_loops
 
     if controllers is None:
@@ -153,10 +166,14 @@ def _load_loops(controllers, plant) -> list[PredictedLoop]:
         controllers = [root / f"{n}.yaml" for n in _PAPER]
     if isinstance(controllers, str | Path) or not isinstance(controllers, Sequence):
         controllers = [controllers]
-    loaded = load_loops(controllers, plant, need_plant=True)
-    if not loaded:
-        raise ParameterError("controllers", "expected at least one controller; found none")
-    return [PredictedLoop(name, c, c.compile(p), p) for name, c, p in loaded]
+    loaded = load_loops(controllers, plant, need_plant=True, resolve_kp=resolve_kp,
+                        argument="controllers")
+    out = []
+    for name, c, p in loaded:
+        shape = c.shape()
+        choice = c.kp_choice(p, shape)
+        out.append(PredictedLoop(name, c, shape.scaled(choice.value), p, kp_cells(choice, p)))
+    return out
 
 
 def _harmonics(harmonics) -> tuple[int, ...]:
@@ -217,8 +234,8 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
             method: str = "auto", input: str = "reference", max_harmonic: int = 99,
             validate: bool = False, validate_freq=None, references: bool = False,
             experiment=DEFAULT_EXPERIMENT, workers: int = 1,
-            progress: Callable[[str, int], Callable[[], None]] | None = None
-            ) -> PredictResult:
+            progress: Callable[[str, int], Callable[[], None]] | None = None,
+            resolve_kp: bool = False) -> PredictResult:
     """Closed-loop steady state per unit sinusoidal input of reset loops (``cloc predict``).
 
     Parameters
@@ -227,6 +244,10 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
         Controller specs or objects (default: the five paper controllers).
     plant : path or Plant, optional
         Overrides each controller's own plant (``--plant``).
+    resolve_kp : bool
+        Re-solve ``kp: auto`` on ``plant`` (``--resolve-kp``); by default each controller
+        keeps the K_p solved on its spec's own plant (``kp``, ``kp_unit``, ``kp_source`` in
+        summary.csv).
     freq : sequence of float, optional
         Input frequencies (Hz); replace the grid (``--freq``).
     fmin_hz, fmax_hz, points
@@ -275,7 +296,7 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
     omega = _omega(freq, fmin_hz, fmax_hz, points)
     v_omega = _validation_omega(validate_freq) if validate else None
     progress = progress or _no_progress
-    loops = _load_loops(controllers, plant)
+    loops = _load_loops(controllers, plant, resolve_kp)
     _check_names(loops)
     if validate and any(not lp.plant.is_model for lp in loops):
         raise ParameterError("validate", "expected model plants for the validation (the exact "

@@ -90,8 +90,10 @@ def _same(a, b) -> bool:
     return a.name == b.name
 
 
-def load_loop_controllers(controllers, plant, exp) -> tuple[list[tuple], list[str], Any]:
-    """Controllers compiled for the experiment's loop.
+def load_loop_controllers(controllers, plant, exp, resolve_kp: bool = False
+                          ) -> tuple[list[tuple], list[str], Any, dict]:
+    """Controllers compiled for the experiment's loop (loaded by :func:`cloc_cli.io.loops.
+    load_loops`, the one loader).
 
     Parameters
     ----------
@@ -99,9 +101,12 @@ def load_loop_controllers(controllers, plant, exp) -> tuple[list[tuple], list[st
         Specs or :class:`~cloc_cli.model.controller.Controller` objects (None: the five paper
         controllers).
     plant : path, Plant or None
-        Design model (``kp: auto``), else the experiment's ``plant.model``, else each
-        controller's own plant.
+        Design model, else the experiment's ``plant.model``, else each controller's own plant:
+        the loop's plant (the feedforward inverts it).
     exp : Experiment
+    resolve_kp : bool
+        Re-solve ``kp: auto`` on the loop's plant; by default each controller keeps the K_p
+        solved on its design plant (its spec's own plant).
 
     Returns
     -------
@@ -109,10 +114,13 @@ def load_loop_controllers(controllers, plant, exp) -> tuple[list[tuple], list[st
     warnings : list of str
     model : Plant or None
         The ``plant`` argument, loaded.
+    kp : dict
+        File-safe name -> :func:`~cloc_cli.io.formats.kp.kp_cells` (the K_p used, per the
+        loop plant's output unit, and where it came from).
     """
-    from ..io.artifacts import safe_name
-    from ..io.specs import load_controller, load_plant
-    from ..model.controller import Controller
+    from ..io.formats.kp import kp_cells
+    from ..io.loops import load_loops
+    from ..io.specs import load_plant
     from ..model.plant import Plant, as_plant
 
     if plant is None:
@@ -123,20 +131,10 @@ def load_loop_controllers(controllers, plant, exp) -> tuple[list[tuple], list[st
         override = plant if isinstance(plant, Plant) else as_plant(plant)
     model = override if override is not None else exp.model
     items = PAPER_SPECS if controllers is None else controllers
-    if isinstance(items, str | Path | Controller):
-        items = [items]
-    loaded = [c if isinstance(c, Controller) else load_controller(c) for c in items]
-    if not loaded:
-        raise ParameterError("controllers", "expected at least one controller; found none")
-    names = [safe_name(c.name) for c in loaded]
-    dupes = sorted({n for n in names if names.count(n) > 1})
-    if dupes:
-        raise ParameterError("controllers", f"expected distinct controller names; found "
-                             f"{dupes} more than once")
-    out, warnings = [], []
-    for name, c in zip(names, loaded, strict=True):
-        own = c.plant
-        the_plant = model if model is not None else own
+    loaded = load_loops(items, model, resolve_kp=resolve_kp, argument="controllers")
+    out, warnings, kp = [], [], {}
+    for name, c, the_plant in loaded:
+        own = c.design_plant
         if the_plant is None:
             raise SpecError("expected a plant (give --plant or 'plant:' in the spec); found none",
                             file=c.source, key_path="plant")
@@ -147,8 +145,11 @@ def load_loop_controllers(controllers, plant, exp) -> tuple[list[tuple], list[st
         if the_plant.system is None:
             raise SpecError("expected a model plant for simulation; found a measured FRF",
                             file=c.source, key_path="plant")
-        out.append((name, c.name, c.compile(the_plant), the_plant))
-    return out, warnings, override
+        shape = c.shape()
+        choice = c.kp_choice(the_plant, shape)
+        kp[name] = kp_cells(choice, the_plant)
+        out.append((name, c.name, shape.scaled(choice.value), the_plant))
+    return out, warnings, override, kp
 
 
 def loop_plants(exp, override, entries):
@@ -271,6 +272,7 @@ class SimulateResult(Result):
     runs: list = field(default_factory=list)
     where: str = ""
     command_unit: str = ""
+    kp: dict = field(default_factory=dict)
 
     @property
     def folder(self) -> str:
@@ -300,7 +302,8 @@ class SimulateResult(Result):
             if not run.result.diverged:
                 out[f"{folder}/{run.name}.csv"] = csv(fmt.timeseries_columns(run),
                                                       fmt.timeseries_rows(run))
-        out[f"{folder}/metrics.csv"] = csv(fmt.metrics_columns(), fmt.metrics_rows(self.runs))
+        out[f"{folder}/metrics.csv"] = csv(fmt.metrics_columns(),
+                                           fmt.metrics_rows(self.runs, self.kp))
         out[f"{folder}/tracking.png"] = png(lambda: self.plot())
         if self.reference_spec.type == "step":
             out[f"{folder}/step_responses.png"] = png(self.plot_step_responses)
@@ -324,6 +327,12 @@ class SimulateResult(Result):
             f"Step responses, reference {self.reference}, {self.where}, "
             f"{self.experiment.name}"))
 
+    def kp_lines(self) -> list[str]:
+        """One printed line per run: the K_p it used and where it came from."""
+        from ..io.formats.kp import kp_lines
+
+        return kp_lines((r.label, self.kp[r.name]) for r in self.runs if r.name in self.kp)
+
     def _repr_fields(self) -> str:
         status = ", ".join(f"{r.label}: {r.metrics.status}" for r in self.runs)
         return f"reference {self.reference!r}, {len(self.runs)} runs ({status})"
@@ -342,7 +351,8 @@ def check_file_names(names: Sequence[str], reserved: Sequence[str], owner: str) 
 
 
 def simulate(controllers: Sequence | None = None, *, reference: str, duration: float | None = None,
-             seed: int | None = None, experiment=None, plant=None) -> SimulateResult:
+             seed: int | None = None, experiment=None, plant=None,
+             resolve_kp: bool = False) -> SimulateResult:
     """Closed-loop simulation of controllers at the experiment's sampling rate.
 
     Parameters
@@ -364,6 +374,10 @@ def simulate(controllers: Sequence | None = None, *, reference: str, duration: f
     plant : path, Plant or python-control system, optional
         Design model (``--plant``; overrides the experiment's ``plant.model`` and the specs'
         own).
+    resolve_kp : bool
+        Re-solve ``kp: auto`` on that model (``--resolve-kp``; else ``plant.model`` of the
+        experiment); by default each controller keeps the K_p solved on its spec's own plant.
+        ``metrics.csv``'s ``kp``, ``kp_unit`` and ``kp_source`` say which K_p each run used.
 
     Returns
     -------
@@ -383,7 +397,7 @@ def simulate(controllers: Sequence | None = None, *, reference: str, duration: f
     exp, reference = load_experiment_arg(experiment, reference)
     duration = check_duration(duration, exp)
     ref = build_reference(exp, reference, duration)
-    entries, warnings, override = load_loop_controllers(controllers, plant, exp)
+    entries, warnings, override, kp = load_loop_controllers(controllers, plant, exp, resolve_kp)
     check_file_names([e[0] for e in entries], ["metrics.csv"], "cloc simulate")
     truth, model = loop_plants(exp, override, entries)
     runs = [run_controller(name, system, truth if truth is not None else p, exp, ref, seed,
@@ -395,4 +409,4 @@ def simulate(controllers: Sequence | None = None, *, reference: str, duration: f
     unit = getattr(sim_plant, "input_unit", "")
     return SimulateResult(reference=reference, experiment=exp, runs=runs,
                           where=plant_text(exp, truth), warnings=warnings + run_warnings(runs),
-                          command_unit="" if unit in ("", "command") else unit)
+                          command_unit="" if unit in ("", "command") else unit, kp=kp)

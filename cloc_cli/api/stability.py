@@ -43,13 +43,15 @@ class StabilityResult(Result):
     names: list = field(default_factory=list)
     seed: int = 0
     sampled: bool = False
+    kp: list = field(default_factory=list)
 
     def artifacts(self) -> ArtifactMap:
+        from ..io.formats.kp import add_kp, with_kp
         from ..plotting.stability import plot_stability
 
         m = ArtifactMap("cloc stability")
-        m["summary.csv"] = csv(fmt.COLUMNS, [fmt.summary_row(r, self.seed)
-                                             for r in self.reports])
+        m["summary.csv"] = csv(with_kp(fmt.COLUMNS), add_kp(
+            [fmt.summary_row(r, self.seed) for r in self.reports], self.kp))
         m["timing.csv"] = csv(fmt.TIMING_COLUMNS, [fmt.timing_row(r) for r in self.reports])
         for r, name in zip(self.reports, self.names, strict=True):
             if isinstance(r, SkippedLoop):
@@ -76,6 +78,12 @@ class StabilityResult(Result):
             report = match[0]
         return plot_stability(report, axes=ax)
 
+    def kp_lines(self) -> list[str]:
+        """One printed line per loop: the K_p it used and where it came from."""
+        from ..io.formats.kp import kp_lines
+
+        return kp_lines(zip([r.name for r in self.reports], self.kp, strict=False))
+
     def verdicts(self) -> dict:
         """Loop name -> verdict."""
         return {r.name: r.verdict for r in self.reports}
@@ -91,11 +99,11 @@ def _same_plant(a, b) -> bool:
     return a.name == b.name
 
 
-def _load(specs, plant):
+def _load(specs, plant, resolve_kp: bool = False):
     """(file-safe name, Controller, Plant) per spec (paths or Controller objects)."""
     from ..io.loops import load_loops
 
-    return load_loops(specs, plant, need_plant=True)
+    return load_loops(specs, plant, need_plant=True, resolve_kp=resolve_kp)
 
 
 def _sampled_setup(experiment, sample_rate_hz, discretisation):
@@ -138,8 +146,8 @@ def check_stability(specs: Sequence | None = None, *, plant=None, seed: int = 0,
                     discretisation: str | None = None, sampled_runs: int = 48,
                     sampled_check_runs: int | None = None,
                     sampled_horizon_s: float | None = None, time_limit_s: float | None = None,
-                    progress: Callable[[int, int, str], None] | None = None
-                    ) -> StabilityResult:
+                    progress: Callable[[int, int, str], None] | None = None,
+                    resolve_kp: bool = False) -> StabilityResult:
     """Stability verdict per loop (``cloc stability``): eigenvalues, H_beta (LMI and frequency
     domain), reset-interval condition, continuous reset-map LMI, simulations and, with
     ``sampled``, the certificate of the sampled loop ``cloc simulate`` runs. The verdict rule:
@@ -151,6 +159,10 @@ def check_stability(specs: Sequence | None = None, *, plant=None, seed: int = 0,
         Controller specs (the command's arguments); default the five paper controllers.
     plant : path or Plant, optional
         Plant overriding the specs' own (``--plant``).
+    resolve_kp : bool
+        Re-solve ``kp: auto`` on ``plant`` (``--resolve-kp``); by default each controller
+        keeps the K_p solved on its spec's own plant (``kp``, ``kp_unit``, ``kp_source`` in
+        summary.csv).
     seed : int
         Seed of the random initial states and disturbance pulses (``--seed``).
     samples : int
@@ -194,6 +206,7 @@ def check_stability(specs: Sequence | None = None, *, plant=None, seed: int = 0,
     import time
 
     from ..errors import AnalysisError
+    from ..io.formats.kp import kp_cells
     from ..model.closedloop import close_loop
     from ..stability.report import analyse_stability
     from ..stability.sampled import sampled_loop
@@ -216,11 +229,14 @@ def check_stability(specs: Sequence | None = None, *, plant=None, seed: int = 0,
                         or sampled_check_runs is not None or sampled_horizon_s is not None
                         or time_limit_s is not None)
     setup = _sampled_setup(experiment, sample_rate_hz, discretisation) if want_sampled else None
-    loaded = _load(list(specs) if specs else list(PAPER_SPECS), plant)
+    loaded = _load(list(specs) if specs else list(PAPER_SPECS), plant, resolve_kp)
     warnings: list[str] = []
-    loops = []
+    loops, kp = [], []
     for name, c, p in loaded:
-        compiled = c.compile(p)
+        shape = c.shape()
+        choice = c.kp_choice(p, shape)
+        kp.append(kp_cells(choice, p))
+        compiled = shape.scaled(choice.value)
         try:
             cl = close_loop(p, compiled)
         except SpecError as exc:
@@ -270,7 +286,7 @@ def check_stability(specs: Sequence | None = None, *, plant=None, seed: int = 0,
         if progress is not None:
             progress(i + 1, total, name)
     return StabilityResult(reports=reports, names=[n for n, _, _ in loaded], seed=seed,
-                           sampled=want_sampled, warnings=warnings)
+                           sampled=want_sampled, warnings=warnings, kp=kp)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ Example
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..arguments import check_seed
@@ -45,22 +45,36 @@ class Table2Result(Result):
     table: Any = None
     experiment: Any = None
     where: str = ""
+    kp: dict = field(default_factory=dict)
 
     def artifacts(self) -> ArtifactMap:
         from ..io.formats import simulate as fmt
-        from ..simulation.runs import METRIC_COLUMNS
 
         t = self.table
         out = ArtifactMap("cloc table2")
-        out["table2.csv"] = csv(fmt.TABLE2_FILE_COLUMNS, fmt.table2_rows(t))
+        out["table2.csv"] = csv(fmt.TABLE2_FILE_COLUMNS, fmt.table2_rows(t, self.kp_rows()))
         out["table2_vs_paper.csv"] = csv(fmt.table2_vs_paper_columns(),
                                          fmt.table2_vs_paper_rows(t))
         out["kendall_tau.csv"] = csv(fmt.KENDALL_COLUMNS, fmt.kendall_rows(t))
-        out["metrics.csv"] = csv(METRIC_COLUMNS, fmt.metrics_rows(fmt.all_runs(t)))
+        out["metrics.csv"] = csv(fmt.metrics_columns(), fmt.metrics_rows(fmt.all_runs(t),
+                                                                         self.kp))
         out["table2_commands.csv"] = csv(("controller", "reference") + fmt.COMMAND_COLUMNS,
                                          fmt.command_rows(t))
         out["table2.png"] = png(lambda: self.plot())
         return out
+
+    def kp_rows(self) -> list[dict]:
+        """The K_p cells of each controller, in the table's order."""
+        names = [rs.name for rs in next(iter(self.table.runs.values()))] \
+            if self.table.runs else []
+        return [self.kp.get(n, {}) for n in names]
+
+    def kp_lines(self) -> list[str]:
+        """One printed line per controller: the K_p it used and where it came from."""
+        from ..io.formats.kp import kp_lines
+
+        return kp_lines((lab, cells) for lab, cells in zip(self.table.controllers,
+                                                           self.kp_rows(), strict=True) if cells)
 
     def plot(self, ax=None):
         """Simulated vs published Table II (``table2.png``; ``ax``: 8 axes)."""
@@ -94,7 +108,7 @@ class Table2Result(Result):
 
 
 def table2(controllers: Sequence | None = None, *, experiment=None, seed: int | None = None,
-           plant=None) -> Table2Result:
+           plant=None, resolve_kp: bool = False) -> Table2Result:
     """Table II: controllers on references 1, 2, 3 and steady state, beside the paper's.
 
     Parameters
@@ -110,6 +124,10 @@ def table2(controllers: Sequence | None = None, *, experiment=None, seed: int | 
     plant : path, Plant or python-control system, optional
         Design model (``--plant``; overrides the experiment's ``plant.model`` and the specs'
         own).
+    resolve_kp : bool
+        Re-solve ``kp: auto`` on that model (``--resolve-kp``); by default each controller
+        keeps the K_p solved on its spec's own plant (``kp``, ``kp_unit``, ``kp_source`` in
+        table2.csv and metrics.csv).
 
     Returns
     -------
@@ -122,12 +140,12 @@ def table2(controllers: Sequence | None = None, *, experiment=None, seed: int | 
     if seed is not None:
         seed = check_seed(seed)
     exp, _ = load_experiment_arg(experiment)
-    entries, warnings, override = load_loop_controllers(controllers, plant, exp)
+    entries, warnings, override, kp = load_loop_controllers(controllers, plant, exp, resolve_kp)
     truth, model = loop_plants(exp, override, entries)
     table = t2.table2(entries, exp, seed, truth=truth, model=model)
     runs = [r for rs in table.runs.values() for r in rs]
     refs = [rs[0].reference for rs in table.runs.values()]
     plants = [model] if model is not None else [e[3] for e in entries]
-    return Table2Result(table=table, experiment=exp, where=plant_text(exp, truth),
+    return Table2Result(table=table, experiment=exp, where=plant_text(exp, truth), kp=kp,
                         warnings=warnings + run_warnings(runs)
                         + demand_warnings(exp, refs, plants))

@@ -9,6 +9,7 @@ import typer
 
 from ._common import DEFAULT_OUT, handle_errors, print_table, progress_bar, warn
 from ._interrupt import check_interrupt, interrupt_guard
+from ._kp import RESOLVE_KP_OPTION, echo_kp
 
 
 def campaign(
@@ -20,6 +21,7 @@ def campaign(
     experiment: Path | None = typer.Option(None, "--experiment", help="Experiment spec "
                                            "replacing the campaign's (e.g. a disturbance "
                                            "testbed)."),
+    resolve_kp: bool = RESOLVE_KP_OPTION,
     samples: int | None = typer.Option(None, "--samples", help="Plant samples (default: the "
                                        "spec's); sample 0 is the unperturbed testbed."),
     seed: int | None = typer.Option(None, "--seed", help="Seed of the plant draws (default: "
@@ -50,7 +52,7 @@ def campaign(
     check_arguments(workers=workers, samples=samples, seed=seed,
                     scheduler_timeout_s=scheduler_timeout)
     camp = load(spec, controllers=controller or None, experiment=experiment, samples=samples,
-                seed=seed)
+                seed=seed, resolve_kp=resolve_kp)
     folder = Path(out) / "campaign" / camp.name
     with progress_bar() as bar:
         task = bar.add_task("chunks", total=None)
@@ -84,6 +86,7 @@ def campaign(
             "never_clipped_fraction", "realisable", "worst_peak_u")
     print_table("controllers: design on the model, behaviour on the samples", cols,
                 [[r[c] for c in cols] for r in result.rows("variants.csv")])
+    echo_kp(result.kp_lines())
     typer.echo(f"wrote {len(paths)} files to {folder}")
 
 

@@ -11,6 +11,7 @@ import typer
 
 from ..errors import ParameterError
 from ._common import CONFIGS, DEFAULT_OUT, handle_errors, print_table, warn
+from ._kp import RESOLVE_KP_OPTION, echo_kp
 
 DEFAULT_EXPERIMENT = CONFIGS / "experiments" / "spyder.yaml"
 #: library arguments of :func:`~cloc_cli.api.export.export` whose option is not ``--<name>``
@@ -21,7 +22,8 @@ def export_cmd(
     specs: list[Path] = typer.Argument(None, help="Controller specs (default: the five paper "
                                        "controllers)."),
     plant: Path | None = typer.Option(None, "--plant", help="Plant spec (overrides the specs' "
-                                      "own; solves kp: auto and runs the loop)."),
+                                      "own; runs the loop)."),
+    resolve_kp: bool = RESOLVE_KP_OPTION,
     experiment: Path = typer.Option(DEFAULT_EXPERIMENT, "--experiment", help="Experiment spec "
                                     "(sample rate, discretisation, saturation, references)."),
     sample_rate: float | None = typer.Option(None, "--sample-rate", help="Sample rate (Hz); "
@@ -59,7 +61,8 @@ def export_cmd(
         result = export(specs or None, plant=plant, experiment=experiment,
                         sample_rate_hz=sample_rate, discretisation=discretisation,
                         formats=formats or None, precision=precision, coordinates=coordinates,
-                        verify=verify, references=references or None, seed=seed)
+                        verify=verify, references=references or None, seed=seed,
+                        resolve_kp=resolve_kp)
         paths = result.save(out)
     except ParameterError as err:
         if err.parameter in _OPTIONS:
@@ -99,6 +102,7 @@ def _print(result) -> None:
         table.append(line)
     print_table(f"cloc export ({result.discretisation}, {result.sample_rate_hz:g} Hz, "
                 f"{result.precision}, {result.coordinates} coordinates)", cols, table)
+    echo_kp(result.kp_lines())
     for c in result.controllers:
         v = c.verification
         if v is not None:

@@ -12,6 +12,7 @@ from pathlib import Path
 import typer
 
 from ._common import DEFAULT_OUT, handle_errors, print_table, progress_bar, warn
+from ._kp import RESOLVE_KP_OPTION, echo_kp
 
 _EXPERIMENT = Path(__file__).resolve().parents[2] / "configs" / "experiments" / "spyder.yaml"
 
@@ -41,6 +42,7 @@ def predict(
                                        "controllers)."),
     plant: Path | None = typer.Option(None, "--plant", help="Plant spec (overrides the specs' "
                                       "own)."),
+    resolve_kp: bool = RESOLVE_KP_OPTION,
     freq: list[float] = typer.Option(None, "--freq", help="Input frequency (Hz); repeatable. "
                                      "Replaces the grid."),
     fmin: float = typer.Option(1.0, "--fmin", help="Grid start (Hz)."),
@@ -91,7 +93,8 @@ def predict(
                      fmax_hz=fmax, points=points, harmonics=harmonics, method=method,
                      input=input, max_harmonic=max_harmonic, validate=validate,
                      validate_freq=validate_freq or None, references=references,
-                     experiment=experiment, workers=workers, progress=progress)
+                     experiment=experiment, workers=workers, progress=progress,
+                     resolve_kp=resolve_kp)
     for message in result.warnings:
         warn(message)
     paths = result.save(out)
@@ -103,6 +106,7 @@ def predict(
         cols["validation_exact_peak_max_rel_error"] = "exact vs sim peak"
     print_table("cloc predict (columns of summary.csv)", list(cols.values()),
                 [[s.get(k) for k in cols] for s in result.summary_rows()])
+    echo_kp(result.kp_lines())
     typer.echo(f"wrote {len(paths)} files to {Path(out) / 'predict'}")
 
 

@@ -10,6 +10,7 @@ import typer
 
 from ._common import CONFIGS, DEFAULT_OUT, handle_errors, print_table, warn
 from ._interrupt import check_interrupt, interrupt_guard
+from ._kp import RESOLVE_KP_OPTION, echo_kp
 
 DEFAULT_EXPERIMENT = CONFIGS / "experiments" / "spyder.yaml"
 SEED_OPTION = typer.Option(None, "--seed", help="Sensor-noise seed (default: the experiment "
@@ -53,6 +54,7 @@ def simulate_cmd(
     seed: int | None = SEED_OPTION,
     experiment: Path = EXPERIMENT_OPTION,
     plant: Path | None = typer.Option(None, "--plant", help=PLANT_HELP),
+    resolve_kp: bool = RESOLVE_KP_OPTION,
     out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder (writes "
                              "DIR/simulate/REFERENCE/)."),
 ) -> None:
@@ -69,9 +71,10 @@ def simulate_cmd(
 
     check_output_dir(out, "simulate")
     result = simulate(specs or None, reference=reference, duration=duration, seed=seed,
-                      experiment=experiment, plant=plant)
+                      experiment=experiment, plant=plant, resolve_kp=resolve_kp)
     paths = save_and_report(result, out)
     print_table(result.title(), SIMULATE_PRINT_COLUMNS, simulate_print_rows(result.runs))
+    echo_kp(result.kp_lines())
     typer.echo(f"wrote {len(paths)} files to {Path(out) / 'simulate' / result.folder}")
 
 

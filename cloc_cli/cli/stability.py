@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from ._common import DEFAULT_OUT, handle_errors, print_table, progress_bar
+from ._kp import RESOLVE_KP_OPTION, echo_kp
 
 #: what "not certified; all simulations decay" means, printed under the table
 EXPLAIN_DECAY = (
@@ -26,6 +27,7 @@ def register(app: typer.Typer) -> None:
                                            "paper controllers)."),
         plant: Path = typer.Option(None, "--plant", help="Plant spec (overrides the specs' "
                                    "own plant)."),
+        resolve_kp: bool = RESOLVE_KP_OPTION,
         seed: int = typer.Option(0, "--seed", help="Seed of the random initial states and "
                                  "disturbance pulses."),
         samples: int = typer.Option(128, "--samples", help="Simulations per loop (half random "
@@ -94,10 +96,12 @@ def register(app: typer.Typer) -> None:
                                      sample_rate_hz=sample_rate, discretisation=discretisation,
                                      sampled_runs=sampled_runs, sampled_check_runs=check_runs,
                                      sampled_horizon_s=sampled_horizon,
-                                     time_limit_s=time_limit, progress=progress)
+                                     time_limit_s=time_limit, progress=progress,
+                                     resolve_kp=resolve_kp)
         paths = result.save(out)
         reports = result.reports
         print_table("stability", SHORT_COLUMNS, [short_row(r) for r in reports])
+        echo_kp(result.kp_lines())
         for r in reports:
             if not hasattr(r, "hbeta"):
                 typer.echo(f"{r.name}: {r.reason}")

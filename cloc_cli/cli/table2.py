@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from ._common import DEFAULT_OUT, handle_errors, print_table
+from ._kp import RESOLVE_KP_OPTION, echo_kp
 from .simulate import EXPERIMENT_OPTION, PLANT_HELP, SEED_OPTION, guarded, save_and_report
 
 
@@ -18,6 +19,7 @@ def table2_cmd(
     experiment: Path = EXPERIMENT_OPTION,
     seed: int | None = SEED_OPTION,
     plant: Path | None = typer.Option(None, "--plant", help=PLANT_HELP),
+    resolve_kp: bool = RESOLVE_KP_OPTION,
     out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output folder (writes DIR/table2/)."),
 ) -> None:
     """Table II: controllers on references 1, 2, 3 and steady state, beside the paper's.
@@ -29,10 +31,12 @@ def table2_cmd(
     from ..io.artifacts import check_output_dir
 
     check_output_dir(out, "table2")
-    result = table2(specs or None, experiment=experiment, seed=seed, plant=plant)
+    result = table2(specs or None, experiment=experiment, seed=seed, plant=plant,
+                    resolve_kp=resolve_kp)
     paths = save_and_report(result, out)
     for title, columns, rows in result.printed_tables():
         print_table(title, columns, rows)
+    echo_kp(result.kp_lines())
     typer.echo(f"wrote {len(paths)} files to {Path(out) / 'table2'}")
 
 

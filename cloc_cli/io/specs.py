@@ -100,9 +100,11 @@ def load_experiment(path: str | Path):
                                 references_file=str(ref_path), **plants)
 
 
-def load_campaign(path: str | Path, default_controllers=(), samples: int | None = None):
+def load_campaign(path: str | Path, default_controllers=(), samples: int | None = None,
+                  resolve_kp: bool = False):
     """Load a campaign spec, its experiment and its controllers (``default_controllers`` when
-    the spec lists none); ``samples`` overrides the spec's sample count."""
+    the spec lists none); ``samples`` overrides the spec's sample count; ``resolve_kp``
+    re-solves ``kp: auto`` on the experiment's model (see :func:`load_controller`)."""
     from ..simulation.campaign import CampaignFile, build_campaign
 
     path = Path(path)
@@ -114,6 +116,8 @@ def load_campaign(path: str | Path, default_controllers=(), samples: int | None 
     if samples is not None:
         spec = spec.model_copy(update={"samples": int(samples)})
         text += f"\n# samples overridden: {int(samples)}\n"
+    if resolve_kp:  # part of the checkpoint key: other gains, other results
+        text += "\n# resolve_kp: kp: auto re-solved on the experiment's model\n"
 
     def resolve(rel: str, key: str) -> Path:
         p = path.parent / rel
@@ -128,9 +132,9 @@ def load_campaign(path: str | Path, default_controllers=(), samples: int | None 
         raise SpecError("expected at least one controller; found none", file=file,
                         key_path="controllers")
     model = experiment.model
-    controllers = [load_controller(p, plant=model) for p in ctrl_paths]
-    bases = [load_controller(resolve(g.controller, f"variants[{i}].controller"), plant=model)
-             for i, g in enumerate(spec.variants)]
+    controllers = [load_controller(p, plant=model, resolve_kp=resolve_kp) for p in ctrl_paths]
+    bases = [load_controller(resolve(g.controller, f"variants[{i}].controller"), plant=model,
+                             resolve_kp=resolve_kp) for i, g in enumerate(spec.variants)]
     try:
         name = safe_name(spec.name or path.stem, "campaign")
         if not name.strip("."):  # "." / ".." would put the outputs (and the checkpoint that is
@@ -543,7 +547,8 @@ def load_controller(path: str | Path, plant=None, resolve_kp: bool = False):
         solved on it and a numeric ``kp`` is read per its output unit (see
         :meth:`cloc_cli.model.controller.Controller.kp_choice`).
     resolve_kp : bool
-        Re-solve ``kp: auto`` on ``plant`` instead (``--resolve-kp``).
+        Re-solve ``kp: auto`` on ``plant`` instead (``--resolve-kp``); a numeric ``kp`` is
+        still read per the output unit of the spec's own plant.
     """
     path = Path(path)
     data = load_yaml(path)
@@ -552,7 +557,7 @@ def load_controller(path: str | Path, plant=None, resolve_kp: bool = False):
     from ..model.controller import Controller  # scipy: after the spec is known to be valid
 
     own_plant = None
-    if spec.plant is not None and (plant is None or not resolve_kp):
+    if spec.plant is not None:  # the design plant, also with resolve_kp (numeric kp's unit)
         plant_path = path.parent / spec.plant
         if not plant_path.exists():
             raise SpecError(f"expected an existing plant file; found no {plant_path}",

@@ -157,16 +157,31 @@ class Controller:
 
         ``shape`` passes an already compiled :meth:`shape`.
         """
+        kind, on, source = self._kp_basis(plant, resolve)
+        if kind == "numeric":
+            scale = on.output_scale if on is not None else 1.0
+            unit = on.controller_unit if on is not None else ""
+            return KpChoice(float(self.kp) / scale, float(self.kp), unit, source)
+        value = kp_for_crossover(self.shape() if shape is None else shape, on, self.crossover)
+        return KpChoice(value, value * on.output_scale, on.controller_unit, source, on.name)
+
+    def kp_source(self, plant: Plant | None = None, resolve: bool | None = None) -> str:
+        """:attr:`KpChoice.source` of :meth:`kp_choice` (same arguments), without solving
+        anything (cheap: for tables of many controllers)."""
+        return self._kp_basis(plant, resolve)[2]
+
+    def _kp_basis(self, plant, resolve):
+        """``(kind, plant, sentence)``: ``"numeric"`` and the plant whose output unit the
+        spec's number is read per (None: taken as it is), or ``"auto"`` and the plant it is
+        solved on; the sentence is :attr:`KpChoice.source`."""
         loop_plant = as_plant(plant) or self.plant
         resolve = self.resolve_kp if resolve is None else bool(resolve)
         design = self.design_plant
         if self.kp != "auto":
             unit_plant = design or loop_plant
-            scale = unit_plant.output_scale if unit_plant is not None else 1.0
             unit = unit_plant.controller_unit if unit_plant is not None else ""
-            value = float(self.kp) / scale
             how = f"numeric kp in the spec ({unit})" if unit else "numeric kp in the spec"
-            return KpChoice(value, float(self.kp), unit, how)
+            return "numeric", unit_plant, how
         on, why = design, ("the loop's plant" if design is loop_plant
                            else "the plant it was designed on")
         if design is None:
@@ -178,10 +193,7 @@ class Controller:
                             "'plant:' in the spec); found "
                             + ("no plant" if on is None else "no crossover_hz"),
                             file=self.source, key_path="controller.kp")
-        value = kp_for_crossover(self.shape() if shape is None else shape, on, self.crossover)
-        return KpChoice(value, value * on.output_scale, on.controller_unit,
-                        f"kp: auto at {self.crossover_hz:g} Hz on plant {on.name!r} ({why})",
-                        on.name)
+        return "auto", on, f"kp: auto at {self.crossover_hz:g} Hz on plant {on.name!r} ({why})"
 
     def gain(self, plant: Plant | None = None, shape: ResetSystem | None = None,
              resolve: bool | None = None) -> float:

@@ -95,7 +95,10 @@ def test_table2_end_to_end(tmp_path, runner, cli_app):
     folder = tmp_path / "table2"
     rows = _rows(folder / "table2.csv")
     assert list(rows[0]) == ["controller", "ref1_rms_nm", "ref1_max_nm", "ref2_rms_nm",
-                             "ref2_max_nm", "ref3_rms_nm", "ref3_max_nm", "steady_max_nm"]
+                             "ref2_max_nm", "ref3_rms_nm", "ref3_max_nm", "steady_max_nm",
+                             "kp", "kp_unit", "kp_source"]
+    assert {r["kp_unit"] for r in rows} == {"command/um"}
+    assert all("on plant 'spyder'" in r["kp_source"] for r in rows)
     assert [r["controller"] for r in rows] == ["PID", "CgLp-PID (GFORE)", "CgLp-PI (GSORE)",
                                                "CLOC-PI 1", "CLOC-PI 2"]
     # With 100 nm quantisation and the model-inverse feedforward the error is the quantisation

@@ -124,6 +124,9 @@ class Provenance:
         Metres per ``output_unit`` (1e-9 for nm).
     input_unit : str or None
         The plant's input (command) unit.
+    kp_source : str or None
+        Where K_p came from (:attr:`cloc_cli.model.controller.KpChoice.source`: the spec's
+        number, or the plant ``kp: auto`` was solved on).
     """
 
     name: str
@@ -134,6 +137,7 @@ class Provenance:
     output_unit: str = "m"
     output_scale: float = 1.0
     input_unit: str | None = None
+    kp_source: str | None = None
 
     @property
     def command_unit(self) -> str:
@@ -184,6 +188,7 @@ class Provenance:
             f"plant: {one_line(self.plant or '(none)')}",
             f"experiment: {one_line(self.experiment or '(none)')}",
             kp_line,
+        ] + ([f"K_p source: {one_line(self.kp_source)}"] if self.kp_source else []) + [
             f"sample rate: {ctrl.sample_rate_hz!r} Hz (sample time {ctrl.sample_time!r} s)",
             f"discretisation: {ctrl.discretisation}; coordinates: {ctrl.coordinates}"
             + (" (bit for bit the simulation kernel's)" if ctrl.coordinates == "simulation"

@@ -19,7 +19,7 @@ SUMMARY_COLUMNS = (
     "multiplies", "additions", "comparisons",
     "reset_multiplies", "reset_additions", "text_bytes", "rodata_bytes", "verified",
     "verified_samples", "verified_resets", "single_max_abs_error", "single_relative_error",
-    "single_cancellation", "better_coordinates", "better_max_abs_error")
+    "single_cancellation", "better_coordinates", "better_max_abs_error", "kp_source")
 PRECISION_COLUMNS = ("coordinates", "reference", "samples", "resets", "max_abs", "rms",
                      "max_command", "relative", "reset_mismatches", "cancellation")
 
@@ -28,7 +28,7 @@ __all__ = ["PRECISION_COLUMNS", "RUN_CHECK_COLUMNS", "SUMMARY_COLUMNS", "precisi
 
 
 def summary_row(ctrl, prefix: str, precision: str, kp=None, kp_unit: str | None = None,
-                conditioning=None, verification=None) -> dict:
+                conditioning=None, verification=None, kp_source: str | None = None) -> dict:
     """One row of ``summary.csv`` for an exported controller.
 
     Parameters
@@ -45,6 +45,8 @@ def summary_row(ctrl, prefix: str, precision: str, kp=None, kp_unit: str | None 
         Single-precision errors (``--precision single`` with a model plant).
     verification : Verification, optional
         The compiled C against the runs (``--verify``).
+    kp_source : str, optional
+        Where K_p came from (:attr:`cloc_cli.model.controller.KpChoice.source`).
     """
     ops = ctrl.operation_count()
     row = {"name": ctrl.name, "identifier": prefix, "n_states": ctrl.n_states,
@@ -52,7 +54,7 @@ def summary_row(ctrl, prefix: str, precision: str, kp=None, kp_unit: str | None 
            "precision": precision, "sample_rate_hz": ctrl.sample_rate_hz,
            "kp": ctrl.kp if kp is None else kp,
            "kp_unit": kp_unit or "command/m", "anti_windup": ctrl.anti_windup,
-           "blocks_reset": ctrl.blocks_reset,
+           "blocks_reset": ctrl.blocks_reset, "kp_source": kp_source,
            "coefficients": ctrl.coefficients(), "multiplies": ops.multiplies,
            "additions": ops.additions, "comparisons": ops.comparisons,
            "reset_multiplies": ops.reset_multiplies, "reset_additions": ops.reset_additions}

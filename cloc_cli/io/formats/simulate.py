@@ -13,13 +13,14 @@ from ...simulation.runs import (
     RunResult,
 )
 from ...simulation.table2 import TABLE2_COLUMNS, TABLE2_REFERENCES
+from .kp import with_kp
 
 #: command columns of ``table2_commands.csv``
 COMMAND_COLUMNS = ("status", "peak_u", "rms_u", "saturated_fraction", "peak_slew_per_us")
 #: columns of the table ``cloc simulate`` prints
 SIMULATE_PRINT_COLUMNS = ("name", "reference", "status", "rms_error_nm", "max_error_nm",
                           "resets", "diverged_at_s", "peak_u", "saturated_fraction")
-TABLE2_FILE_COLUMNS = ("controller",) + TABLE2_COLUMNS
+TABLE2_FILE_COLUMNS = with_kp(("controller",) + TABLE2_COLUMNS)
 KENDALL_COLUMNS = ("column", "kendall_tau", "n_controllers", "note")
 
 
@@ -43,12 +44,15 @@ def timeseries_rows(run: RunResult):
 
 
 def metrics_columns() -> tuple[str, ...]:
-    return METRIC_COLUMNS
+    """Columns of ``metrics.csv``: the run's figures, then the K_p columns."""
+    return with_kp(METRIC_COLUMNS)
 
 
-def metrics_rows(runs) -> list[dict]:
-    """One ``metrics.csv`` row per run (display names)."""
-    return [run.metrics.row() for run in runs]
+def metrics_rows(runs, kp: dict | None = None) -> list[dict]:
+    """One ``metrics.csv`` row per run (display names); ``kp`` maps a run's file-safe name to
+    its :func:`~cloc_cli.io.formats.kp.kp_cells`."""
+    kp = kp or {}
+    return [{**run.metrics.row(), **kp.get(run.name, {})} for run in runs]
 
 
 def simulate_print_rows(runs) -> list[list]:
@@ -60,10 +64,12 @@ def simulate_print_rows(runs) -> list[list]:
 # -------------------------------------------------------------------------------- table2
 
 
-def table2_rows(table) -> list[dict]:
-    """``table2.csv``: one row per controller, the seven Table II columns (nm)."""
+def table2_rows(table, kp=None) -> list[dict]:
+    """``table2.csv``: one row per controller, the seven Table II columns (nm), then its K_p
+    (``kp``: one :func:`~cloc_cli.io.formats.kp.kp_cells` dict per controller, in order)."""
+    kp = kp or [{}] * len(table.controllers)
     return [{"controller": label, **{c: float(table.simulated[i, j])
-                                     for j, c in enumerate(TABLE2_COLUMNS)}}
+                                     for j, c in enumerate(TABLE2_COLUMNS)}, **kp[i]}
             for i, label in enumerate(table.controllers)]
 
 

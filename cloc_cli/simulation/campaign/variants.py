@@ -119,7 +119,9 @@ def controller_variants(controller: Controller, grid: VariantGridSpec
         label = f"{controller.name} [{variant_text(setting)}]"
         variant = Controller(label, new_blocks, kp=controller.kp,
                              crossover_hz=controller.crossover_hz, plant=controller.plant,
-                             description=controller.description, source=controller.source)
+                             description=controller.description, source=controller.source,
+                             design_plant=controller.design_plant,
+                             resolve_kp=controller.resolve_kp)
         out.append((label, variant, setting))
     return out
 
