@@ -26,6 +26,7 @@ from .events import _zeros_inside
 from .flow import INPUTS, Flow, FourierInput
 from .forward import _ForwardRun
 from .newton import _ends, _fixed_time_states, _multipliers, _newton
+from .segments import orbit_quantities
 
 
 @dataclass(frozen=True)
@@ -136,11 +137,21 @@ def _energy(F: Flow, z0, span: float, count: int) -> float:
     return float(np.sum((e**2 @ _GL_WEIGHTS) * (b - a)) / 2)
 
 
-def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period):
+def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period,
+                      batch: bool = True):
     """Harmonics (closed form), RMS (quadrature, :func:`_energy`), peaks (grid, then bounded
-    refinement of the segments whose grid maximum is within 1 % of the largest)."""
+    refinement of the segments whose grid maximum is within 5 % of the largest).
+
+    With the closed-form flow and ``batch``, all segments at once
+    (:func:`.segments.orbit_quantities`); otherwise one segment at a time (the reference the
+    batch is tested against, and the path of ill-conditioned eigenvectors)."""
     T = F.period
     P = ends[-1] - starts[0]
+    factor = 2j / P  # sine convention: coefficient of sin(n w t + phi) is j c_n
+    if F.eig and batch:  # all segments at once (a chattering orbit has a thousand per period)
+        fe, fu, energy, pe, pu = orbit_quantities(F, starts, X, ends, harmonics,
+                                                  points_per_period, PEAK_REFINE)
+        return fe * factor, fu * factor, np.sqrt(max(energy, 0.0) / P), pe, pu
     fe = np.zeros(harmonics.size, dtype=complex)
     fu = np.zeros(harmonics.size, dtype=complex)
     energy = 0.0
@@ -178,7 +189,6 @@ def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period):
                                   options={"xatol": 1e-13 * T})
             best = max(best, -opt.fun)
         peak[which] = best
-    factor = 2j / P  # sine convention: coefficient of sin(n w t + phi) is j c_n
     return fe * factor, fu * factor, np.sqrt(max(energy, 0.0) / P), peak["e"], peak["u"]
 
 

@@ -1,0 +1,165 @@
+"""The orbit's numbers on all its segments at once (closed-form flow): Fourier coefficients,
+the integral of ``e^2`` and the peaks of ``|e|`` and ``|u|``.
+
+The same quantities, grids and quadrature as the per-segment loop of
+:func:`cloc_cli.steady.orbit._orbit_quantities` (which keeps the loop for loops whose
+eigenvectors are ill conditioned), evaluated for every segment in one batch: a chattering orbit
+has over a thousand segments per period, and one Python call per segment and quantity was most
+of the exact path's time. The peaks are refined by a golden-section search run on all the
+candidate segments together (the value at a maximum does not depend on its instant to first
+order: the bounded search's ``xatol`` changes it by far less than rounding).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .flow import CHUNK, Flow, _exp, _phi1
+
+#: Gauss-Legendre nodes per interval of the RMS quadrature (as :func:`.orbit._energy`)
+GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
+#: geometric refinement after a reset: intervals ``step 2^-12 .. step`` (as :func:`._energy`)
+_GEOMETRIC = 2.0 ** -np.arange(12, -1, -1)
+#: probes right after a reset for the peaks: ``step 2^-12 .. step 2^-1``
+_NEAR = 2.0 ** -np.arange(12, 0, -1)
+_GOLD = (np.sqrt(5.0) - 1) / 2
+
+
+def _ragged(lengths: np.ndarray):
+    """Segment index and position within the segment of every element of ragged rows of
+    ``lengths``: ``(seg, pos)``, each of shape ``(lengths.sum(),)``."""
+    seg = np.repeat(np.arange(lengths.size), lengths)
+    first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    return seg, np.arange(seg.size) - first[seg]
+
+
+def signals_at(F: Flow, coefs, seg: np.ndarray, s: np.ndarray) -> list:
+    """``sum_l coef[seg_p, l] exp(lam_l s_p)`` (real part) for each coefficient array of
+    ``coefs`` (shape (m, N) each): one evaluation of the exponentials, in chunks of
+    :data:`.flow.CHUNK` points."""
+    out = [np.empty(s.size) for _ in coefs]
+    for a in range(0, s.size, CHUNK):
+        ex = _exp(np.multiply.outer(s[a:a + CHUNK], F.lam))
+        idx = seg[a:a + CHUNK]
+        for o, c in zip(out, coefs, strict=True):
+            o[a:a + CHUNK] = np.einsum("pl,pl->p", ex, c[idx]).real
+    return out
+
+
+def _golden_max(F: Flow, coef, lo, hi, xatol: float) -> np.ndarray:
+    """Largest ``|sum_l coef_rl exp(lam_l u)|`` found by golden-section search on
+    ``[lo_r, hi_r]`` for every row ``r`` together (to ``xatol``), with the values at the
+    bounds; shape (R,)."""
+    lam = F.lam
+
+    def f(u):
+        return np.abs(np.einsum("rl,rl->r", _exp(np.multiply.outer(u, lam)), coef).real)
+
+    a, b = lo.astype(float), hi.astype(float)
+    c, d = b - _GOLD * (b - a), a + _GOLD * (b - a)
+    fc, fd = f(c), f(d)
+    best = np.maximum(f(a), f(b))
+    width = float(np.max(b - a, initial=0.0))
+    steps = int(np.ceil(np.log(max(width / xatol, 1.0)) / -np.log(_GOLD))) + 2
+    for _ in range(steps):
+        left = fc > fd  # the maximum lies in [a, d]
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        keep = np.where(left, fc, fd)
+        c_new = np.where(left, b - _GOLD * (b - a), d)
+        d_new = np.where(left, c, a + _GOLD * (b - a))
+        probe = np.where(left, c_new, d_new)
+        fp = f(probe)
+        fc, fd = np.where(left, fp, keep), np.where(left, keep, fp)
+        c, d = c_new, d_new
+    return np.maximum(best, np.maximum(fc, fd))
+
+
+def orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period, peak_refine):
+    """Harmonics, ``int e^2``, peaks of ``|e|`` and ``|u|`` over the segments
+    ``[starts_i, ends_i)`` with post-reset states ``X`` (balanced), closed-form flow only
+    (``F.eig``).
+
+    Returns
+    -------
+    (fe, fu, energy, peak_e, peak_u)
+        ``int e e^{-j n w t}`` and the same for ``u`` over the orbit (shape (H,)), ``int e^2``,
+        and the largest ``|e|``, ``|u|``.
+    """
+    T, w = F.period, F.omega
+    m = starts.size
+    spans = ends - starts
+    Z0 = np.concatenate([X[:m], F.gen_batch(starts)], axis=1)
+    C = Z0 @ F.Vinv.T  # modal coordinates, (m, N)
+    ce, cu = C * F.rowsV["e"], C * F.rowsV["u"]
+    # Fourier integrals, closed form: int_0^span e^{lam s} e^{-j n w (t0 + s)} ds
+    x = (F.lam[None, :, None] - 1j * harmonics[None, None, :] * w) * spans[:, None, None]
+    base = spans[:, None, None] * _phi1(x) * np.exp(-1j * np.multiply.outer(starts, harmonics)
+                                                    * w)[:, None, :]
+    fe = np.einsum("ml,mlh->h", ce, base)
+    fu = np.einsum("ml,mlh->h", cu, base)
+    count = np.maximum(16, np.maximum(np.ceil(points_per_period * spans / T),
+                                      np.ceil(spans / F.max_step))).astype(np.int64)
+    step = spans / count
+    # energy: intervals [0, step 2^-12], doubling to step, then the uniform grid to span
+    n_edges = count + 13
+    seg, pos = _ragged(n_edges)
+    geo = _GEOMETRIC[np.minimum(np.maximum(pos - 1, 0), 12)]
+    unit = np.where(pos == 0, 0.0, np.where(pos <= 13, geo, (pos - 12).astype(float)))
+    edges = step[seg] * unit
+    last = np.cumsum(n_edges) - 1
+    keep = np.ones(edges.size, dtype=bool)
+    keep[last] = False  # interval starts: every edge but each segment's last
+    a, b = edges[keep], edges[1:][keep[:-1]]
+    iseg = seg[keep]
+    nodes = (a[:, None] + (b - a)[:, None] * (GL_NODES[None, :] + 1) / 2).ravel()
+    (e_nodes,) = signals_at(F, [ce], np.repeat(iseg, GL_NODES.size), nodes)
+    per = (e_nodes.reshape(-1, GL_NODES.size) ** 2 @ GL_WEIGHTS) * (b - a)
+    energy = float(np.sum(np.bincount(iseg, weights=per, minlength=m) / 2))
+    # peaks: the uniform grid j span / count (j = 0..count) and probes right after the reset
+    gseg, gpos = _ragged(count + 1)
+    s_grid = spans[gseg] * gpos / count[gseg]
+    nseg = np.repeat(np.arange(m), _NEAR.size)
+    s_near = (step[:, None] * _NEAR[None, :]).ravel()
+    grid_e, grid_u = signals_at(F, [ce, cu], gseg, s_grid)
+    near_e, near_u = signals_at(F, [ce, cu], nseg, s_near)
+    gfirst = np.concatenate([[0], np.cumsum(count + 1)[:-1]])
+    tops, rows = [], []
+    for coef, grid, near in ((ce, grid_e, near_e), (cu, grid_u, near_u)):
+        if not (np.all(np.isfinite(grid)) and np.all(np.isfinite(near))):
+            return fe, fu, energy, np.nan, np.nan  # never reported (``_consistent``)
+        vals = np.abs(grid)
+        j = _segment_argmax(vals, gfirst, count + 1)
+        vmax = vals[gfirst + j]
+        first = np.abs(near).reshape(m, _NEAR.size)
+        k = np.argmax(first, axis=1)
+        fmax = first[np.arange(m), k]
+        lo = np.maximum(j - 1, 0) * step
+        hi = np.minimum(j + 1, count) * step
+        spike = fmax > vmax
+        k_lo = np.where(k > 0, _NEAR[np.maximum(k - 1, 0)] * step, 0.0)
+        k_hi = np.where(k + 1 < _NEAR.size, _NEAR[np.minimum(k + 1, _NEAR.size - 1)] * step,
+                        step)
+        lo, hi = np.where(spike, k_lo, lo), np.where(spike, k_hi, hi)
+        value = np.maximum(vmax, fmax)
+        top = float(np.max(value))
+        # 16 grid points per period of the fastest mode: a grid maximum may lie up to 1.9 %
+        # below the true one; the refinement never lowers the largest value
+        cand = np.flatnonzero(value >= peak_refine * top)
+        tops.append(top)
+        rows.append((coef[cand], lo[cand], hi[cand]))
+    # one search for the candidates of both signals
+    refined = _golden_max(F, *(np.concatenate(parts) for parts in zip(*rows, strict=True)),
+                          1e-13 * T)
+    split = rows[0][1].size
+    return fe, fu, energy, max(tops[0], float(np.max(refined[:split], initial=-np.inf))), \
+        max(tops[1], float(np.max(refined[split:], initial=-np.inf)))
+
+
+def _segment_argmax(vals: np.ndarray, first: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Position of the first maximum of each ragged row (rows start at ``first``)."""
+    top = np.maximum.reduceat(vals, first)
+    seg = np.repeat(np.arange(first.size), lengths)
+    pos = np.arange(vals.size) - first[seg]
+    hit = np.where(vals == top[seg], pos, np.iinfo(np.int64).max)
+    return np.minimum.reduceat(hit, first)
