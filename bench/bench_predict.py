@@ -7,9 +7,15 @@ simulator, a numba kernel since the steady-state refactor: exact flow from rest 
 strobed state repeats to 1e-10), on the same frequencies, three paper loops (one with a stable
 base loop, two with unstable base loops that reset hundreds of times per period at low
 frequency). Both must agree on ``|e1|`` to 1e-6 (the validation target) for the ratio to
-count. Targets: the issue's 50x (the earlier 10x was set against the plain-Python simulator,
-3-7x slower than the kernel), and the voice-coil stage's 3 loops x 4 frequencies (12 orbits,
-the library call ``cloc predict`` makes) in under a minute.
+count. The baseline is :func:`simulate_steady_state` as ``cloc predict --validate`` runs it
+(its defaults: 400 steps per period at least and 64 per period of the fastest mode, the strobed
+state repeating to 1e-10 at two consecutive periods, then harmonics, RMS and peaks by quadrature
+over the last period), the exact path ``predict_steady_state(method="exact")`` with the HOSISF
+included; both compute the same numbers (harmonics, RMS, peaks), both are timed in CPU seconds
+of this process after one untimed call each. Targets: the issue's 50x per loop (the earlier
+10x was set against the plain-Python simulator, 3-7x slower than the kernel), and the
+voice-coil stage's 3 loops x 4 frequencies (12 orbits, the library call ``cloc predict``
+makes) in under a minute.
 """
 
 from __future__ import annotations
@@ -42,28 +48,36 @@ def main() -> list[str]:
         system = load_controller(ROOT / "configs" / "controllers" / f"{name}.yaml",
                                  plant=plant).compile(plant)
         loop = close_loop(plant, system)
-        t0 = time.perf_counter()
+        # both paths once untimed: the numba kernels (compiled or loaded from the cache) and
+        # the first-call costs are charged to neither
+        predict_steady_state(system, plant, omega[:1], (1,), method="exact")
+        simulate_steady_state(loop, omega[-1], (1,))
+        # CPU time of this process (both paths run in it, one frequency after the other):
+        # the other work on a shared machine moves wall times by factors of 2-3
+        t0 = time.process_time()
         pred = predict_steady_state(system, plant, omega, (1,), method="exact")
-        t_exact = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        t_exact = time.process_time() - t0
+        t0 = time.process_time()
         sims = [simulate_steady_state(loop, w, (1,)) for w in omega]
-        t_sim = time.perf_counter() - t0
+        t_sim = time.process_time() - t0
         rel = np.abs(np.abs(pred.harmonic(1)) / np.array([abs(s.harmonic(1)) for s in sims])
                      - 1)
         worst = max(worst, float(np.nanmax(rel)))
         resets = "/".join(f"{r:g}" for r in pred.resets_per_period)
-        lines.append(f"predict: {name}: exact {t_exact:.2f} s vs simulate to steady state "
-                     f"{t_sim:.2f} s ({t_sim / t_exact:.1f}x); resets per period {resets}; "
+        ratio = t_sim / t_exact
+        lines.append(f"predict: {name}: exact {t_exact:.3f} s vs simulate to steady state "
+                     f"{t_sim:.3f} s CPU: {ratio:.1f}x (target >= 50x: "
+                     f"{'met' if ratio >= 50 else 'missed'}); resets per period {resets}; "
                      f"max |e1| difference {np.nanmax(rel):.1e}")
+        target(lines, ratio >= 50, f"{name}: exact path only {ratio:.1f}x faster than "
+                                   "simulating to steady state (< 50x)")
         t_exact_all += t_exact
         t_sim_all += t_sim
     ratio = t_sim_all / t_exact_all
     lines.append(f"predict: all {len(LOOPS)} loops x {len(FREQS_HZ)} frequencies: exact "
-                 f"{t_exact_all:.2f} s vs {t_sim_all:.2f} s: {ratio:.1f}x (target >= 50x, "
-                 f"agreement <= 1e-6)")
+                 f"{t_exact_all:.2f} s vs {t_sim_all:.2f} s CPU: {ratio:.1f}x (target >= 50x "
+                 f"per loop, agreement <= 1e-6)")
     target(lines, worst <= 1e-6, f"exact path and simulation differ by {worst:.1e} > 1e-6")
-    target(lines, ratio >= 50, f"exact path only {ratio:.1f}x faster than simulating to "
-                               "steady state (< 50x)")
     lines += _voicecoil()
     return lines
 

@@ -13,6 +13,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from .flow import Flow
 from .newton import _ends
+from .segments import _ragged, signals_at
 
 #: a zero of e within T 2^-33 (~1e-10 T) after a reset is the same event (a grazing touch
 #: after a reset that left the state unchanged would otherwise repeat without end)
@@ -110,14 +111,67 @@ def _zeros_along(F: Flow, z0, span, points_per_period, from_reset: bool = True,
     return (zeros[:1] if first_only else zeros), True
 
 
+def _suspects(F: Flow, times, X, spans, points_per_period) -> np.ndarray:
+    """Segments on which :func:`_zeros_along` may find a zero or fail, from one batched
+    evaluation of its grid on all segments (closed-form flow): every segment but those whose
+    leaving offset exists and whose grid shows no sign change, no zero and no dip of ``|e|``
+    between grid points (those :func:`_zeros_along` answers with no zero and ``ok``).
+
+    Returns the indices (ascending)."""
+    m = times.size
+    T = F.period
+    Z0 = np.concatenate([X[:m], F.gen_batch(times)], axis=1)
+    C = Z0 @ F.Vinv.T
+    ce, cde = C * F.rowsV["e"], C * F.rowsV["de"]
+    count = np.maximum(16, np.maximum(np.ceil(points_per_period * spans / T),
+                                      np.ceil(spans / F.max_step))).astype(np.int64)
+    step = spans / count
+    # the leaving offset (:func:`_leaving_offset`), for every segment
+    u = T * 2.0 ** -np.arange(MERGE_BITS, 8, -3, dtype=float)
+    (e_u,) = signals_at(F, [ce], np.repeat(np.arange(m), u.size), np.tile(u, m))
+    noise = np.maximum(64 * np.finfo(float).eps * (np.abs(Z0) @ np.abs(F.h)),
+                       10 * np.abs(Z0 @ F.h))
+    clear = (np.abs(e_u.reshape(m, u.size)) > noise[:, None]) & (u[None, :] < step[:, None])
+    has_lead = np.any(clear, axis=1)
+    lead = u[np.argmax(clear, axis=1)]
+    # the grid of :func:`_zeros_along`: the lead, the geometric probes past it, the uniform grid
+    near = 2.0 ** -np.arange(12, 0, -1)
+    n_pts = 1 + near.size + count - 1
+    seg, pos = _ragged(n_pts)
+    k = pos - 1 - near.size  # uniform index - 1 (j = k + 1 = 1 .. count - 1)
+    sg = step[seg]
+    s = np.where(pos == 0, lead[seg], np.where(k < 0, sg * near[np.clip(pos - 1, 0, 11)],
+                                               sg * (k + 1)))
+    keep = (pos == 0) | (k >= 0) | (s > lead[seg])
+    seg, s = seg[keep], s[keep]
+    e, de = signals_at(F, [ce, cde], seg, s)
+    bad = ~has_lead
+    bad |= np.bincount(seg, weights=~np.isfinite(e) | ~np.isfinite(de), minlength=m) > 0
+    first = np.concatenate([[0], np.cumsum(np.bincount(seg, minlength=m))[:-1]])
+    bad |= e[first] == 0
+    sign = np.sign(e)
+    same = seg[:-1] == seg[1:]
+    change = same & (sign[:-1] * sign[1:] <= 0)
+    dip = same & (sign[:-1] * de[:-1] < 0) & (sign[:-1] * de[1:] > 0) & \
+        (sign[:-1] == sign[1:])
+    bad |= np.bincount(seg[:-1], weights=change | dip, minlength=m) > 0
+    return np.flatnonzero(bad)
+
+
 def _zeros_inside(F: Flow, times, X, P, points_per_period):
     """Zeros of ``e`` strictly inside the segments (each would have reset the loop).
+
+    With the closed-form flow, only the segments :func:`_suspects` names are searched one by
+    one (a converged chattering orbit has a thousand segments and usually none).
 
     Returns ``(zeros, ok)``: the instants found (s) and whether every segment leaves zero.
     """
     ends = _ends(times, P)
     found = []
-    for i in range(times.size):
+    with np.errstate(all="ignore"):
+        which = _suspects(F, times, X, ends - times, points_per_period) if F.eig else \
+            range(times.size)
+    for i in which:
         zeros, ok = _zeros_along(F, F.z(X[i], times[i]), ends[i] - times[i], points_per_period)
         if not ok:
             return [], False

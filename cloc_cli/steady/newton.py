@@ -23,6 +23,7 @@ attracting when all have modulus below 1.
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -34,6 +35,8 @@ from .flow import Flow
 #: Newton steps that stop decreasing below this (relative) are the rounding level: orbits with
 #: a thousand resets and microsecond intervals stall near 1e-10
 STALL_STEP = 1e-8
+#: Newton systems up to this many unknowns are assembled and solved dense (LAPACK)
+DENSE_SIZE = 400
 
 
 def _ends(times: np.ndarray, P: float) -> np.ndarray:
@@ -53,7 +56,8 @@ def _residual(F: Flow, times: np.ndarray, X: np.ndarray, P: float, jacobian: boo
     Returns
     -------
     res : ndarray, shape (m (n + 1),)
-    J : scipy.sparse.csc_matrix, shape (m (n + 1), m (n + 1)), or None
+    J : ndarray (up to :data:`DENSE_SIZE` unknowns) or scipy.sparse.csc_matrix, shape
+        (m (n + 1), m (n + 1)), or None
     """
     n, m = F.n, times.size
     M, h, r = F.M, F.h, F.r
@@ -72,33 +76,53 @@ def _residual(F: Flow, times: np.ndarray, X: np.ndarray, P: float, jacobian: boo
     dz_dti = F.propagate(np.concatenate([np.zeros((m, n)), F.gen_dot_batch(times)], axis=1),
                          spans) - f
     Exx = F.expm_x_batch(spans)  # expm(M s)[:n, :n]; its generator rows are zero
+    rows, cols = _pattern(m, n)
+    vals = np.concatenate([
+        (r[None, :n, None] * Exx).reshape(-1),  # d continuity / d x_i: A_R expm
+        -np.repeat(close, n),  # d / d x_{i+1}
+        (r * dz_dti)[:, :n].ravel(),  # d / d t_i
+        (r * f)[:, :n].ravel(),  # d / d t_{i+1}
+        (h[:n] @ Exx).ravel(),  # e(t_{i+1}^-) / d x_i
+        dz_dti @ h,  # / d t_i
+        f @ h])  # / d t_{i+1}
+    size = m * (n + 1)
+    if size <= DENSE_SIZE:  # the same entries, summed the same way (at most two per place)
+        J = np.bincount(rows * size + cols, weights=vals, minlength=size * size)
+        return res, J.reshape(size, size)
+    J = scipy.sparse.csc_matrix((vals, (rows, cols)), shape=(size, size))  # duplicates summed
+    return res, J
+
+
+@functools.lru_cache(maxsize=64)
+def _pattern(m: int, n: int):
+    """Rows and columns of the Jacobian's entries (in the order :func:`_residual` lists their
+    values; a place may occur twice when ``m = 1``, and the two are summed)."""
     seg = np.arange(m)
+    nxt = (seg + 1) % m
     rows_c = seg[:, None] * n + np.arange(n)[None, :]  # (m, n)
     row_e = m * n + seg
     col_x = rows_c
     col_t = m * n + seg
     blocks = [
-        # d continuity / d x_i: A_R expm
-        (np.repeat(rows_c, n, axis=1), np.tile(col_x, (1, n)),
-         (r[None, :n, None] * Exx).reshape(m, n * n)),
-        (rows_c, col_x[nxt], -np.repeat(close[:, None], n, axis=1)),  # d / d x_{i+1}
-        (rows_c, np.repeat(col_t[:, None], n, axis=1), (r * dz_dti)[:, :n]),
-        (rows_c, np.repeat(col_t[nxt][:, None], n, axis=1), (r * f)[:, :n]),
-        (np.repeat(row_e[:, None], n, axis=1), col_x, np.einsum("i,mij->mj", h[:n], Exx)),
-        (row_e[:, None], col_t[:, None], (dz_dti @ h)[:, None]),
-        (row_e[:, None], col_t[nxt][:, None], (f @ h)[:, None]),
+        (np.repeat(rows_c, n, axis=1), np.tile(col_x, (1, n))),
+        (rows_c, col_x[nxt]),
+        (rows_c, np.repeat(col_t[:, None], n, axis=1)),
+        (rows_c, np.repeat(col_t[nxt][:, None], n, axis=1)),
+        (np.repeat(row_e[:, None], n, axis=1), col_x),
+        (row_e[:, None], col_t[:, None]),
+        (row_e[:, None], col_t[nxt][:, None]),
     ]
     rows = np.concatenate([b[0].ravel() for b in blocks])
     cols = np.concatenate([b[1].ravel() for b in blocks])
-    vals = np.concatenate([b[2].ravel() for b in blocks])
-    size = m * (n + 1)
-    J = scipy.sparse.csc_matrix((vals, (rows, cols)), shape=(size, size))  # duplicates summed
-    return res, J
+    rows.flags.writeable = cols.flags.writeable = False
+    return rows, cols
 
 
 def _solve(J, rhs) -> np.ndarray:
     """Solve a (sparse) Newton system; dense LAPACK for small ones."""
-    if J.shape[0] <= 400:
+    if isinstance(J, np.ndarray):
+        return np.linalg.solve(J, rhs)
+    if J.shape[0] <= DENSE_SIZE:
         return np.linalg.solve(J.toarray(), rhs)
     return scipy.sparse.linalg.spsolve(J, rhs)
 

@@ -1,0 +1,146 @@
+"""The exact path's batched evaluations (issue 23 goal 2) against the per-segment code they
+replace: the orbit's numbers on all segments at once (:mod:`cloc_cli.steady.segments`), the
+batched zero scan (:func:`cloc_cli.steady.events._suspects`) and the dense Newton Jacobian
+(:func:`cloc_cli.steady.newton._residual`), on CLOC-PI 2 (hundreds of resets per period)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cloc_cli.io.specs import load_controller, load_plant
+from cloc_cli.model.closedloop import close_loop
+from cloc_cli.steady import newton
+from cloc_cli.steady.events import _suspects, _zeros_along, _zeros_inside
+from cloc_cli.steady.flow import Flow
+from cloc_cli.steady.hosisf import hosisf
+from cloc_cli.steady.newton import _ends, _residual
+from cloc_cli.steady.orbit import _orbit_quantities, periodic_orbit
+
+from ..conftest import CONFIGS
+
+TWO_PI = 2 * np.pi
+
+
+@pytest.fixture(scope="module")
+def cloc_pi_2():
+    plant = load_plant(CONFIGS / "plant" / "spyder.yaml")
+    system = load_controller(CONFIGS / "controllers" / "cloc_pi_2.yaml",
+                             plant=plant).compile(plant)
+    return close_loop(plant, system)
+
+
+@pytest.fixture(scope="module")
+def orbit_5hz(cloc_pi_2):
+    orbit = periodic_orbit(cloc_pi_2, TWO_PI * 5.0, (1, 3, 5))
+    assert orbit.converged and orbit.reset_times.size > 200  # a chattering orbit
+    return orbit
+
+
+def test_batched_orbit_numbers_equal_the_per_segment_loop(cloc_pi_2, orbit_5hz):
+    """Harmonics of e and u, RMS and both peaks of the 242-reset orbit: the batch equals the
+    per-segment loop to rounding (1e-12 of each quantity's scale; 1e-10 for the command's
+    harmonics, whose modal terms cancel to 1e-4 of their sum)."""
+    F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
+    times = orbit_5hz.reset_times
+    X = orbit_5hz.states / F.d[None, :]
+    args = (F, times, X, _ends(times, F.period), np.array([1, 3, 5]), 1024)
+    loop = _orbit_quantities(*args, batch=False)
+    batch = _orbit_quantities(*args)
+    for a, b, rel in zip(loop, batch, (1e-12, 1e-10, 1e-12, 1e-12, 1e-12), strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        assert np.all(np.abs(a - b) <= rel * np.max(np.abs(a)))
+
+
+def test_batched_peaks_find_a_maximum_between_grid_points(cloc_pi_2, orbit_5hz):
+    """The refined peak is at least the largest grid value and within 1e-12 of the per-segment
+    bounded search (the grid alone may be up to 1.9 % low)."""
+    F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
+    times = orbit_5hz.reset_times
+    X = orbit_5hz.states / F.d[None, :]
+    args = (F, times, X, _ends(times, F.period), np.array([1]), 1024)
+    coarse = _orbit_quantities(*args[:-1], 16, batch=False)
+    fine = _orbit_quantities(*args[:-1], 16)
+    assert fine[3] == pytest.approx(coarse[3], rel=1e-12)
+    assert fine[4] == pytest.approx(coarse[4], rel=1e-12)
+
+
+@pytest.mark.parametrize("f_hz", [5.0, 150.0])
+def test_batched_zero_scan_equals_the_segment_scan(cloc_pi_2, f_hz):
+    """On the HOSISF-like two-reset guess (which has zeros inside its segments) and on the
+    converged orbit (none), the batched scan returns what a scan of every segment returns."""
+    w = TWO_PI * f_hz
+    F = Flow(cloc_pi_2, w, "reference", 1.0)
+    T = F.period
+    orbit = periodic_orbit(cloc_pi_2, w, (1,))
+    cases = [(orbit.reset_times, orbit.states / F.d[None, :])]
+    guess = np.array([0.1, 0.6]) * T
+    cases.append((guess, newton._fixed_time_states(F, guess, T)))
+    for times, X in cases:
+        ends = _ends(times, T)
+        every, fine = [], True
+        for i in range(times.size):  # every segment, as before the batch
+            zeros, ok = _zeros_along(F, F.z(X[i], times[i]), ends[i] - times[i], 1024)
+            if not ok:
+                every, fine = [], False
+                break
+            every += [times[i] + u for u in zeros]
+        assert _zeros_inside(F, times, X, T, 1024) == (every, fine)
+        # the batch names at least every segment that holds a zero
+        named = set(_suspects(F, times, X, ends - times, 1024).tolist())
+        holding = {int(np.searchsorted(times, z, side="right") - 1) for z in every}
+        assert holding <= named
+    assert _zeros_inside(F, *cases[0], T, 1024) == ([], True)  # the orbit is consistent
+
+
+def test_the_zero_scan_finds_the_zeros_of_the_two_reset_orbit(cloc_pi_2):
+    """At 150 Hz the half-wave symmetric orbit with one reset per half period (Newton from the
+    HOSISF's reset instant) has zeros of e inside its segment (CLOC-PI 2 resets 10 times per
+    period there): the batch names that segment and the zeros are zeros of e."""
+    w = TWO_PI * 150.0
+    F = Flow(cloc_pi_2, w, "reference", 1.0)
+    plant = load_plant(CONFIGS / "plant" / "spyder.yaml")
+    system = load_controller(CONFIGS / "controllers" / "cloc_pi_2.yaml",
+                             plant=plant).compile(plant)
+    hs = hosisf(system, plant, np.array([w]), "reference", 99)
+    P = F.period / 2
+    times = np.array([np.radians(hs.reset_phase_deg[0]) / w])
+    X = newton._fixed_time_states(F, times, P, True)
+    times, X, _, _, ok = newton._newton(F, times, X, P, flip=True)
+    assert ok
+    found, fine = _zeros_inside(F, times, X, P, 1024)
+    assert fine and len(found) >= 2
+    assert _suspects(F, times, X, _ends(times, P) - times, 1024).tolist() == [0]
+    z0 = F.z(X[0], times[0])
+    e = F.signal(z0, np.array(found) - times[0])
+    assert np.max(np.abs(e)) < 1e-9 * np.max(np.abs(F.signal(z0, np.linspace(0, P, 200))))
+
+
+@pytest.mark.parametrize("m", [1, 2, 5])
+@pytest.mark.parametrize("flip", [False, True])
+def test_dense_jacobian_equals_the_sparse_one_and_finite_differences(cloc_pi_2, m, flip):
+    F = Flow(cloc_pi_2, TWO_PI * 150.0, "reference", 1.0)
+    rng = np.random.default_rng(m)
+    P = F.period / 2 if flip else F.period
+    times = np.sort(rng.random(m)) * 0.9 * P
+    X = rng.standard_normal((m, F.n))
+    res, J = _residual(F, times, X, P, flip=flip)
+    assert isinstance(J, np.ndarray)
+    old = newton.DENSE_SIZE
+    try:
+        newton.DENSE_SIZE = 0
+        res_s, J_s = _residual(F, times, X, P, flip=flip)
+    finally:
+        newton.DENSE_SIZE = old
+    assert np.array_equal(res, res_s) and np.array_equal(J, J_s.toarray())
+    u = np.concatenate([X.ravel(), times])
+    fd = np.zeros_like(J)
+    for k in range(u.size):
+        d = 1e-6 * max(abs(u[k]), 1e-3) if k < m * F.n else 1e-9 * F.period
+        up, um = u.copy(), u.copy()
+        up[k] += d
+        um[k] -= d
+        r_p = _residual(F, up[m * F.n:], up[: m * F.n].reshape(m, F.n), P, False, flip)[0]
+        r_m = _residual(F, um[m * F.n:], um[: m * F.n].reshape(m, F.n), P, False, flip)[0]
+        fd[:, k] = (r_p - r_m) / (2 * d)
+    assert np.max(np.abs(fd - J)) <= 1e-5 * np.max(np.abs(J))
