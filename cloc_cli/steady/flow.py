@@ -185,8 +185,8 @@ class Flow:
     def expm_x_batch(self, spans: np.ndarray) -> np.ndarray:
         """The loop-state block ``expm(A s)`` (balanced) for every span: shape (m, n, n)."""
         if self.eig_a:
-            W = _exp(np.multiply.outer(spans, self.lamA))
-            return np.matmul(self.VA[None, :, :] * W[:, None, :], self.VAinv).real
+            return np.einsum("ij,mj,jk->mik", self.VA, _exp(np.multiply.outer(spans, self.lamA)),
+                             self.VAinv).real
         n = self.n
         return np.array([scipy.linalg.expm(self.M[:n, :n] * s) for s in spans])
 

@@ -82,7 +82,7 @@ def _residual(F: Flow, times: np.ndarray, X: np.ndarray, P: float, jacobian: boo
         -np.repeat(close, n),  # d / d x_{i+1}
         (r * dz_dti)[:, :n].ravel(),  # d / d t_i
         (r * f)[:, :n].ravel(),  # d / d t_{i+1}
-        (h[:n] @ Exx).ravel(),  # e(t_{i+1}^-) / d x_i
+        np.einsum("i,mij->mj", h[:n], Exx).ravel(),  # e(t_{i+1}^-) / d x_i
         dz_dti @ h,  # / d t_i
         f @ h])  # / d t_{i+1}
     size = m * (n + 1)

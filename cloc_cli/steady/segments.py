@@ -12,6 +12,7 @@ order: the bounded search's ``xatol`` changes it by far less than rounding).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from .flow import CHUNK, Flow, _exp, _phi1
@@ -33,27 +34,90 @@ def _ragged(lengths: np.ndarray):
     return seg, np.arange(seg.size) - first[seg]
 
 
+def _pairs(F: Flow):
+    """The real eigenvalues of ``F.M`` and the upper members of its conjugate pairs with their
+    partners, ``(real, upper, partner)`` index arrays, or None if the spectrum does not split
+    exactly (then the modal sums stay complex)."""
+    if not hasattr(F, "_pairs"):
+        lam = F.lam
+        real, upper = np.flatnonzero(lam.imag == 0), np.flatnonzero(lam.imag > 0)
+        lower = np.flatnonzero(lam.imag < 0)
+        partner = [lower[lam[lower] == np.conj(lam[i])] for i in upper]
+        F._pairs = (real, upper, np.array([p[0] for p in partner], dtype=int)) if \
+            upper.size == lower.size and all(p.size == 1 for p in partner) else None
+    return F._pairs
+
+
+@numba.njit(cache=True)
+def _modal_sum_kernel(lam_r, c_r, lam_re, lam_im, d_re, d_im, s, out):  # pragma: no cover
+    """``out_p = sum_l c_r[p, l] e^{lam_r_l s_p} + sum_l e^{lam_re_l s_p} (d_re[p, l]
+    cos(lam_im_l s_p) - d_im[p, l] sin(lam_im_l s_p))``, exponents floored at -700."""
+    for p in range(s.size):
+        sp = s[p]
+        acc = 0.0
+        for k in range(lam_r.size):
+            acc += c_r[p, k] * np.exp(max(lam_r[k] * sp, -700.0))
+        for k in range(lam_re.size):
+            mag = np.exp(max(lam_re[k] * sp, -700.0))
+            ph = lam_im[k] * sp
+            acc += mag * np.cos(ph) * d_re[p, k] - mag * np.sin(ph) * d_im[p, k]
+        out[p] = acc
+
+
+def _modal_sum_numpy(F: Flow, coef, s):
+    """:func:`_modal_sum` in numpy (the reference of the kernel)."""
+    real, upper, partner = _pairs(F)
+    lam = F.lam
+    out = np.einsum("pl,pl->p", np.exp(np.maximum(np.multiply.outer(s, lam[real].real),
+                                                  -700.0)), coef[:, real].real)
+    if upper.size:
+        d = coef[:, upper] + np.conj(coef[:, partner])
+        mag = np.exp(np.maximum(np.multiply.outer(s, lam[upper].real), -700.0))
+        ph = np.multiply.outer(s, lam[upper].imag)
+        out += np.einsum("pl,pl->p", mag * np.cos(ph), d.real)
+        out -= np.einsum("pl,pl->p", mag * np.sin(ph), d.imag)
+    return out
+
+
+def _modal_sum(F: Flow, coef, s):
+    """``Re sum_l coef_pl exp(lam_l s_p)`` for rows ``coef`` (P, N) and offsets ``s`` (P,).
+
+    A conjugate pair contributes ``Re((c + conj(c')) exp(lam s))`` (exactly the sum of its two
+    real parts), a real eigenvalue ``Re(c) exp(lam s)``: real exponentials and one cosine and
+    sine per pair instead of a complex exponential per eigenvalue (exponents floored at -700
+    as :func:`.flow._exp`)."""
+    pairs = _pairs(F)
+    if pairs is None:
+        return np.einsum("pl,pl->p", _exp(np.multiply.outer(s, F.lam)), coef).real
+    real, upper, partner = pairs
+    lam = F.lam
+    d = coef[:, upper] + np.conj(coef[:, partner])
+    out = np.empty(s.size)
+    _modal_sum_kernel(np.ascontiguousarray(lam[real].real), np.ascontiguousarray(
+        coef[:, real].real), np.ascontiguousarray(lam[upper].real),
+        np.ascontiguousarray(lam[upper].imag), np.ascontiguousarray(d.real),
+        np.ascontiguousarray(d.imag), np.ascontiguousarray(s, dtype=float), out)
+    return out
+
+
 def signals_at(F: Flow, coefs, seg: np.ndarray, s: np.ndarray) -> list:
-    """``sum_l coef[seg_p, l] exp(lam_l s_p)`` (real part) for each coefficient array of
-    ``coefs`` (shape (m, N) each): one evaluation of the exponentials, in chunks of
-    :data:`.flow.CHUNK` points."""
+    """``Re sum_l coef[seg_p, l] exp(lam_l s_p)`` for each coefficient array of ``coefs``
+    (shape (m, N) each), in chunks of :data:`.flow.CHUNK` points."""
     out = [np.empty(s.size) for _ in coefs]
     for a in range(0, s.size, CHUNK):
-        ex = _exp(np.multiply.outer(s[a:a + CHUNK], F.lam))
         idx = seg[a:a + CHUNK]
         for o, c in zip(out, coefs, strict=True):
-            o[a:a + CHUNK] = np.einsum("pl,pl->p", ex, c[idx]).real
+            o[a:a + CHUNK] = _modal_sum(F, c[idx], s[a:a + CHUNK])
     return out
 
 
 def _golden_max(F: Flow, coef, lo, hi, xatol: float) -> np.ndarray:
-    """Largest ``|sum_l coef_rl exp(lam_l u)|`` found by golden-section search on
+    """Largest ``|Re sum_l coef_rl exp(lam_l u)|`` found by golden-section search on
     ``[lo_r, hi_r]`` for every row ``r`` together (to ``xatol``), with the values at the
     bounds; shape (R,)."""
-    lam = F.lam
 
     def f(u):
-        return np.abs(np.einsum("rl,rl->r", _exp(np.multiply.outer(u, lam)), coef).real)
+        return np.abs(_modal_sum(F, coef, u))
 
     a, b = lo.astype(float), hi.astype(float)
     c, d = b - _GOLD * (b - a), a + _GOLD * (b - a)

@@ -144,3 +144,23 @@ def test_dense_jacobian_equals_the_sparse_one_and_finite_differences(cloc_pi_2, 
         r_m = _residual(F, um[m * F.n:], um[: m * F.n].reshape(m, F.n), P, False, flip)[0]
         fd[:, k] = (r_p - r_m) / (2 * d)
     assert np.max(np.abs(fd - J)) <= 1e-5 * np.max(np.abs(J))
+
+
+def test_modal_sum_kernel_equals_numpy_and_the_complex_sum(cloc_pi_2):
+    """The numba modal sum (real exponentials, one cosine and sine per conjugate pair) against
+    its numpy twin and the plain complex sum ``Re sum c exp(lam s)``, with offsets that reach
+    the -700 floor of the fastest mode."""
+    from cloc_cli.steady.flow import _exp
+    from cloc_cli.steady.segments import _modal_sum, _modal_sum_numpy, _pairs
+
+    F = Flow(cloc_pi_2, TWO_PI * 5.0, "reference", 1.0)
+    assert _pairs(F) is not None and _pairs(F)[1].size >= 2  # pairs and real modes both
+    rng = np.random.default_rng(3)
+    P, N = 500, F.lam.size
+    coef = rng.standard_normal((P, N)) + 1j * rng.standard_normal((P, N))
+    s = np.concatenate([rng.random(P - 2) * F.period, [0.0, F.period]])  # e^-41000 s: floored
+    kernel, twin = _modal_sum(F, coef, s), _modal_sum_numpy(F, coef, s)
+    plain = np.einsum("pl,pl->p", _exp(np.multiply.outer(s, F.lam)), coef).real
+    scale = np.einsum("pl,pl->p", np.abs(_exp(np.multiply.outer(s, F.lam))), np.abs(coef))
+    assert np.all(np.abs(kernel - twin) <= 1e-13 * scale)
+    assert np.all(np.abs(kernel - plain) <= 1e-13 * scale)
