@@ -29,6 +29,8 @@ MAX_VALIDATION_FREQUENCIES = 200
 DEFAULT_EXPERIMENT = Path(__file__).resolve().parents[2] / "configs" / "experiments" / \
     "spyder.yaml"
 _PAPER = ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")
+#: the sampled loop run beside the stage's own rate, nearest the continuous loop (Hz)
+NEAR_CONTINUOUS_RATE_HZ = 1e6
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,8 @@ class PredictResult(Result):
         One per loop with ``validate=True`` (else empty).
     reference_rows : list of dict
         Rows of ``references.csv`` with ``references=True`` (else empty).
+    sample_rates : tuple of float
+        Rates (Hz) of the sampled loops of the validation and the references (their columns).
     """
 
     command = "predict"
@@ -69,6 +73,7 @@ class PredictResult(Result):
     predictions: list = field(default_factory=list)
     validations: list = field(default_factory=list)
     reference_rows: list = field(default_factory=list)
+    sample_rates: tuple = (1e4, NEAR_CONTINUOUS_RATE_HZ)
 
     def summary_rows(self) -> list[dict]:
         from ..io.formats.predict import summary_row
@@ -88,12 +93,13 @@ class PredictResult(Result):
             art[f"resets_{lp.file_name}.csv"] = csv(fmt.RESET_COLUMNS, fmt.reset_rows(pr))
         art["summary.csv"] = csv(fmt.SUMMARY_COLUMNS, self.summary_rows())
         if self.validations:
-            art["validation.csv"] = csv(fmt.VALIDATION_COLUMNS,
+            art["validation.csv"] = csv(fmt.validation_columns(self.sample_rates),
                                         fmt.validation_rows(self.validations))
         if self.reference_rows:
-            art["references.csv"] = csv(fmt.REFERENCE_COLUMNS, self.reference_rows)
+            art["references.csv"] = csv(fmt.reference_columns(self.sample_rates),
+                                        self.reference_rows)
             art["ordering.csv"] = csv(fmt.ORDERING_COLUMNS,
-                                      fmt.ordering_rows(self.reference_rows))
+                                      fmt.ordering_rows(self.reference_rows, self.sample_rates))
         for lp, pr in zip(self.loops, self.predictions, strict=True):
             art[f"{lp.file_name}.png"] = png(lambda pr=pr, n=lp.name: plot_prediction(pr, n))
         art["overview.png"] = png(self.plot)
@@ -216,7 +222,8 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
             fmax_hz: float = 2000.0, points: int = 50, harmonics="1,3,5",
             method: str = "auto", input: str = "reference", max_harmonic: int = 99,
             validate: bool = False, validate_freq=None, references: bool = False,
-            experiment=DEFAULT_EXPERIMENT, workers: int = 1,
+            experiment=DEFAULT_EXPERIMENT, sample_rate_hz: float | None = None,
+            workers: int = 1,
             progress: Callable[[str, int], Callable[[], None]] | None = None
             ) -> PredictResult:
     """Closed-loop steady state per unit sinusoidal input of reset loops (``cloc predict``).
@@ -240,14 +247,20 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
         Highest odd harmonic of the HOSISF reconstruction (1..10001).
     validate : bool
         Also compare both paths with the exact simulation to steady state and with the sampled
-        loop of ``cloc simulate`` (10 kHz, 1 MHz) at ``validate_freq`` (``validation.csv``).
+        loop of ``cloc simulate`` (at ``sample_rate_hz`` and 1 MHz) at ``validate_freq``
+        (``validation.csv``).
     validate_freq : sequence of float, optional
         Validation frequencies (Hz; default :data:`VALIDATION_FREQS_HZ`).
     references : bool
         Also estimate the error on the experiment's scans repeated (``references.csv``,
         ``ordering.csv``).
     experiment : path
-        Experiment spec of ``references``.
+        Experiment spec of ``references`` (and of the default ``sample_rate_hz``).
+    sample_rate_hz : float, optional
+        The stage's sample rate (Hz) of the sampled loops of ``validate`` and ``references``,
+        run beside a 1 MHz loop nearest the continuous one; their columns are named by the
+        rate (``simulate_8khz``, ``simulate_1mhz``). Default: the experiment's
+        ``sample_rate_hz`` (10 kHz for the paper's).
     workers : int
         Local processes (frequencies are independent; results do not depend on the count).
     progress : callable, optional
@@ -277,14 +290,29 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
     progress = progress or _no_progress
     loops = _load_loops(controllers, plant)
     _check_names(loops)
+    _check_hosisf_work(loops, omega, v_omega, orders, max_harmonic)
     if validate and any(not lp.plant.is_model for lp in loops):
         raise ParameterError("validate", "expected model plants for the validation (the exact "
                              "simulation); found a measured FRF")
     exp = scans = None
-    if references:
+    rates = (1e4, NEAR_CONTINUOUS_RATE_HZ)
+    if validate or references:
+        from ..arguments import check_sample_rate
         from ..io.specs import load_experiment
 
-        exp = load_experiment(experiment)
+        if references or sample_rate_hz is None:
+            exp = load_experiment(experiment)
+        if sample_rate_hz is not None:
+            fs = check_sample_rate(sample_rate_hz, maximum=NEAR_CONTINUOUS_RATE_HZ)
+        elif 1 / exp.sample_time > NEAR_CONTINUOUS_RATE_HZ:
+            raise SpecError(f"expected a sample rate of at most {NEAR_CONTINUOUS_RATE_HZ:g} Hz "
+                            f"for the sampled loops of cloc predict (or give --sample-rate); "
+                            f"found {1 / exp.sample_time:g}", file=str(experiment),
+                            key_path="sample_rate_hz")
+        else:
+            fs = float(f"{1 / exp.sample_time:.12g}")  # the rate as written
+        rates = tuple(dict.fromkeys((fs, NEAR_CONTINUOUS_RATE_HZ)))
+    if references:
         scans = [k for k in ("1", "2", "3") if k in exp.references]
         if not scans or any(not lp.plant.is_model for lp in loops):
             raise SpecError("expected scan references 1, 2, 3 and model plants for "
@@ -313,13 +341,30 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
             vpred = predict_steady_state(lp.system, lp.plant, v_omega, v_orders, "auto", input,
                                          max_harmonic, workers=workers)
             vals.append(validate_steady_state(lp.name, lp.system, lp.plant, v_omega, vpred,
-                                              input=input, workers=workers, progress=vstep,
+                                              sample_rates=rates, input=input,
+                                              workers=workers, progress=vstep,
                                               harmonics=v_orders))
-    ref_rows = _reference_rows(loops, exp, scans, workers, progress) if references else []
+    ref_rows = _reference_rows(loops, exp, scans, rates, workers, progress) if references \
+        else []
     result = PredictResult(loops=loops, harmonics=orders, predictions=preds, validations=vals,
-                           reference_rows=ref_rows)
+                           reference_rows=ref_rows, sample_rates=rates)
     result.warnings.extend(_warnings(loops, preds, method))
     return result
+
+
+def _check_hosisf_work(loops, omega, v_omega, orders, max_harmonic: int) -> None:
+    """Refuse, before any work, a run whose HOSISF part (every loop, on the grid and the
+    validation frequencies) is estimated above the HOSISF's time bound or bode's memory bound
+    (:func:`cloc_cli.steady.hosisf.check_work`, :data:`cloc_cli.api.bode.MAX_RUN_BYTES`)."""
+    from ..steady.hosisf import check_work
+    from .bode import MAX_RUN_BYTES
+
+    top = max(int(max_harmonic), max(orders) | 1)  # as predict_steady_state reconstructs
+    n_freq = omega.size + (0 if v_omega is None else v_omega.size)
+    check_work([lp.system.n_states for lp in loops], n_freq, top, max_bytes=MAX_RUN_BYTES,
+               name="max_harmonic" if top == max_harmonic else "harmonics",
+               advice="lower --max-harmonic (and --harmonics) or use fewer --points, --freq"
+               + (" or --validate-freq" if v_omega is not None else ""))
 
 
 def _warnings(loops, preds, method) -> list[str]:
@@ -342,7 +387,7 @@ def _warnings(loops, preds, method) -> list[str]:
     return out
 
 
-def _reference_rows(loops, exp, scans, workers: int, progress) -> list[dict]:
+def _reference_rows(loops, exp, scans, rates, workers: int, progress) -> list[dict]:
     """Estimates and sampled runs on the repeated scans, with cloc table2's RMS beside."""
     from ..io.formats.predict import reference_row
     from ..parallel import map_chunks
@@ -359,7 +404,7 @@ def _reference_rows(loops, exp, scans, workers: int, progress) -> list[dict]:
                           tuple(exp.feedforward.poles_hz) if use_ff else None))
     results = {}
     step = progress("references", len(tasks))
-    for j, pred, sampled in map_chunks(reference_task, (tuple(tasks), refs),
+    for j, pred, sampled in map_chunks(reference_task, (tuple(tasks), refs, rates),
                                        range(len(tasks)), workers):
         results[j] = (pred, sampled)
         step()

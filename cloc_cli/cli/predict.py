@@ -56,7 +56,8 @@ def predict(
                                      "HOSISF reconstruction (pseudo-sensitivity, RMS)."),
     validate: bool = typer.Option(False, "--validate", help="Also compare both paths with an "
                                   "exact simulation to steady state and with the sampled loop "
-                                  "of cloc simulate (10 kHz, 1 MHz); writes validation.csv."),
+                                  "of cloc simulate (--sample-rate, 1 MHz); writes "
+                                  "validation.csv."),
     validate_freq: list[float] = typer.Option(None, "--validate-freq", help="Validation "
                                               "frequency (Hz), repeatable (default: 16 from "
                                               "1 Hz to 1 kHz)."),
@@ -67,7 +68,10 @@ def predict(
                                     "references.csv and ordering.csv."),
     experiment: Path = typer.Option(_EXPERIMENT, "--experiment",
                                     help="Experiment spec of --references (scans, "
-                                    "feedforward)."),
+                                    "feedforward) and of the default --sample-rate."),
+    sample_rate: float | None = typer.Option(None, "--sample-rate", help="Sample rate (Hz) of "
+                                             "the sampled loop of --validate and --references, "
+                                             "run beside 1 MHz (default: the experiment's)."),
     workers: int = typer.Option(os.cpu_count() or 1, "--workers", help="Local processes "
                                 "(frequencies are independent; results do not depend on the "
                                 "count)."),
@@ -91,7 +95,8 @@ def predict(
                      fmax_hz=fmax, points=points, harmonics=harmonics, method=method,
                      input=input, max_harmonic=max_harmonic, validate=validate,
                      validate_freq=validate_freq or None, references=references,
-                     experiment=experiment, workers=workers, progress=progress)
+                     experiment=experiment, sample_rate_hz=sample_rate, workers=workers,
+                     progress=progress)
     for message in result.warnings:
         warn(message)
     paths = result.save(out)

@@ -130,7 +130,8 @@ def plot_validation(validations, axes=None):
     """Relative errors against the exact simulation, per loop and frequency.
 
     Top: ``|E_1|``; bottom: peak error. Exact path (circles), HOSISF (triangles; filled where
-    the loop resets twice per period), ``cloc simulate`` at 10 kHz and 1 MHz (lines).
+    the loop resets twice per period), ``cloc simulate`` at the validations' sample rates
+    (lines: the first solid, the second dashed).
 
     Parameters
     ----------
@@ -140,8 +141,12 @@ def plot_validation(validations, axes=None):
         fig, axes = plt.subplots(2, 1, figsize=(9, 8), sharex=True)
     else:
         fig = axes[0].figure
+    from ..simulation.ideal import rate_label
+
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     floor = 1e-16
+    rates = tuple(dict.fromkeys(fs for v in validations for fs in v.sampled))
+    labels = [rate_label(fs) for fs in rates]
     for i, v in enumerate(validations):
         c = colors[i % len(colors)]
         for ax, qty in zip(axes, ("e1_mag", "peak_error"), strict=True):
@@ -157,9 +162,10 @@ def plot_validation(validations, axes=None):
                 ax.loglog(f[two], e[two], marker, color=c, ms=4, ls="none", label=label)
                 ax.loglog(f[~two], e[~two], marker, color=c, ms=4, ls="none", mfc="none")
             rows = [r for r in v.rows if r["method"] == "exact" and r["quantity"] == qty]
-            for key, ls in (("rel_error_10khz", "-"), ("rel_error_1mhz", "--")):
+            for key, ls in zip(labels, ("-", "--", ":", "-."), strict=False):
+                key = f"rel_error_{key}"
                 f = np.array([r["freq_hz"] for r in rows])
-                e = np.array([np.nan if r[key] is None else max(r[key], floor) for r in rows])
+                e = np.array([np.nan if r.get(key) is None else max(r[key], floor) for r in rows])
                 ax.loglog(f, e, ls, color=c, lw=0.7)
     axes[0].set_ylabel("|E1| relative error")
     axes[1].set_ylabel("peak error relative error")
@@ -170,7 +176,10 @@ def plot_validation(validations, axes=None):
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=6, ncol=2, loc="best")
     axes[0].set_title("against the exact simulation: o exact, ^ HOSISF (open: not two resets "
-                      "per period);\nlines: cloc simulate at 10 kHz (solid), 1 MHz (dashed)",
+                      "per period);\nlines: cloc simulate at "
+                      + ", ".join(f"{fs:g} Hz ({ls})" for fs, ls in
+                                  zip(rates, ("solid", "dashed", "dotted", "dash-dot"),
+                                      strict=False)),
                       fontsize=9)
     fig.tight_layout()
     return fig

@@ -72,6 +72,77 @@ def frequencies_per_block(n_states: int, max_harmonic: int) -> int:
     return max(1, int(BLOCK_BYTES // bytes_per_frequency(n_states, max_harmonic)))
 
 
+#: Most estimated seconds of HOSISF work one call (or one ``cloc predict`` run, all loops
+#: together) may take: larger runs are refused before anything is computed (issue 22 item 7).
+MAX_SECONDS = 60.0
+#: Measured time per (frequency x odd harmonic) cell on one core with one BLAS thread, quiet
+#: machine (s): about 3 us plus 0.5 us per controller state (the paper's loops, 3 to 8
+#: states, 99 to 10001 harmonics: 3.5 to 7 us; a loaded machine is slower).
+_SECONDS_PER_CELL, _SECONDS_PER_CELL_STATE = 3e-6, 0.5e-6
+#: Kept per (frequency x odd harmonic) cell of a result: ``error`` and ``command`` (complex).
+_KEPT_BYTES_PER_CELL = 32
+
+
+@dataclass(frozen=True)
+class HosisfWork:
+    """Estimated work of HOSISF runs on a grid, before any is computed.
+
+    Attributes
+    ----------
+    loops : int
+    frequencies : int
+        Frequencies per loop.
+    max_harmonic : int
+    cells : int
+        Frequency x odd-harmonic cells, all loops.
+    bytes : float
+        Peak memory (B): every loop's kept ``error`` and ``command`` arrays, plus one block's
+        working arrays (:data:`BLOCK_BYTES` at most).
+    seconds : float
+        Time on one quiet core (s).
+    """
+
+    loops: int
+    frequencies: int
+    max_harmonic: int
+    cells: int
+    bytes: float
+    seconds: float
+
+
+def estimate_work(n_states, n_freq: int, max_harmonic: int) -> HosisfWork:
+    """The work of :func:`hosisf` for controllers of ``n_states`` (an int or one per loop) on
+    ``n_freq`` frequencies with harmonics up to ``max_harmonic``."""
+    states = [int(n) for n in np.atleast_1d(n_states)]
+    H = (int(max_harmonic) + 1) // 2
+    K = int(n_freq)
+    block = min(K, frequencies_per_block(max(states), int(max_harmonic))) * \
+        bytes_per_frequency(max(states), int(max_harmonic))
+    return HosisfWork(len(states), K, int(max_harmonic), K * H * len(states),
+                      float(K * H * len(states) * _KEPT_BYTES_PER_CELL + block),
+                      float(K * H * sum(_SECONDS_PER_CELL + _SECONDS_PER_CELL_STATE * n
+                                        for n in states)))
+
+
+def check_work(n_states, n_freq: int, max_harmonic: int, *, max_bytes: float | None = None,
+               max_seconds: float = MAX_SECONDS, name: str = "max_harmonic",
+               advice: str = "lower the max harmonic or use fewer frequencies") -> HosisfWork:
+    """Refuse, before any work, HOSISF runs estimated (:func:`estimate_work`) above
+    ``max_seconds`` or ``max_bytes``: one :class:`ParameterError` naming ``name`` with the
+    estimate and ``advice`` (which option to reduce). Returns the estimate."""
+    work = estimate_work(n_states, n_freq, max_harmonic)
+    if work.seconds > max_seconds or (max_bytes is not None and work.bytes > max_bytes):
+        bound = f"{max_seconds:g} s" + ("" if max_bytes is None else
+                                        f" and {max_bytes / 2**30:g} GiB")
+        raise ParameterError(name, f"expected HOSISF work of at most {bound} (estimated for "
+                             f"one quiet core); found an estimated {work.seconds:.3g} s and "
+                             f"{work.bytes / 2**30:.3g} GiB ({work.loops} loop(s) x "
+                             f"{work.frequencies:,} frequencies x "
+                             f"{(work.max_harmonic + 1) // 2:,} odd harmonics up to "
+                             f"{work.max_harmonic}): {advice}")
+    return work
+
+
 @dataclass(frozen=True)
 class Hosisf:
     """HOSISFs of a reset loop on a frequency grid (per unit input amplitude).
@@ -175,7 +246,7 @@ def _series_extrema(coef: np.ndarray, harmonics: np.ndarray, samples: int):
 
 
 def hosisf(controller: ResetSystem, plant, omega, input: str = "reference",
-           max_harmonic: int = 99) -> Hosisf:
+           max_harmonic: int = 99, max_seconds: float | None = MAX_SECONDS) -> Hosisf:
     """HOSISFs and pseudo-sensitivity of the loop ``plant`` + ``controller`` (assumption (H)).
 
     Parameters
@@ -190,6 +261,10 @@ def hosisf(controller: ResetSystem, plant, omega, input: str = "reference",
         Sinusoid at the reference or added to the plant input.
     max_harmonic : int
         Highest (odd) harmonic kept in the reconstruction (>= 1).
+    max_seconds : float or None
+        Refuse (:class:`ParameterError` naming ``max_harmonic``, with the estimate) a grid
+        whose estimated work (:func:`estimate_work`) is above this; None: no bound. Memory is
+        bounded by computing blocks of :data:`BLOCK_BYTES`.
 
     Returns
     -------
@@ -207,9 +282,11 @@ def hosisf(controller: ResetSystem, plant, omega, input: str = "reference",
     controller = from_linear(controller)
     omega = check_frequencies(omega)
     harmonics = np.arange(1, int(max_harmonic) + 1, 2)
+    if max_seconds is not None:
+        check_work(controller.n_states, omega.size, int(max_harmonic), max_seconds=max_seconds)
     block = frequencies_per_block(controller.n_states, int(max_harmonic))
     if omega.size > block:  # bounded memory: blocks of frequencies (rows are independent)
-        parts = [hosisf(controller, plant, omega[a:a + block], input, max_harmonic)
+        parts = [hosisf(controller, plant, omega[a:a + block], input, max_harmonic, None)
                  for a in range(0, omega.size, block)]
         return Hosisf(omega, input, harmonics, *(np.concatenate([getattr(h, f) for h in parts])
                                                  for f in _ROW_FIELDS))

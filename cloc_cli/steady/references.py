@@ -251,12 +251,14 @@ def simulate_periodic_reference(controller: ResetSystem, plant, ref: PeriodicRef
                                abs(rms / rms_prev - 1) if rms_prev else 0.0)
 
 
-def reference_task(tasks, refs, j):
-    """One (reference, loop) of a reference table: the estimates and the sampled loop at 10 kHz
-    and 1 MHz (a module-level function for :func:`cloc_cli.parallel.map_chunks`).
+def reference_task(tasks, refs, sample_rates, j):
+    """One (reference, loop) of a reference table: the estimates and the sampled loop at each of
+    ``sample_rates`` (Hz; ``cloc predict``: the experiment's rate and 1 MHz), a module-level
+    function for :func:`cloc_cli.parallel.map_chunks`.
 
     ``tasks[j]`` is ``(reference key, row, name, controller, plant, feedforward poles (Hz) or
-    None)``; ``refs`` maps keys to :class:`PeriodicReference`."""
+    None)``; ``refs`` maps keys to :class:`PeriodicReference`. Returns ``(j, prediction,
+    {rate: SampledReferenceRun})``."""
     from ..simulation.feedforward import inverse_feedforward
 
     key, _, name, system, plant, poles = tasks[j]
@@ -267,5 +269,5 @@ def reference_task(tasks, refs, j):
         ff = np.vectorize(lambda s: complex(F(s)))
     pred = predict_reference(name, system, plant, ref, ff)
     sampled = {fs: simulate_periodic_reference(system, plant, ref, fs, poles)
-               for fs in (1e4, 1e6)}
+               for fs in sample_rates}
     return j, pred, sampled

@@ -131,10 +131,23 @@ def sampled_steady_state(controller: ResetSystem, plant, omega: float, sample_ra
                               abs(abs(e1) / abs(e1_prev) - 1) if e1_prev != 0 else 0.0)
 
 
-VALIDATION_COLUMNS = ("controller", "freq_hz", "method", "resets_per_period", "quantity",
-                      "predicted", "simulated", "rel_error", "target", "within_target",
-                      "period_multiple", "simulate_10khz", "simulate_1mhz",
-                      "rel_error_10khz", "rel_error_1mhz")
+#: Columns of ``validation.csv`` before the per-rate ones (:func:`validation_columns`).
+BASE_VALIDATION_COLUMNS = ("controller", "freq_hz", "method", "resets_per_period", "quantity",
+                           "predicted", "simulated", "rel_error", "target", "within_target",
+                           "period_multiple")
+#: The validation's sampled-loop rates (Hz) by default: the paper's 10 kHz and 1 MHz.
+DEFAULT_SAMPLE_RATES = (1e4, 1e6)
+
+
+def validation_columns(sample_rates=DEFAULT_SAMPLE_RATES) -> tuple[str, ...]:
+    """Columns of ``validation.csv`` for the sampled loops at ``sample_rates`` (Hz), named by
+    :func:`~cloc_cli.simulation.ideal.rate_label` (``1e4`` -> ``simulate_10khz``,
+    ``rel_error_10khz``; 8 kHz -> ``simulate_8khz``)."""
+    from ..simulation.ideal import rate_label
+
+    labels = [rate_label(fs) for fs in sample_rates]
+    return (BASE_VALIDATION_COLUMNS + tuple(f"simulate_{k}" for k in labels)
+            + tuple(f"rel_error_{k}" for k in labels))
 
 
 @dataclass(frozen=True)
@@ -145,7 +158,8 @@ class Validation:
     ----------
     name : str
     rows : list of dict
-        One per (frequency, method, quantity), keys :data:`VALIDATION_COLUMNS`.
+        One per (frequency, method, quantity), keys :func:`validation_columns` of
+        ``sampled``'s rates.
     simulations : list
         The :class:`~.closed_loop_sim.SteadyStateSimulation` per frequency (None where the
         simulation diverged or found no steady state within its bounds: no rows there).
@@ -157,6 +171,11 @@ class Validation:
     rows: list
     simulations: list
     sampled: dict
+
+    @property
+    def sample_rates(self) -> tuple[float, ...]:
+        """Rates (Hz) of the sampled loops run beside, in the order given."""
+        return tuple(self.sampled)
 
     def worst(self, method: str, quantity: str, two_resets_only: bool = False) -> float:
         vals = [r["rel_error"] for r in self.rows if r["method"] == method and
@@ -174,7 +193,7 @@ class Validation:
 
 def validate_steady_state(name: str, controller: ResetSystem, plant, omega,
                           prediction: SteadyStatePrediction | None = None,
-                          sample_rates=(1e4, 1e6), input: str = "reference",
+                          sample_rates=DEFAULT_SAMPLE_RATES, input: str = "reference",
                           progress=None, workers: int = 1, harmonics=(1,)) -> Validation:
     """Set the exact and HOSISF paths against the independent exact simulation.
 
@@ -217,7 +236,13 @@ def validate_steady_state(name: str, controller: ResetSystem, plant, omega,
     if prediction is None:
         prediction = predict_steady_state(controller, plant, omega, harmonics, "exact", input)
     loop = close_loop(plant, controller)
+    from ..simulation.ideal import rate_label
+
     rates = tuple(float(fs) for fs in sample_rates)
+    labels = {fs: rate_label(fs) for fs in rates}  # checks each rate, names its columns
+    if len(set(labels.values())) != len(rates):
+        raise ParameterError("sample_rates", f"expected distinct sample rates; found "
+                             f"{list(sample_rates)!r}")
     results: dict = {}
     context = (loop, controller, plant, omega, input, rates, harmonics)
     warm = (lambda: _warm_up_kernel(controller, plant, rates[0])) if rates else None
@@ -236,7 +261,7 @@ def validate_steady_state(name: str, controller: ResetSystem, plant, omega,
         if sim is None:  # the simulation could not reach a steady state: no row to compare
             continue
         o = prediction.orbits[i] if prediction.orbits else None
-        rows += _rows(name, w, sim, samp, o, prediction, i, harmonics)
+        rows += _rows(name, w, sim, samp, o, prediction, i, harmonics, labels)
     return Validation(name, rows, sims, sampled)
 
 
@@ -292,8 +317,9 @@ def _error(qty, pred, true, scale) -> float | None:
     return abs(p / t - 1) if t else None
 
 
-def _rows(name, w, sim, samp, o, prediction, i, harmonics) -> list[dict]:
-    """Rows of one frequency: each path's quantities against the exact simulation."""
+def _rows(name, w, sim, samp, o, prediction, i, harmonics, labels) -> list[dict]:
+    """Rows of one frequency: each path's quantities against the exact simulation (and the
+    sampled loops, ``labels``: rate (Hz) -> column label)."""
     E_sim = {n: sim.harmonic(n) for n in harmonics}
     truth = _values(E_sim, harmonics, sim.peak_error, sim.rms_error, sim.peak_command,
                     sim.resets_per_period)
@@ -326,7 +352,7 @@ def _rows(name, w, sim, samp, o, prediction, i, harmonics) -> list[dict]:
                    "within_target": None if target is None or rel is None else
                    bool(rel <= target),
                    "period_multiple": sim.period_multiple}
-            for fs, key in ((1e4, "10khz"), (1e6, "1mhz")):
+            for fs, key in labels.items():
                 s = samp.get(fs)
                 val = None
                 if s is not None:

@@ -12,11 +12,11 @@ import numpy as np
 from ...simulation import ranking
 from ...steady.prediction import SteadyStatePrediction
 from ...steady.references import ReferencePrediction
-from ...steady.validation import VALIDATION_COLUMNS, Validation, hz
+from ...steady.validation import Validation, hz, validation_columns
 
-__all__ = ["VALIDATION_COLUMNS", "prediction_columns", "prediction_rows", "RESET_COLUMNS",
+__all__ = ["validation_columns", "prediction_columns", "prediction_rows", "RESET_COLUMNS",
            "reset_rows", "SUMMARY_COLUMNS", "summary_row", "validation_rows",
-           "REFERENCE_COLUMNS", "reference_row", "ORDERING_COLUMNS", "ordering_rows"]
+           "reference_columns", "reference_row", "ORDERING_COLUMNS", "ordering_rows"]
 
 
 def prediction_columns(harmonics) -> list[str]:
@@ -157,20 +157,33 @@ def validation_rows(validations) -> list[dict]:
     return [r for v in validations for r in v.rows]
 
 
-REFERENCE_COLUMNS = ("controller", "reference", "feedforward", "orders", "exact_rms_nm",
-                     "exact_peak_nm", "exact_resets_per_cycle", "hosisf_rms_nm",
-                     "hosisf_peak_nm", "linear_rms_nm", "linear_peak_nm",
-                     "simulate_10khz_rms_nm", "simulate_10khz_peak_nm",
-                     "simulate_10khz_resets_per_cycle", "simulate_1mhz_rms_nm",
-                     "simulate_1mhz_peak_nm", "simulate_1mhz_resets_per_cycle",
-                     "exact_rms_rel_error_1mhz", "hosisf_rms_rel_error_1mhz",
-                     "exact_peak_rel_error_1mhz", "hosisf_peak_rel_error_1mhz",
-                     "table2_rms_nm", "paper_rms_nm")
+def _labels(sample_rates) -> list[str]:
+    from ...simulation.ideal import rate_label
+
+    return [rate_label(fs) for fs in sample_rates]
+
+
+def reference_columns(sample_rates) -> tuple[str, ...]:
+    """Columns of ``references.csv`` for the sampled loops at ``sample_rates`` (Hz): per rate
+    ``simulate_<rate>_{rms_nm,peak_nm,resets_per_cycle}`` (``1e4`` -> ``10khz``, 8 kHz ->
+    ``8khz``), then the estimates' errors against the highest rate's run,
+    ``{exact,hosisf}_{rms,peak}_rel_error_<highest rate>``."""
+    labels = _labels(sample_rates)
+    top = _labels([max(sample_rates)])[0]
+    return (("controller", "reference", "feedforward", "orders", "exact_rms_nm",
+             "exact_peak_nm", "exact_resets_per_cycle", "hosisf_rms_nm", "hosisf_peak_nm",
+             "linear_rms_nm", "linear_peak_nm")
+            + tuple(f"simulate_{k}_{q}" for k in labels
+                    for q in ("rms_nm", "peak_nm", "resets_per_cycle"))
+            + tuple(f"{est}_{q}_rel_error_{top}" for q in ("rms", "peak")
+                    for est in ("exact", "hosisf"))
+            + ("table2_rms_nm", "paper_rms_nm"))
 
 
 def reference_row(pred: ReferencePrediction, sampled: dict, table2_rms=None,
                   paper_rms=None) -> dict:
-    """One row of ``references.csv`` (nm); ``sampled`` maps a rate (Hz) to its run."""
+    """One row of ``references.csv`` (nm, keys :func:`reference_columns`); ``sampled`` maps
+    each rate (Hz) to its run (None where it diverged)."""
     row = {"controller": pred.name, "reference": pred.reference,
            "feedforward": pred.feedforward, "orders": pred.orders,
            "exact_rms_nm": pred.exact.rms_error * 1e9,
@@ -179,16 +192,17 @@ def reference_row(pred: ReferencePrediction, sampled: dict, table2_rms=None,
            "hosisf_rms_nm": pred.hosisf_rms * 1e9, "hosisf_peak_nm": pred.hosisf_peak * 1e9,
            "linear_rms_nm": pred.linear_rms * 1e9, "linear_peak_nm": pred.linear_peak * 1e9,
            "table2_rms_nm": table2_rms, "paper_rms_nm": paper_rms}
-    for fs, key in ((1e4, "10khz"), (1e6, "1mhz")):
-        run = sampled.get(fs)
+    for fs, key in zip(sampled, _labels(sampled), strict=True):
+        run = sampled[fs]
         row[f"simulate_{key}_rms_nm"] = None if run is None else run.rms_error * 1e9
         row[f"simulate_{key}_peak_nm"] = None if run is None else run.peak_error * 1e9
         row[f"simulate_{key}_resets_per_cycle"] = None if run is None else run.resets_per_cycle
-    ref = sampled.get(1e6)
+    ref = sampled[max(sampled)]  # the highest rate: nearest the continuous loop
     if ref is not None:
+        top = _labels([max(sampled)])[0]
         for est in ("exact", "hosisf"):
             for q, true in (("rms", ref.rms_error), ("peak", ref.peak_error)):
-                row[f"{est}_{q}_rel_error_1mhz"] = abs(row[f"{est}_{q}_nm"] * 1e-9 / true - 1) \
+                row[f"{est}_{q}_rel_error_{top}"] = abs(row[f"{est}_{q}_nm"] * 1e-9 / true - 1) \
                     if true else None
     return row
 
@@ -198,10 +212,12 @@ def reference_row(pred: ReferencePrediction, sampled: dict, table2_rms=None,
 ORDERING_COLUMNS = ("reference", "source", "ordering", "values_nm", "kendall_tau_vs_paper")
 
 
-def ordering_rows(rows: list[dict]) -> list[dict]:
-    """Per reference and source, the controllers from lowest to highest RMS error."""
-    sources = ("exact_rms_nm", "hosisf_rms_nm", "linear_rms_nm", "simulate_10khz_rms_nm",
-               "simulate_1mhz_rms_nm", "table2_rms_nm", "paper_rms_nm")
+def ordering_rows(rows: list[dict], sample_rates) -> list[dict]:
+    """Per reference and source, the controllers from lowest to highest RMS error (sources:
+    the estimates, the sampled loops at ``sample_rates`` (Hz), cloc table2 and the paper)."""
+    sources = ("exact_rms_nm", "hosisf_rms_nm", "linear_rms_nm",
+               *(f"simulate_{k}_rms_nm" for k in _labels(sample_rates)), "table2_rms_nm",
+               "paper_rms_nm")
     out = []
     for ref in sorted({r["reference"] for r in rows}):
         sub = [r for r in rows if r["reference"] == ref]
