@@ -291,6 +291,8 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
     loops = _load_loops(controllers, plant)
     _check_names(loops)
     _check_hosisf_work(loops, omega, v_omega, orders, max_harmonic)
+    _check_frf_range(loops, omega, "freq" if freq is not None and np.size(freq) else
+                     "fmin_hz/fmax_hz")
     if validate and any(not lp.plant.is_model for lp in loops):
         raise ParameterError("validate", "expected model plants for the validation (the exact "
                              "simulation); found a measured FRF")
@@ -350,6 +352,22 @@ def predict(controllers=None, plant=None, *, freq=None, fmin_hz: float = 1.0,
                            reference_rows=ref_rows, sample_rates=rates)
     result.warnings.extend(_warnings(loops, preds, method))
     return result
+
+
+def _check_frf_range(loops, omega, name: str) -> None:
+    """Input frequencies outside a measured FRF plant's range: one line naming the option that
+    gave them (``--freq``, or ``--fmin/--fmax``), before any work (the HOSISF's own check names
+    its library argument ``omega``, an option cloc predict does not have)."""
+    for lp in loops:
+        if lp.plant.is_model:
+            continue
+        P = lp.plant.frequency_response(omega, outside="nan")
+        if not np.all(np.isfinite(P)):
+            lo, hi = lp.plant.omega_range
+            raise ParameterError(name, f"expected input frequencies inside the measured FRF "
+                                 f"range of plant {lp.plant.name!r}, {lo / 2 / np.pi:.6g}.."
+                                 f"{hi / 2 / np.pi:.6g} Hz; found "
+                                 f"{omega[~np.isfinite(P)][0] / 2 / np.pi:.6g} Hz")
 
 
 def _check_hosisf_work(loops, omega, v_omega, orders, max_harmonic: int) -> None:

@@ -115,6 +115,7 @@ def plot_overview(preds, ax=None):
         axes[1].semilogx(p.freq_hz, p.resets_per_period, ".-", color=c, ms=2, lw=0.8,
                          label=name)
     axes[0].set_ylabel("peak error per unit [dB] (dotted: |S| linear)")
+    axes[1].axhline(2, color="k", lw=0.6, ls=":")  # two resets (also: a log axis of linear loops)
     axes[1].set_yscale("log")
     axes[1].yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
     axes[1].set_ylabel("resets per period")
@@ -171,10 +172,17 @@ def plot_validation(validations, axes=None):
     axes[1].set_ylabel("peak error relative error")
     axes[1].set_xlabel("input frequency [Hz]")
     for ax, target in zip(axes, ((1e-6, 0.05), (1e-6, 0.10)), strict=True):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_ylim(min(ax.get_ylim()[0], 0.3 * target[0]), max(ax.get_ylim()[1], 3 * target[1]))
         for t in target:
             ax.axhline(t, color="k", lw=0.6, ls=":")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=6, ncol=2, loc="best")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=6, ncol=2, loc="best")
+    else:  # no frequency reached a steady state in the exact simulation: no rows
+        axes[0].text(0.5, 0.5, "no validation rows (no simulated steady state)",
+                     transform=axes[0].transAxes, ha="center", va="center", fontsize=8)
     axes[0].set_title("against the exact simulation: o exact, ^ HOSISF (open: not two resets "
                       "per period);\nlines: cloc simulate at "
                       + ", ".join(f"{fs:g} Hz ({ls})" for fs, ls in
