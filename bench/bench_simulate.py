@@ -5,7 +5,8 @@ Ratios are measured in the same run: the numba kernel against the plain per-step
 testbed's features (saturation at +-10 V, 0.2 samples of fractional delay) against the kernel
 without them, the kernel's throughput against real time at 10 kHz, and `cloc table2` end to
 end. The issue-23 target (20 M steps/s for CLOC-PI 2 with the features on) is absolute: it is
-printed with the machine's load, since a loaded 2-core machine cannot show it.
+checked on the steps per CPU-second of this single-threaded run (what the wall rate is on a quiet
+machine) and printed with the wall rate and the machine's load.
 """
 
 from __future__ import annotations
@@ -33,6 +34,18 @@ def _best_of(fn, repeat: int) -> float:
     return best
 
 
+def _best_wall_and_cpu(fn, repeat: int) -> tuple[float, float]:
+    """Shortest wall time and shortest CPU time (``time.process_time``: this process, one thread
+    here) of ``repeat`` calls (s): on a loaded machine the CPU time is the run's own cost."""
+    wall = cpu = np.inf
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        cpu = min(cpu, time.process_time() - c0)
+        wall = min(wall, time.perf_counter() - t0)
+    return wall, cpu
+
+
 def main() -> list[str]:
     from cloc_cli.io.specs import load_controller
     from cloc_cli.simulation.discrete import discretise_loop
@@ -54,21 +67,23 @@ def main() -> list[str]:
     res = simulate(loop, r, None, noise, opts)
     if res.diverged:
         raise RuntimeError("the benchmark loop diverged: the figures would be meaningless")
-    t_fast = _best_of(lambda: simulate(loop, r, None, noise, opts), 3)
+    t_fast, c_fast = _best_wall_and_cpu(lambda: simulate(loop, r, None, noise, opts), 5)
     # the testbed's features: saturation on (limits the feedback-only scan never reaches, so
     # the loop stays the converging one; the clipping branch runs every sample) and 0.2
     # samples of fractional delay (the testbed's computation delay)
     loop_tb = discretise_loop(ctrl.plant, system, Ts, 0.2)
     opts_tb = LoopOptions(quantum=1e-7, saturation=(-1e6, 1e6), max_error=1.0, max_state=1e300)
+    simulate(loop_tb, r[:1000], None, noise[:1000], opts_tb)  # compile / load the cache
     res_tb = simulate(loop_tb, r, None, noise, opts_tb)
     if res_tb.diverged:
         raise RuntimeError("the benchmark loop with delay diverged")
-    t_tb = _best_of(lambda: simulate(loop_tb, r, None, noise, opts_tb), 3)
+    t_tb, c_tb = _best_wall_and_cpu(lambda: simulate(loop_tb, r, None, noise, opts_tb), 5)
     n_slow = 20000
     t_slow = _best_of(lambda: simulate_reference(loop, r[:n_slow], None, noise[:n_slow], opts,
                                                  ordered=False), 1)
     fast_rate = n_fast / t_fast
     tb_rate = n_fast / t_tb
+    fast_cpu, tb_cpu = n_fast / c_fast, n_fast / c_tb
     slow_rate = n_slow / t_slow
     load = os.getloadavg()[0]
     lines = [
@@ -78,8 +93,14 @@ def main() -> list[str]:
         f"simulate: kernel = {fast_rate / 1e4:.0f}x real time at 10 kHz "
         f"(target >= 1000x, i.e. 10 M steps/s)",
         f"simulate: with saturation and 0.2-sample fractional delay on {tb_rate / 1e6:.2f} M "
-        f"steps/s = {tb_rate / fast_rate:.2f}x the kernel without them (target >= 0.9x; "
-        f"issue 23: >= 20 M steps/s; load average {load:.1f} on {os.cpu_count()} cores)",
+        f"steps/s = {tb_rate / fast_rate:.2f}x the kernel without them (target >= 0.9x)",
+        f"simulate: CLOC-PI 2, `simulate` end to end, per CPU-second (best of 5, one thread): "
+        f"{fast_cpu / 1e6:.2f} M steps/s without, {tb_cpu / 1e6:.2f} M steps/s with saturation "
+        f"and fractional delay ({tb_cpu / fast_cpu:.2f}x); wall {fast_rate / 1e6:.2f} / "
+        f"{tb_rate / 1e6:.2f} M steps/s at load average {load:.1f} on {os.cpu_count()} cores; "
+        f"issue 23 target >= 20 M steps/s with them: "
+        f"{'met' if tb_cpu >= 2e7 else 'MISSED'} per CPU-second, "
+        f"{'met' if tb_rate >= 2e7 else 'missed'} on the wall clock",
     ]
     with tempfile.TemporaryDirectory() as tmp:
         cloc = Path(sys.executable).with_name("cloc")
@@ -96,8 +117,9 @@ def main() -> list[str]:
     target(lines, fast_rate >= 1e7, f"kernel {fast_rate / 1e6:.2f} M steps/s < 10 M steps/s")
     target(lines, tb_rate >= 0.9 * fast_rate,
            f"testbed features cost {fast_rate / tb_rate:.2f}x (> 1/0.9)")
-    target(lines, tb_rate >= 2e7, f"kernel with the testbed's features {tb_rate / 1e6:.2f} M "
-           f"steps/s < 20 M steps/s (load average {load:.1f})")
+    target(lines, tb_cpu >= 2e7, f"kernel with the testbed's features {tb_cpu / 1e6:.2f} M "
+           f"steps per CPU-second < 20 M (wall {tb_rate / 1e6:.2f} M steps/s, load average "
+           f"{load:.1f})")
     target(lines, proc.returncode == 0 and wall <= 30, f"cloc table2: {status}, {wall:.1f} s")
     return lines
 

@@ -42,8 +42,11 @@ an exported controller step must follow to reproduce these results bit for bit):
 
 from __future__ import annotations
 
+import contextlib
+import functools
+
 import numpy as np
-from numba import njit
+from numba import njit, typeof
 
 #: anti-windup modes of :func:`run_loop`
 AW_NONE, AW_CLAMPING, AW_BACK_CALCULATION = 0, 1, 2
@@ -268,3 +271,205 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
             u_hold = u
     info_out[2] = nonfinite
     return -1
+
+
+# --- specialised kernels ------------------------------------------------------------------------
+#
+# :func:`run_loop` takes every size and flag at run time: its state lives in small heap arrays,
+# its products are loops of unknown length, and every sample pays for the generality. The
+# kernels below are :func:`run_loop` written out for one controller size ``n_c``, plant size
+# ``n_p``, whole delay and fractional flag: every state is a local scalar (registers), every sum
+# is written out term by term IN THE SAME ORDER as :func:`run_loop` (so the results are equal
+# bit for bit: no operation is reassociated, contracted or reordered), and the ring buffer of
+# delayed commands becomes a shift register of scalars. The remaining flags (saturation,
+# anti-windup, blocked resets, quantisation, disturbance, state weights, non-finite inputs) stay
+# run-time branches: they are loop-invariant and predicted, and keeping them out of the key keeps
+# the number of compiled variants small. LLVM's SLP vectoriser (off by default in numba) is
+# switched on while these kernels compile: it packs the independent sums of the controller update
+# into SIMD operations without changing them (each lane is the same scalar operation sequence).
+# tests/simulation/test_kernel_variants.py checks every variant against :func:`run_loop`.
+
+#: largest controller / plant order and whole delay that get a specialised kernel
+MAX_SPECIALISED_STATES = 12
+MAX_SPECIALISED_DELAY = 4
+
+
+def specialised_source(n_c: int, n_p: int, delay: int, fractional: bool) -> tuple[str, str]:
+    """Python source of :func:`run_loop` specialised for these sizes; returns ``(name, source)``.
+
+    The function takes :func:`run_loop`'s arguments (``delay`` and ``fractional`` are ignored:
+    they are fixed). Module docstring: the order of operations; every expression below follows
+    it term by term.
+    """
+    name = f"run_loop_c{n_c}_p{n_p}_d{delay}_f{int(bool(fractional))}"
+    lines = [f"def {name}(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset,",
+             "        reset_t, reset_e, r, u_ff, noise, q, delay, fractional, saturate, u_min,",
+             "        u_max, aw_mode, aw_index, aw_gain, block_reset, max_error, max_command,",
+             "        max_state, state_w, has_dist, gam_d, dist, y_out, ym_out, e_out, u_out,",
+             "        v_out, reset_out, info_out):"]
+
+    def put(text: str, depth: int = 1) -> None:
+        lines.append("    " * depth + text)
+
+    C, P = range(n_c), range(n_p)
+    hist = delay + (1 if fractional else 0)  # u[k-1], ..., u[k-hist] in s1..s{hist}
+    # the matrices as scalars: pc{j}_{i} = Phi_c[i, j] (run_loop's phi_c_t[j, i]), and so on
+    for i in P:
+        put(f"cp{i} = c_p[{i}]; gp{i} = gam_p[{i}]; gd{i} = gam_d[{i}]")
+        if fractional:
+            put(f"gb{i} = gam_p_prev[{i}]")
+        for j in P:
+            put(f"pp{j}_{i} = phi_p[{i}, {j}]")
+    for i in C:
+        put(f"gc{i} = gam_c[{i}]; cc{i} = c_c[{i}]; re{i} = reset_e[{i}]")
+        for j in C:
+            put(f"pc{j}_{i} = phi_c[{i}, {j}]; rt{j}_{i} = reset_t[{j}, {i}]")
+    for i in range(n_c + n_p):
+        put(f"w{i} = state_w[{i}]")
+    put(f"xa = np.zeros({max(n_c, 1)}); xb = np.zeros({max(n_c, 1)})  # anti-windup scratch")
+    put("n_aw = aw_index.size")
+    put("max_state_sq = max_state * max_state")
+    for i in P:
+        put(f"xp{i} = 0.0")
+    for i in C:
+        put(f"xc{i} = 0.0")
+    for j in range(1, hist + 1):
+        put(f"s{j} = 0.0")
+    put("e_prev = 0.0; clipped_prev = False; u_hold = 0.0; v_hold = 0.0; fb_hold = 0.0")
+    put("nonfinite = 0")
+    put("info_out[0] = 0.0; info_out[1] = 0.0; info_out[2] = 0.0")
+    put("for k in range(r.size):")
+    # 1. position, encoder, measurement, error
+    put("y = 0.0", 2)
+    for i in P:
+        put(f"y += cp{i} * xp{i}", 2)
+    put("yq = q * np.floor(y / q + 0.5) if q > 0.0 else y", 2)
+    put("ym = yq + noise[k]", 2)
+    put("e = r[k] - ym", 2)
+    put("fault = not (e - e == 0.0)", 2)
+    put("if fault:", 2)
+    put("nonfinite += 1", 3)
+    put("reset = False; u_fb = fb_hold; v = v_hold; u = u_hold; clipped = clipped_prev", 3)
+    put("else:", 2)
+    # 2. reset (Python's + is left-associative: the terms add in run_loop's order)
+    put("reset = has_reset and (e == 0.0 or e * e_prev < 0.0)", 3)
+    put("if reset and block_reset and clipped_prev:", 3)
+    put("reset = False", 4)
+    if n_c:
+        put("if reset:", 3)
+        for i in C:
+            put(f"n{i} = re{i} * e" + "".join(f" + rt{j}_{i} * xc{j}" for j in C), 4)
+        for i in C:
+            put(f"xc{i} = n{i}", 4)
+    # 3. command and saturation
+    put("u_fb = d_c * e" + "".join(f" + cc{i} * xc{i}" for i in C), 3)
+    put("v = u_fb + u_ff[k]", 3)
+    put("u = v", 3)
+    put("if saturate:", 3)
+    put("u = min(max(v, u_min), u_max)", 4)
+    put("clipped = u != v", 3)
+    put("y_out[k] = y; ym_out[k] = ym; e_out[k] = r[k] - yq; u_out[k] = u; v_out[k] = v", 2)
+    put("reset_out[k] = 1 if reset else 0", 2)
+    # 4. divergence on the error and the command
+    put("if not abs(r[k] - yq) <= max_error:", 2)
+    put("info_out[0] = 1.0; info_out[1] = abs(r[k] - yq); info_out[2] = nonfinite", 3)
+    put("return k", 3)
+    put("if not abs(u_fb) <= max_command:", 2)
+    put("info_out[0] = 2.0; info_out[1] = abs(u_fb); info_out[2] = nonfinite", 3)
+    put("return k", 3)
+    # 5. controller update and anti-windup (through the scratch arrays: indices are run-time)
+    if n_c:
+        put("if fault:", 2)
+        for i in C:
+            put(f"m{i} = xc{i}", 3)
+        put("else:", 2)
+        for i in C:
+            put(f"m{i} = gc{i} * e" + "".join(f" + pc{j}_{i} * xc{j}" for j in C), 3)
+        put("if clipped and aw_mode != 0:", 3)
+        for i in C:
+            put(f"xa[{i}] = m{i}; xb[{i}] = xc{i}", 4)
+        put("for m in range(n_aw):", 4)
+        put("i = aw_index[m]", 5)
+        put("if aw_mode == 1:", 5)
+        put("if (xa[i] - xb[i]) * aw_gain[m] * (v - u) > 0.0:", 6)
+        put("xa[i] = xb[i]", 7)
+        put("else:", 5)
+        put("xa[i] += aw_gain[m] * (u - v)", 6)
+        for i in C:
+            put(f"m{i} = xa[{i}]", 4)
+    # 6. plant update with the delayed command(s)
+    put("u_a = u" if delay == 0 else f"u_a = s{delay}", 2)
+    if fractional:
+        put(f"u_b = s{delay + 1}", 2)
+    for j in range(hist, 1, -1):
+        put(f"s{j} = s{j - 1}", 2)
+    if hist:
+        put("s1 = u", 2)
+    for disturbed in (True, False):
+        put("if has_dist:" if disturbed else "else:", 2)
+        if disturbed:
+            put("dk = dist[k]", 3)
+        for i in P:
+            terms = f"gp{i} * u_a" + (f" + gb{i} * u_b" if fractional else "")
+            terms += (f" + gd{i} * dk" if disturbed else "")
+            put(f"o{i} = {terms}" + "".join(f" + pp{j}_{i} * xp{j}" for j in P), 3)
+    for i in C:
+        put(f"xc{i} = m{i}", 2)
+    for i in P:
+        put(f"xp{i} = o{i}", 2)
+    # state divergence: weighted squares, controller states first
+    states = [f"xc{i}" for i in C] + [f"xp{i}" for i in P]
+    for i, x in enumerate(states):
+        put(f"wx{i} = w{i} * {x}", 2)
+    put("worst = 0.0" + "".join(f" + wx{i} * wx{i}" for i in range(len(states))), 2)
+    put("if not worst <= max_state_sq:", 2)
+    put("info_out[0] = 3.0; info_out[1] = np.sqrt(worst); info_out[2] = nonfinite", 3)
+    put("return k", 3)
+    put("if not fault:", 2)
+    put("e_prev = e; clipped_prev = clipped; fb_hold = u_fb; v_hold = v; u_hold = u", 3)
+    put("info_out[2] = nonfinite")
+    put("return -1")
+    return name, "\n".join(lines) + "\n"
+
+
+@contextlib.contextmanager
+def _slp_vectorised():
+    """Compile with LLVM's SLP vectoriser on (numba's global switch, restored after; held under
+    numba's compiler lock so that no other compilation sees it)."""
+    from numba.core import config
+    from numba.core.compiler_lock import global_compiler_lock
+
+    with global_compiler_lock:
+        old = config.SLP_VECTORIZE
+        config.SLP_VECTORIZE = 1
+        try:
+            yield
+        finally:
+            config.SLP_VECTORIZE = old
+
+
+@functools.cache
+def specialised_kernel(n_c: int, n_p: int, delay: int, fractional: bool):
+    """The numba dispatcher of :func:`specialised_source` (compiled on first call, cached on
+    disk like :func:`run_loop`: the source is attributed to this file, whose stamp numba checks,
+    and each variant has its own name)."""
+    name, src = specialised_source(n_c, n_p, delay, fractional)
+    namespace = {"np": np, "__name__": __name__}
+    exec(compile(src, __file__, "exec"), namespace)  # noqa: S102 - our own generated source
+    return njit(cache=True)(namespace[name])
+
+
+def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool):
+    """The kernel for these sizes: a specialised one when small enough, else :func:`run_loop`.
+    Both take :func:`run_loop`'s arguments and give the same results bit for bit."""
+    if max(n_c, n_p) > MAX_SPECIALISED_STATES or delay > MAX_SPECIALISED_DELAY:
+        return run_loop
+    disp = specialised_kernel(int(n_c), int(n_p), int(delay), bool(fractional))
+    if disp.overloads:
+        return disp
+
+    def first_call(*args):
+        with _slp_vectorised():  # load from the disk cache or compile, with SLP on
+            disp.compile(tuple(typeof(a) for a in args))
+        return disp(*args)
+    return first_call
