@@ -294,14 +294,17 @@ MAX_SPECIALISED_STATES = 12
 MAX_SPECIALISED_DELAY = 4
 
 
-def specialised_source(n_c: int, n_p: int, delay: int, fractional: bool) -> tuple[str, str]:
+def specialised_source(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True
+                       ) -> tuple[str, str]:
     """Python source of :func:`run_loop` specialised for these sizes; returns ``(name, source)``.
 
     The function takes :func:`run_loop`'s arguments (``delay`` and ``fractional`` are ignored:
-    they are fixed). Module docstring: the order of operations; every expression below follows
-    it term by term.
+    they are fixed). Without ``extras`` it also ignores ``has_dist``, ``aw_mode`` and
+    ``block_reset``: it is the kernel of runs without a disturbance, anti-windup or blocked
+    resets (:func:`select_kernel` chooses it only then). Module docstring: the order of
+    operations; every expression below follows it term by term.
     """
-    name = f"run_loop_c{n_c}_p{n_p}_d{delay}_f{int(bool(fractional))}"
+    name = f"run_loop_c{n_c}_p{n_p}_d{delay}_f{int(bool(fractional))}_x{int(bool(extras))}"
     lines = [f"def {name}(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset,",
              "        reset_t, reset_e, r, u_ff, noise, q, delay, fractional, saturate, u_min,",
              "        u_max, aw_mode, aw_index, aw_gain, block_reset, max_error, max_command,",
@@ -353,8 +356,9 @@ def specialised_source(n_c: int, n_p: int, delay: int, fractional: bool) -> tupl
     put("else:", 2)
     # 2. reset (Python's + is left-associative: the terms add in run_loop's order)
     put("reset = has_reset and (e == 0.0 or e * e_prev < 0.0)", 3)
-    put("if reset and block_reset and clipped_prev:", 3)
-    put("reset = False", 4)
+    if extras:
+        put("if reset and block_reset and clipped_prev:", 3)
+        put("reset = False", 4)
     if n_c:
         put("if reset:", 3)
         for i in C:
@@ -385,18 +389,19 @@ def specialised_source(n_c: int, n_p: int, delay: int, fractional: bool) -> tupl
         put("else:", 2)
         for i in C:
             put(f"m{i} = gc{i} * e" + "".join(f" + pc{j}_{i} * xc{j}" for j in C), 3)
-        put("if clipped and aw_mode != 0:", 3)
-        for i in C:
-            put(f"xa[{i}] = m{i}; xb[{i}] = xc{i}", 4)
-        put("for m in range(n_aw):", 4)
-        put("i = aw_index[m]", 5)
-        put("if aw_mode == 1:", 5)
-        put("if (xa[i] - xb[i]) * aw_gain[m] * (v - u) > 0.0:", 6)
-        put("xa[i] = xb[i]", 7)
-        put("else:", 5)
-        put("xa[i] += aw_gain[m] * (u - v)", 6)
-        for i in C:
-            put(f"m{i} = xa[{i}]", 4)
+        if extras:
+            put("if clipped and aw_mode != 0:", 3)
+            for i in C:
+                put(f"xa[{i}] = m{i}; xb[{i}] = xc{i}", 4)
+            put("for m in range(n_aw):", 4)
+            put("i = aw_index[m]", 5)
+            put("if aw_mode == 1:", 5)
+            put("if (xa[i] - xb[i]) * aw_gain[m] * (v - u) > 0.0:", 6)
+            put("xa[i] = xb[i]", 7)
+            put("else:", 5)
+            put("xa[i] += aw_gain[m] * (u - v)", 6)
+            for i in C:
+                put(f"m{i} = xa[{i}]", 4)
     # 6. plant update with the delayed command(s)
     put("u_a = u" if delay == 0 else f"u_a = s{delay}", 2)
     if fractional:
@@ -405,14 +410,16 @@ def specialised_source(n_c: int, n_p: int, delay: int, fractional: bool) -> tupl
         put(f"s{j} = s{j - 1}", 2)
     if hist:
         put("s1 = u", 2)
-    for disturbed in (True, False):
-        put("if has_dist:" if disturbed else "else:", 2)
+    for disturbed in (True, False) if extras else (False,):
+        depth = 3 if extras else 2
+        if extras:
+            put("if has_dist:" if disturbed else "else:", 2)
         if disturbed:
             put("dk = dist[k]", 3)
         for i in P:
             terms = f"gp{i} * u_a" + (f" + gb{i} * u_b" if fractional else "")
             terms += (f" + gd{i} * dk" if disturbed else "")
-            put(f"o{i} = {terms}" + "".join(f" + pp{j}_{i} * xp{j}" for j in P), 3)
+            put(f"o{i} = {terms}" + "".join(f" + pp{j}_{i} * xp{j}" for j in P), depth)
     for i in C:
         put(f"xc{i} = m{i}", 2)
     for i in P:
@@ -449,22 +456,26 @@ def _slp_vectorised():
 
 
 @functools.cache
-def specialised_kernel(n_c: int, n_p: int, delay: int, fractional: bool):
+def specialised_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True):
     """The numba dispatcher of :func:`specialised_source` (compiled on first call, cached on
     disk like :func:`run_loop`: the source is attributed to this file, whose stamp numba checks,
     and each variant has its own name)."""
-    name, src = specialised_source(n_c, n_p, delay, fractional)
+    name, src = specialised_source(n_c, n_p, delay, fractional, extras)
     namespace = {"np": np, "__name__": __name__}
     exec(compile(src, __file__, "exec"), namespace)  # noqa: S102 - our own generated source
     return njit(cache=True)(namespace[name])
 
 
-def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool):
+def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True):
     """The kernel for these sizes: a specialised one when small enough, else :func:`run_loop`.
-    Both take :func:`run_loop`'s arguments and give the same results bit for bit."""
+    Both take :func:`run_loop`'s arguments and give the same results bit for bit.
+
+    ``extras``: the run has a disturbance (``has_dist``), anti-windup (``aw_mode`` and a
+    non-empty ``aw_index``) or blocked resets (``block_reset``); without them the kernel
+    leaves those branches out (:func:`kernel_extras` says which a run needs)."""
     if max(n_c, n_p) > MAX_SPECIALISED_STATES or delay > MAX_SPECIALISED_DELAY:
         return run_loop
-    disp = specialised_kernel(int(n_c), int(n_p), int(delay), bool(fractional))
+    disp = specialised_kernel(int(n_c), int(n_p), int(delay), bool(fractional), bool(extras))
     if disp.overloads:
         return disp
 
@@ -473,3 +484,9 @@ def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool):
             disp.compile(tuple(typeof(a) for a in args))
         return disp(*args)
     return first_call
+
+
+def kernel_extras(has_dist: bool, aw_mode: int, aw_index, block_reset: bool) -> bool:
+    """Whether a run needs the kernel with the disturbance, anti-windup and blocked-reset
+    branches (``extras`` of :func:`select_kernel`), from :func:`run_loop`'s arguments."""
+    return bool(has_dist) or (int(aw_mode) != 0 and len(aw_index) > 0) or bool(block_reset)

@@ -189,7 +189,7 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     SimulationResult
         Starts from rest (all states zero). On divergence, truncated after the offending sample.
     """
-    from .kernel import select_kernel
+    from .kernel import kernel_extras, select_kernel
 
     r, u_ff, noise = _check_signals(r, u_ff, noise)
     K = r.size
@@ -201,13 +201,16 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     weights = state_weights(loop, options)
     dist, gam_d = _disturbance(loop, disturbance, K)
     info = np.zeros(3)
-    run_loop = select_kernel(loop.c_c.size, loop.c_p.size, int(loop.delay), bool(loop.fractional))
+    block = bool(options.saturation_blocks_reset)
+    extras = kernel_extras(dist is not None, aw_mode, aw_index, block)
+    run_loop = select_kernel(loop.c_c.size, loop.c_p.size, int(loop.delay), bool(loop.fractional),
+                             extras)
     k_div = run_loop(loop.phi_p, loop.gam_p, gam_prev, loop.c_p, loop.phi_c, loop.gam_c,
                      loop.c_c, loop.d_c, loop.has_reset,
                      np.ascontiguousarray(loop.reset_matrix.T), loop.reset_e, r, u_ff, noise,
                      float(options.quantum), int(loop.delay), bool(loop.fractional),
                      sat is not None, sat[0] if sat else 0.0, sat[1] if sat else 0.0,
-                     aw_mode, aw_index, aw_gain, bool(options.saturation_blocks_reset),
+                     aw_mode, aw_index, aw_gain, block,
                      float(options.max_error), float(options.max_command),
                      float(options.max_state), weights, dist is not None,
                      gam_d, dist if dist is not None else np.zeros(1), y, ym, e, u, v, reset,
@@ -246,7 +249,8 @@ _DIVERGED_BY = (None, "error", "command", "state")
 def _result(loop, r, y, ym, e, u, reset, k_div: int, v=None, sat=None, info=None,
             options: LoopOptions | None = None) -> SimulationResult:
     K = r.size if k_div < 0 else k_div + 1
-    t = np.arange(K, dtype=float) * loop.sample_time  # = float(k) * T (an int arange: 10x slower)
+    t = np.arange(K, dtype=float)  # then float(k) * T in place (an int arange: 10x slower)
+    t *= loop.sample_time
     by = value = bound = None
     faults = 0
     if info is not None:

@@ -23,11 +23,15 @@ BIG = 1e300
 N = 3000
 U_FF = 0.1 * np.cos(np.arange(N) * 0.029)  # a feedforward command
 
-#: (n_c, n_p, delay, fractional): the paper's CLOC-PI 2 loop without and with the testbed's
-#: fractional delay, a pure gain, orders 1 to 5 with whole and fractional delays up to the
-#: largest specialised one
-VARIANTS = [(8, 2, 0, False), (8, 2, 0, True), (0, 1, 0, False), (1, 2, 1, True),
-            (3, 4, 2, False), (5, 3, K.MAX_SPECIALISED_DELAY, True)]
+#: (n_c, n_p, delay, fractional, extras): the paper's CLOC-PI 2 loop without and with the
+#: testbed's fractional delay, a pure gain, orders 1 to 5 with whole and fractional delays up to
+#: the largest specialised one; with and without the disturbance / anti-windup / blocked-reset
+#: branches
+VARIANTS = [(8, 2, 0, False, False), (8, 2, 0, True, False), (8, 2, 0, True, True),
+            (0, 1, 0, False, False), (1, 2, 1, True, False), (1, 2, 1, True, True),
+            (3, 4, 2, False, False), (5, 3, K.MAX_SPECIALISED_DELAY, True, True)]
+#: the cases that need ``extras``
+EXTRAS = ("clamping", "back-calculation", "blocked resets", "disturbed")
 
 
 def _stable(rng, n: int, radius: float) -> np.ndarray:
@@ -99,12 +103,14 @@ def _run(kernel, args):
     return int(k), outs
 
 
-@pytest.mark.parametrize("variant", VARIANTS, ids=lambda v: "c{}p{}d{}f{:d}".format(*v))
+@pytest.mark.parametrize("variant", VARIANTS, ids=lambda v: "c{}p{}d{}f{:d}x{:d}".format(*v))
 def test_specialised_kernel_equals_run_loop_bit_for_bit(variant):
-    n_c, n_p, delay, fractional = variant
-    fast = select_kernel(n_c, n_p, delay, fractional)
+    n_c, n_p, delay, fractional, extras = variant
+    fast = select_kernel(n_c, n_p, delay, fractional, extras)
     assert fast is not run_loop  # a specialised kernel, not the fallback
     for seed, (name, case) in enumerate(CASES.items()):
+        if name in EXTRAS and not extras:
+            continue
         if "half" in case.values():
             _, free = _run(run_loop, _arguments(n_c, n_p, delay, fractional, {}, seed))
             largest = dict(max_error=np.max(np.abs(free[2])),
@@ -117,7 +123,7 @@ def test_specialised_kernel_equals_run_loop_bit_for_bit(variant):
         assert k_fast == k_ref, name
         for a, b in zip(ref, got, strict=True):  # bit patterns: NaN and -0.0 included
             assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), name
-        fast = select_kernel(n_c, n_p, delay, fractional)
+        fast = select_kernel(n_c, n_p, delay, fractional, extras)
         if name.endswith("bound"):
             assert k_ref >= 0 and ref[6][0] > 0, f"{name}: the run should diverge"
         elif name == "faults":
@@ -137,6 +143,15 @@ def test_clipping_cases_clip():
     assert not np.array_equal(plain[3], clamped[3])
 
 
+def test_extras_are_chosen_from_the_arguments():
+    """Each case that needs the branches is recognised from run_loop's arguments (a kernel
+    without them would give other results: the test above shows the branches change the run)."""
+    for name, case in CASES.items():
+        a = _arguments(3, 2, 0, False, case, 0)
+        need = K.kernel_extras(a[28], a[20], a[21], a[23])
+        assert need == (name in EXTRAS), name
+
+
 def test_large_loops_fall_back_to_run_loop():
     assert select_kernel(K.MAX_SPECIALISED_STATES + 1, 2, 0, False) is run_loop
     assert select_kernel(2, 2, K.MAX_SPECIALISED_DELAY + 1, True) is run_loop
@@ -154,8 +169,9 @@ def test_slp_switch_is_restored():
 def test_generated_source_sums_in_run_loops_order():
     """The command sums ``D_c e`` first, then the states in index order; the controller update
     ``Gamma_c e`` first, then the columns of ``Phi_c`` (module docstring of the kernel)."""
-    _, src = K.specialised_source(3, 2, 0, True)
+    _, src = K.specialised_source(3, 2, 0, True, False)
     assert "u_fb = d_c * e + cc0 * xc0 + cc1 * xc1 + cc2 * xc2" in src
     assert "m1 = gc1 * e + pc0_1 * xc0 + pc1_1 * xc1 + pc2_1 * xc2" in src
     assert "o0 = gp0 * u_a + gb0 * u_b + pp0_0 * xp0 + pp1_0 * xp1" in src
     assert "worst = 0.0 + wx0 * wx0 + wx1 * wx1" in src
+    assert "dist" not in src.split("):", 1)[1] and "aw_mode" not in src.split("):", 1)[1]
