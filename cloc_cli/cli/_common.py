@@ -9,24 +9,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    ProgressColumn,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
-from rich.table import Table
-from rich.text import Text
 
 from ..errors import ClocError, ClocWarning, ParameterError, one_line
 
-console = Console()
-err_console = Console(stderr=True)
+# rich is imported where a table or a progress bar is drawn (print_table, progress_bar), not
+# at start-up: a bad spec is refused before it (issue 23)
 
 DEFAULT_OUT = Path("results")
 
@@ -142,7 +129,12 @@ def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence],
     ``width`` (default: the terminal's, :data:`PIPE_WIDTH` for a pipe), they are printed as
     several tables, each repeating the first column, instead of squeezing every column
     (the CSV keeps them all)."""
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
     if width is None:
+        console = Console()
         width = console.width if console.is_terminal else max(PIPE_WIDTH, console.width or 0)
     cells = [[escape(fmt(v)) for v in row] for row in rows]
     heads = [escape(c) for c in columns]
@@ -162,16 +154,28 @@ def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence],
         out.print(table)
 
 
-class RateColumn(ProgressColumn):
-    """Items per second."""
+def progress_bar():
+    """A rich progress bar (``rich.progress.Progress``) showing done/total, rate and time
+    left (on stderr)."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        ProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+    from rich.text import Text
 
-    def render(self, task) -> Text:
-        speed = task.finished_speed or task.speed
-        return Text("  -- /s" if speed is None else f"{speed:7.2f}/s")
+    class RateColumn(ProgressColumn):
+        """Items per second."""
 
+        def render(self, task) -> Text:
+            speed = task.finished_speed or task.speed
+            return Text("  -- /s" if speed is None else f"{speed:7.2f}/s")
 
-def progress_bar() -> Progress:
-    """A rich progress bar showing done/total, rate and time left (on stderr)."""
     return Progress(
         TextColumn("[progress.description]{task.description}"),
         BarColumn(),
@@ -179,6 +183,6 @@ def progress_bar() -> Progress:
         RateColumn(),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
-        console=err_console,
+        console=Console(stderr=True),
         transient=False,
     )

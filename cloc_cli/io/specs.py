@@ -476,19 +476,38 @@ class FRFPlantSection(StrictModel):
         "from the FRF by the Nyquist criterion"))
 
 
+#: ``plant.type`` values whose sections live here: a plant spec of these types is validated
+#: (and refused) before the simulation testbed (scipy.optimize) is imported (issue 23).
+_LIGHT_PLANT_TYPES = ("transfer_function", "frf")
+
+
 @functools.cache
-def plant_file_model():
+def plant_file_model(light: bool = False):
     """The plant spec schema (built on first use: its ``two_mass`` section lives in the
-    simulation testbed, imported only when a plant spec is read)."""
-    from ..simulation.testbed import TwoMassPlantSection
+    simulation testbed, imported only when a plant spec is read).
+
+    ``light``: the schema without the ``two_mass`` section, for a spec whose ``plant.type`` is
+    one of :data:`_LIGHT_PLANT_TYPES` (the discriminated union validates such a spec against
+    that section alone, so the two schemas accept the same specs with the same messages)."""
+    if light:
+        section = Annotated[TFPlantSection | FRFPlantSection, Field(discriminator="type")]
+    else:
+        from ..simulation.testbed import TwoMassPlantSection
+
+        section = Annotated[TFPlantSection | FRFPlantSection | TwoMassPlantSection,
+                            Field(discriminator="type")]
 
     class PlantFile(StrictModel):
         name: str | None = None
         description: str = ""
-        plant: Annotated[TFPlantSection | FRFPlantSection | TwoMassPlantSection,
-                         Field(discriminator="type")]
+        plant: section
 
     return PlantFile
+
+
+def _plant_type(data) -> object:
+    section = data.get("plant") if isinstance(data, dict) else None
+    return section.get("type") if isinstance(section, dict) else None
 
 
 def __getattr__(name: str):
@@ -502,14 +521,16 @@ def load_plant(path: str | Path):
     path = Path(path)
     data = load_yaml(path)
     _expect_kind(data, "plant", str(path))
-    spec = validate(plant_file_model(), data, str(path))
+    light = _plant_type(data) in _LIGHT_PLANT_TYPES
+    spec = validate(plant_file_model(light), data, str(path))
     from ..model.plant import plant_from_tf
-    from ..simulation.testbed import two_mass_plant
     from .frf import read_frf_csv
 
     name = spec.name or path.stem
     p = spec.plant
     if p.type == "two_mass":
+        from ..simulation.testbed import two_mass_plant
+
         try:
             return two_mass_plant(p, name, spec.description, str(path))
         except SpecError as err:

@@ -35,14 +35,6 @@ TABLE_HEADERS = {"name": "name", "kp": "K_p", "crossover_hz": "f_c [Hz]",
                  "third_harmonic_ratio_db": "L3/L1 [dB]"}
 
 
-def _empty_reason(value: complex, df_valid: bool, loop: str) -> str:
-    if np.isfinite(value):
-        return "zero" if value == 0 else ""
-    if not df_valid:
-        return "df_invalid"
-    return "outside_frf" if loop == "open_loop" else "df_invalid"
-
-
 def long_rows(data, freq_hz=None):
     """Rows of :data:`BODE_COLUMNS`: ``(freq_hz, harmonic, loop, mag_db, phase_deg, re, im,
     df_valid, value_unit, empty_reason)``.
@@ -60,20 +52,30 @@ def long_rows(data, freq_hz=None):
     order = np.argsort(data.controller.omega, kind="stable")
     given = None if freq_hz is None else np.asarray(freq_hz, dtype=float).reshape(-1)[order]
     for loop_name, resp in loops:
-        freq = resp.freq_hz[order] if given is None else given
+        # column by column, as python objects (the same floats/bools the cells are written
+        # from), not cell by cell through numpy scalars
+        freq = (resp.freq_hz[order] if given is None else given).tolist()
         valid = resp.valid[order]
+        valid_list = valid.tolist()
         mags = resp.magnitude_db[order]
         phases = resp.phase_deg[order]
         for j, n in enumerate(resp.harmonics):
             vals = resp.values[order, j]
-            for k in range(freq.size):
-                v, mag, phase = vals[k], mags[k, j], phases[k, j]
-                finite = bool(np.isfinite(v))
-                yield (float(freq[k]), int(n), loop_name,
-                       float(mag) if np.isfinite(mag) else None,
-                       float(phase) if np.isfinite(phase) else None,
-                       float(v.real) if finite else None, float(v.imag) if finite else None,
-                       bool(valid[k]), resp.unit, _empty_reason(v, bool(valid[k]), loop_name))
+            finite = np.isfinite(vals)
+            reasons = np.where(finite, np.where(vals == 0, "zero", ""),
+                               np.where(~valid | (loop_name != "open_loop"), "df_invalid",
+                                        "outside_frf")).tolist()
+            yield from zip(freq, [int(n)] * len(freq), [loop_name] * len(freq),
+                           _or_none(mags[:, j]), _or_none(phases[:, j]),
+                           _or_none(vals.real, finite), _or_none(vals.imag, finite),
+                           valid_list, [resp.unit] * len(freq), reasons, strict=True)
+
+
+def _or_none(values: np.ndarray, keep: np.ndarray | None = None) -> list:
+    """``values`` as python floats, None where not finite (or where ``keep`` is False)."""
+    out = values.astype(object)
+    out[~np.isfinite(values) if keep is None else ~keep] = None
+    return out.tolist()
 
 
 def summary_row(data) -> dict:
