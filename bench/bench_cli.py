@@ -64,6 +64,10 @@ print(time.perf_counter() - t0)
 """
 
 
+def _verdict(ok: bool) -> str:
+    return "met" if ok else "MISSED"
+
+
 def _best(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0,)) -> float:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
@@ -110,20 +114,22 @@ def time_to_answer() -> list[str]:
     # On a loaded machine the two figure timings can differ by more than the rest: the
     # --no-figures run is the same rest measured directly.
     bode_ratio = max(t_bode - t_fig, t_nofig) / t_np
+    bad_ok, bode_ok = bad_ratio <= TARGET_BAD_SPEC_RATIO, bode_ratio <= TARGET_BODE_RATIO
     lines += [
         f"bad spec refused by cloc bode:            {t_bad:.3f} s",
         f"python -c 'import yaml, pydantic':        {t_yp:.3f} s",
-        f"bad spec / yaml+pydantic: {bad_ratio:.2f} (target <= {TARGET_BAD_SPEC_RATIO:.0f})",
+        f"bad spec / yaml+pydantic: {bad_ratio:.2f} (target <= {TARGET_BAD_SPEC_RATIO:.0f}: "
+        f"{_verdict(bad_ok)})",
         f"cloc bode, 5 paper loops, figures:        {t_bode:.3f} s",
         f"  the figures alone (measured):           {t_fig:.3f} s",
         f"cloc bode, 5 paper loops, --no-figures:   {t_nofig:.3f} s",
         f"python -c 'import numpy, scipy.linalg':   {t_np:.3f} s",
         f"max(bode - figures, bode --no-figures) / numpy+scipy.linalg: {bode_ratio:.2f} "
-        f"(target <= {TARGET_BODE_RATIO:.0f})",
+        f"(target <= {TARGET_BODE_RATIO:.0f}: {_verdict(bode_ok)})",
     ]
-    target(lines, bad_ratio <= TARGET_BAD_SPEC_RATIO,
+    target(lines, bad_ok,
            f"bad spec refused in {bad_ratio:.2f}x yaml+pydantic (> {TARGET_BAD_SPEC_RATIO})")
-    target(lines, bode_ratio <= TARGET_BODE_RATIO,
+    target(lines, bode_ok,
            f"cloc bode takes {bode_ratio:.2f}x numpy+scipy.linalg plus figures "
            f"(> {TARGET_BODE_RATIO})")
     return lines
@@ -139,8 +145,10 @@ def main() -> list[str]:
         f"cloc --help (warm, best of {REPEATS}):           {t_help:.3f} s",
         f"eager imports + help (the state before):  {t_eager:.3f} s",
         f"bare python + typer (floor):              {t_floor:.3f} s",
-        f"speed-up vs eager: {speedup:.1f}x (target >= {TARGET_SPEEDUP:.0f}x)",
-        f"help / floor: {floor_ratio:.2f} (target <= {TARGET_FLOOR_RATIO:.0f})",
+        f"speed-up vs eager: {speedup:.1f}x (target >= {TARGET_SPEEDUP:.0f}x: "
+        f"{_verdict(speedup >= TARGET_SPEEDUP)})",
+        f"help / floor: {floor_ratio:.2f} (target <= {TARGET_FLOOR_RATIO:.0f}: "
+        f"{_verdict(floor_ratio <= TARGET_FLOOR_RATIO)})",
     ]
     target(lines, speedup >= TARGET_SPEEDUP, f"--help speed-up {speedup:.1f}x < {TARGET_SPEEDUP}x")
     target(lines, floor_ratio <= TARGET_FLOOR_RATIO,

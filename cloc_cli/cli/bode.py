@@ -41,10 +41,13 @@ def bode(
       open_loop.png (with a plant; margins marked), third_harmonic.png (with a plant
       and a reset controller), complex_order_NAME.png (for CLOC blocks)
     """
-    from ..api.bode import bode as run
     from ..io.artifacts import check_output_dir
+    from ..io.specs import check_specs
 
     check_output_dir(out, "bode")  # before computing anything
+    check_specs(specs, plant, resolve_kp)  # a bad spec is refused before numpy/scipy imports
+    from ..api.bode import bode as run
+
     result = run(specs, plant=plant, harmonics=harmonics, freq_hz=freq or None, fmin_hz=fmin,
                  fmax_hz=fmax, points=points, resolve_kp=resolve_kp)
     from ..io.formats.bode import summary_row, summary_table  # after the specs are validated

@@ -516,13 +516,60 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def load_plant(path: str | Path):
-    """Load a plant spec (``plant: {type: transfer_function | frf | two_mass, ...}``)."""
-    path = Path(path)
+def _plant_spec(path: Path):
+    """A plant spec file read and validated (nothing built)."""
     data = load_yaml(path)
     _expect_kind(data, "plant", str(path))
     light = _plant_type(data) in _LIGHT_PLANT_TYPES
-    spec = validate(plant_file_model(light), data, str(path))
+    return validate(plant_file_model(light), data, str(path))
+
+
+def _controller_spec(path: Path, plant_given: bool, resolve_kp: bool):
+    """A controller spec file read and validated, and the path of its own plant spec when
+    that plant is read (it is the design plant unless ``resolve_kp`` re-solves K_p on a
+    given plant); nothing built."""
+    data = load_yaml(path)
+    _expect_kind(data, "controller", str(path))
+    spec = validate(ControllerFile, data, str(path))
+    plant_path = None
+    if spec.plant is not None and (not plant_given or not resolve_kp):
+        plant_path = path.parent / spec.plant
+        if not plant_path.exists():
+            raise SpecError(f"expected an existing plant file; found no {plant_path}",
+                            file=str(path), key_path="plant")
+    return spec, plant_path
+
+
+def check_specs(specs, plant=None, resolve_kp: bool = False) -> None:
+    """Read and validate the controller specs among ``specs`` (paths; other items are
+    skipped) and the plant specs they name, and ``plant`` when it is a path: the checks
+    :func:`load_plant` and :func:`load_controller` make first, in their order, without
+    building anything, so a command refuses a bad spec before numpy, scipy or the
+    computation modules are needed (issue 23).
+
+    Raises
+    ------
+    SpecError
+        The first problem, exactly as loading would report it.
+    """
+    import os
+
+    plant_given = plant is not None
+    if isinstance(plant, str | os.PathLike):
+        _plant_spec(Path(plant))
+    if isinstance(specs, str | os.PathLike):
+        specs = [specs]
+    for s in specs:
+        if isinstance(s, str | os.PathLike):
+            _, plant_path = _controller_spec(Path(s), plant_given, resolve_kp)
+            if plant_path is not None:
+                _plant_spec(plant_path)
+
+
+def load_plant(path: str | Path):
+    """Load a plant spec (``plant: {type: transfer_function | frf | two_mass, ...}``)."""
+    path = Path(path)
+    spec = _plant_spec(path)
     from ..model.plant import plant_from_tf
     from .frf import read_frf_csv
 
@@ -567,18 +614,10 @@ def load_controller(path: str | Path, plant=None, resolve_kp: bool = False):
         Re-solve ``kp: auto`` on ``plant`` instead (``--resolve-kp``).
     """
     path = Path(path)
-    data = load_yaml(path)
-    _expect_kind(data, "controller", str(path))
-    spec = validate(ControllerFile, data, str(path))
+    spec, plant_path = _controller_spec(path, plant is not None, resolve_kp)
     from ..model.controller import Controller  # scipy: after the spec is known to be valid
 
-    own_plant = None
-    if spec.plant is not None and (plant is None or not resolve_kp):
-        plant_path = path.parent / spec.plant
-        if not plant_path.exists():
-            raise SpecError(f"expected an existing plant file; found no {plant_path}",
-                            file=str(path), key_path="plant")
-        own_plant = load_plant(plant_path)
+    own_plant = None if plant_path is None else load_plant(plant_path)
     section = spec.controller
     ctrl = Controller(name=spec.name or path.stem, blocks=list(section.blocks), kp=section.kp,
                       crossover_hz=section.crossover_hz, plant=plant or own_plant,

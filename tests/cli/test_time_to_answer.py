@@ -8,6 +8,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from .._reliability import CONFIGS, ROOT, cloc_env
 
 #: Modules a refused spec must not have imported: the computation's dependencies, the CLI's
@@ -34,7 +36,8 @@ def test_bad_specs_are_refused_before_heavy_imports(tmp_path):
     spec with a bad value, each refused by ``cloc bode`` with exit code 2 before scipy,
     python-control, matplotlib, numba, rich or the computation modules are imported. On the
     old code the CLI imported rich at start-up, and reading any plant spec imported the
-    simulation testbed (scipy.optimize) before validating it."""
+    simulation testbed (scipy.optimize) before validating it; a bad own plant spec of a
+    controller was refused after the model (scipy) was imported."""
     bad = tmp_path / "bad.yaml"
     bad.write_text((CONFIGS / "controllers" / "cloc_pi_1.yaml").read_text()
                    .replace("crossover_hz: 150", "crossover_hz: -150")
@@ -48,13 +51,62 @@ def test_bad_specs_are_refused_before_heavy_imports(tmp_path):
     out_dir = tmp_path / "out"
     runs = [["bode", str(bad), "--out", str(out_dir)],
             ["bode", str(CONFIGS / "controllers" / "pid.yaml"), "--plant", str(bad_plant),
-             "--out", str(out_dir)]]
+             "--out", str(out_dir)],
+            ["bode", str(_bad_own_plant(tmp_path)), "--out", str(out_dir)]]
     out = subprocess.run([sys.executable, "-c", _CODE, json.dumps(runs), json.dumps(HEAVY)],
                          capture_output=True, text=True, env=cloc_env(), cwd=ROOT, timeout=120)
     assert out.returncode == 0, out.stderr
-    (code1, loaded1), (code2, loaded2) = json.loads(out.stdout.strip().splitlines()[-1])
+    (code1, loaded1), (code2, loaded2), (code3, loaded3) = json.loads(
+        out.stdout.strip().splitlines()[-1])
     assert "controller.crossover_hz" in out.stderr and "plant.den" in out.stderr, out.stderr
-    assert (code1, code2) == (2, 2), out.stderr
+    assert "own_plant.yaml: plant.den" in out.stderr, out.stderr
+    assert (code1, code2, code3) == (2, 2, 2), out.stderr
     assert loaded1 == [], f"refusing a bad controller spec imported {loaded1}"
-    assert loaded2 == [], f"refusing a bad plant spec imported {loaded2}"
+    assert loaded2 == [], f"refusing a bad --plant spec imported {loaded2}"
+    assert loaded3 == [], f"refusing a bad own plant spec imported {loaded3}"
     assert not out_dir.exists()  # nothing written
+
+
+def _bad_own_plant(tmp_path):
+    """A controller spec (cloc_pi_1) whose own plant spec has a NaN denominator coefficient."""
+    plant = tmp_path / "own_plant.yaml"
+    plant.write_text((CONFIGS / "plant" / "spyder.yaml").read_text()
+                     .replace("den: [175.9, 7738, 1.361e+6]", "den: [175.9, .nan, 1.361e+6]"))
+    ctrl = tmp_path / "ctrl.yaml"
+    ctrl.write_text((CONFIGS / "controllers" / "cloc_pi_1.yaml").read_text()
+                    .replace("plant: ../plant/spyder.yaml", "plant: own_plant.yaml"))
+    assert "plant: own_plant.yaml" in ctrl.read_text() and ".nan" in plant.read_text()
+    return ctrl
+
+
+def test_check_specs_refuses_as_loading_does(tmp_path):
+    """``check_specs`` (what ``cloc bode`` runs before its imports) raises the error loading
+    raises, for a bad controller value, a bad own plant, a missing own plant, and a bad
+    ``--plant``; it reads a controller's own plant only where loading does (not when
+    ``resolve_kp`` re-solves K_p on a given plant); good specs pass."""
+    from cloc_cli.errors import SpecError
+    from cloc_cli.io.specs import check_specs, load_controller, load_plant
+
+    ctrl = _bad_own_plant(tmp_path)
+    bad_value = tmp_path / "bad_value.yaml"
+    bad_value.write_text((CONFIGS / "controllers" / "pid.yaml").read_text()
+                         .replace("crossover_hz: 150", "crossover_hz: -150"))
+    missing = tmp_path / "missing.yaml"
+    missing.write_text(ctrl.read_text().replace("own_plant.yaml", "nowhere.yaml"))
+    good_plant = CONFIGS / "plant" / "spyder.yaml"
+    for spec in (ctrl, bad_value, missing):
+        with pytest.raises(SpecError) as loading:
+            load_controller(spec)
+        with pytest.raises(SpecError) as checking:
+            check_specs([spec])
+        assert str(checking.value) == str(loading.value)
+    with pytest.raises(SpecError) as loading:
+        load_plant(tmp_path / "own_plant.yaml")
+    with pytest.raises(SpecError) as checking:
+        check_specs([CONFIGS / "controllers" / "pid.yaml"], tmp_path / "own_plant.yaml")
+    assert str(checking.value) == str(loading.value) and "plant.den" in str(loading.value)
+    # the design plant is not read when K_p is re-solved on the given plant
+    check_specs([ctrl], good_plant, resolve_kp=True)
+    load_controller(ctrl, plant=load_plant(good_plant), resolve_kp=True)
+    check_specs([CONFIGS / "controllers" / f"{n}.yaml" for n in ("pid", "cloc_pi_2")],
+                good_plant)
