@@ -110,3 +110,31 @@ def test_check_specs_refuses_as_loading_does(tmp_path):
     load_controller(ctrl, plant=load_plant(good_plant), resolve_kp=True)
     check_specs([CONFIGS / "controllers" / f"{n}.yaml" for n in ("pid", "cloc_pi_2")],
                 good_plant)
+
+
+#: What ``cloc bode --no-figures`` of the paper loops must not import: python-control and
+#: scipy.signal (the model does its linear algebra with numpy/scipy.linalg), matplotlib (only
+#: for figures), numba (the DF kernel is for large batches), and the layers above analysis.
+NOT_FOR_CSVS = ("control", "scipy.signal", "matplotlib", "numba", "cvxpy", "dask",
+                "cloc_cli.simulation", "cloc_cli.steady", "cloc_cli.stability", "cloc_cli.tuning",
+                "cloc_cli.plotting")
+
+
+def test_paper_bode_without_figures_imports_only_what_it_computes_with(tmp_path):
+    """``cloc bode`` of the five paper controllers with ``--no-figures``, in a fresh
+    interpreter: the CSVs are written and none of :data:`NOT_FOR_CSVS` is imported. On the
+    old code the plant spec imported the simulation testbed."""
+    paper = [str(CONFIGS / "controllers" / f"{n}.yaml")
+             for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")]
+    runs = [["bode", *paper, "--plant", str(CONFIGS / "plant" / "spyder.yaml"), "--no-figures",
+             "--out", str(tmp_path)]]
+    out = subprocess.run([sys.executable, "-c", _CODE, json.dumps(runs),
+                          json.dumps(NOT_FOR_CSVS)],
+                         capture_output=True, text=True, env=cloc_env(), cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stderr
+    [(code, loaded)] = json.loads(out.stdout.strip().splitlines()[-1])
+    assert code in (0, None), out.stderr
+    assert loaded == [], f"cloc bode --no-figures imported {loaded}"
+    written = sorted(p.name for p in (tmp_path / "bode").iterdir())
+    assert written == sorted(["summary.csv", "PID.csv", "CgLp-PID_GFORE.csv",
+                              "CgLp-PI_GSORE.csv", "CLOC-PI_1.csv", "CLOC-PI_2.csv"]), written
