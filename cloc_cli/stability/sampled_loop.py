@@ -37,6 +37,14 @@ class SampledLoop:
         Command delay (samples).
     n_plant, n_controller : int
     has_reset : bool
+    k_u : ndarray, shape (n,), or None
+        Command row: the controller's command at a sample is ``u = k_u x`` with ``x`` the state
+        after that sample's reset (V per state unit).
+    b_u : ndarray, shape (n,), or None
+        Where the *applied* command enters: ``Phi = Phi_0 + outer(b_u, k_u)``, so with a
+        command limit one sample is ``x+ = Phi x - b_u (u - sat(u))`` (the applied command is
+        what the plant and the command history see, :func:`cloc_cli.simulation.loop.
+        reference_step`).
     """
 
     Phi: np.ndarray
@@ -49,6 +57,8 @@ class SampledLoop:
     n_plant: int
     n_controller: int
     has_reset: bool
+    k_u: np.ndarray | None = None
+    b_u: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -70,16 +80,27 @@ class SampledLoop:
         c[:n_p] = -dl.c_p
         b_d = np.zeros(n)
         b_d[:n_p] = dl.gam_p
+        # the command row and where the applied command enters (DiscreteLoop.base_linear_matrix)
+        k_u = np.zeros(n)
+        k_u[:n_p] = -dl.d_c * dl.c_p
+        k_u[n_p:n_p + n_c] = dl.c_c
+        b_u = np.zeros(n)
+        if dl.delay == 0:
+            b_u[:n_p] = dl.gam_p
+        if dl.history:
+            b_u[n_p + n_c] = 1.0
         return cls(Phi, J, c, b_d, float(dl.sample_time), str(discretisation),
                    float(dl.delay if delay is None else delay),
-                   int(n_p), int(n_c), bool(dl.has_reset))
+                   int(n_p), int(n_c), bool(dl.has_reset), k_u, b_u)
 
     def transformed(self, T: np.ndarray) -> SampledLoop:
         """The same loop in coordinates ``z = T x``."""
         Ti = np.linalg.inv(T)
         return SampledLoop(T @ self.Phi @ Ti, T @ self.J @ Ti, self.c @ Ti, T @ self.b_d,
                            self.sample_time, self.discretisation, self.delay, self.n_plant,
-                           self.n_controller, self.has_reset)
+                           self.n_controller, self.has_reset,
+                           None if self.k_u is None else self.k_u @ Ti,
+                           None if self.b_u is None else T @ self.b_u)
 
 
 def sampled_loop(plant, controller, sample_time: float, delay: float = 0,

@@ -31,6 +31,8 @@ class SampledRuns:
         Per run, ``(kinds, states, log_scales, samples)``: kinds ``"R"``, ``"R<j>"``, ``"T"``;
         unit states whose true norm is ``exp(log_scale)``; sample index. None unless ``n_tail``
         was given.
+    max_clip : float
+        Largest ``|u - sat(u)|`` over the runs (V; 0 without ``u_limits``).
     """
 
     intervals: np.ndarray
@@ -38,11 +40,18 @@ class SampledRuns:
     decay_rate: np.ndarray
     n_samples: int
     checkpoints: list | None = None
+    max_clip: float = 0.0
 
 
 def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
-                     n_tail: int | None = None, classes: tuple = ()) -> SampledRuns:
+                     n_tail: int | None = None, classes: tuple = (),
+                     u_limits: tuple | None = None) -> SampledRuns:
     """Run the sampled reset law from the rows of ``x0`` (shape (R, n)), ``e[-1] = 0``.
+
+    ``u_limits = (lo, hi)`` (V): the applied command is ``clip(k_u x, lo, hi)`` (the command
+    limit of the experiment, no anti-windup: :func:`cloc_cli.simulation.loop.reference_step`);
+    the loop is then not homogeneous, so the states are not renormalised (``log_scales`` of
+    the checkpoints stay 0) and ``max_clip`` records the largest ``|u - sat(u)|``.
 
     The order of operations is that of :func:`cloc_cli.simulation.loop.reference_step`: error,
     reset test against the previous sample's error, reset, then one sample of flow. States are
@@ -53,9 +62,15 @@ def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
     x = np.array(x0, dtype=float, copy=True)
     R, n = x.shape
     Phi_t, J_t, c = loop.Phi.T, loop.J.T, loop.c
+    saturated = u_limits is not None
+    if saturated and (loop.k_u is None or loop.b_u is None):
+        raise ValueError("a command limit needs the loop's command row k_u and input b_u")
     log_scale = np.log(np.linalg.norm(x, axis=1))
+    if saturated:
+        log_scale = np.zeros(R)
     x /= np.exp(log_scale)[:, None]
-    log0 = log_scale.copy()
+    max_clip = 0.0
+    log0 = np.log(np.linalg.norm(x, axis=1)) if saturated else log_scale.copy()
     e_prev = np.zeros(R)
     last_reset = np.full(R, -1, dtype=np.int64)
     intervals = []
@@ -108,6 +123,13 @@ def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
         if record:
             x_prev = x.copy()
             lp_prev = log_scale.copy()
+        if saturated:
+            u = x @ loop.k_u
+            dz = u - np.clip(u, u_limits[0], u_limits[1])
+            x = x @ Phi_t - np.outer(dz, loop.b_u)
+            if dz.size:
+                max_clip = max(max_clip, float(np.max(np.abs(dz))))
+            continue
         x = x @ Phi_t
         if k % 16 == 15 or k == n_samples - 1:
             nr = np.linalg.norm(x, axis=1)
@@ -122,7 +144,8 @@ def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
     if record:
         checkpoints = [(np.array(k_), np.array(s_).reshape(-1, n), np.array(l_),
                         np.array(i_, dtype=int)) for k_, s_, l_, i_ in cps]
-    return SampledRuns(ints.astype(np.int64), final, rate, int(n_samples), checkpoints)
+    return SampledRuns(ints.astype(np.int64), final, rate, int(n_samples), checkpoints,
+                       max_clip)
 
 
 def initial_states(loop: SampledLoop, T: np.ndarray, n_runs: int, seed: int) -> np.ndarray:

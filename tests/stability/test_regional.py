@@ -1,0 +1,114 @@
+"""Tests of the regional certificate with a command limit (cloc_cli.stability.regional).
+
+Reference loop: the Clegg integrator on ``(s + 1)/(s (s + 0.2))`` at 100 Hz of test_sampled.py
+(unstable base linear loop, certified sampled loop with ``gamma = 0.3``), with the command
+limited to ``[-1, 1]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cloc_cli.errors import AnalysisError
+from cloc_cli.model.plant import plant_from_tf
+from cloc_cli.model.system import ResetSystem
+from cloc_cli.simulation.discrete import discretise_loop
+from cloc_cli.simulation.loop import LoopOptions, StepState, reference_step
+from cloc_cli.stability import regional as rg
+from cloc_cli.stability import sampled as ss
+
+PLANT = plant_from_tf([1.0, 1.0], [1.0, 0.2, 0.0])
+SAMPLE_TIME = 0.01
+LIMITS = (-1.0, 1.0)
+
+
+def clegg(gamma: float) -> ResetSystem:
+    return ResetSystem([[0.0]], [1.0], [1.0], 0.0, [gamma], ("clegg",))
+
+
+@pytest.mark.parametrize("delay,method", [(0, "tustin"), (1, "zoh"), (0.2, "tustin")])
+def test_saturated_runs_are_the_simulation_with_its_command_limit(delay, method):
+    # the applied command clip(k_u x) enters through b_u exactly as reference_step applies it
+    # (plant update and command history), with the limit active on many samples
+    dl = discretise_loop(PLANT, clegg(0.3), SAMPLE_TIME, delay, method)
+    loop = ss.SampledLoop.from_discrete(dl, method)
+    np.testing.assert_allclose(loop.Phi - np.outer(loop.b_u, loop.k_u),
+                               _phi_without_command(dl), atol=1e-15)
+    rng = np.random.default_rng(3)
+    x0 = 5.0 * rng.standard_normal(loop.n)
+    n_p, n_c = dl.c_p.size, dl.c_c.size
+    state = StepState(x0[:n_p].copy(), x0[n_p:n_p + n_c].copy(),
+                      history=[float(x0[-1])] if dl.history else [])
+    opts = LoopOptions(saturation=LIMITS, max_error=1e12, max_command=1e15, max_state=1e30)
+    K, clipped = 400, 0
+    for _ in range(K):
+        (_, _, _, u, _, v), _ = reference_step(dl, opts, state, 0.0, 0.0, 0.0, ordered=False)
+        clipped += u != v
+    x_ref = np.concatenate([state.xp, state.xc] + ([[state.history[-1]]] if dl.history else []))
+    runs = ss.simulate_sampled(loop, x0[None, :], K, u_limits=LIMITS)
+    assert clipped > 20 and runs.max_clip > 0
+    expected = np.log(np.linalg.norm(x_ref) / np.linalg.norm(x0))
+    assert runs.log_norm_final[0] == pytest.approx(expected, abs=1e-9)
+
+
+def _phi_without_command(dl):
+    """Phi with the command row removed, from DiscreteLoop.base_linear_matrix with zero gains."""
+    zero = dataclasses.replace(dl, c_c=np.zeros_like(dl.c_c), d_c=0.0)
+    return zero.base_linear_matrix()
+
+
+@pytest.fixture(scope="module")
+def certified():
+    loop = ss.sampled_loop(PLANT, clegg(0.3), SAMPLE_TIME)
+    cert = ss.sampled_certificate(loop, seed=0, n_runs=24)
+    assert cert.certified, cert.note
+    zl = loop.transformed(cert.T)
+    region = rg.linear_region(zl, cert.P, cert.N, LIMITS, cert.lambda_factor, T=cert.T)
+    return cert, zl, region
+
+
+def test_linear_region_is_verified_and_tight(certified):
+    cert, zl, region = certified
+    check = rg.verify_region(zl, cert.P, cert.N, region, LIMITS, classes=cert.classes)
+    assert check.passed, check
+    assert check.clipped == 0.0 and check.level_ratio == pytest.approx(1.0, rel=1e-9)
+    # tight: the maximiser of the worst command map on the boundary reaches |u| = u0 exactly
+    best = 0.0
+    for x in rg.boundary_states(zl, cert.P, cert.N, region.level, 0, 0):
+        for _, M in rg.command_maps(zl, cert.N)["T"]:
+            best = max(best, abs(zl.k_u @ M @ x))
+    assert best <= 1.0 * (1 + 1e-9)
+    # the extents are those of the ellipsoid: |e| and |u| at the checkpoint within the limit
+    assert 0 < region.command_extent <= 1.0 * (1 + 1e-9)
+    assert region.error_extent > 0 and np.all(region.state_extent > 0)
+
+
+def test_perturbed_region_is_rejected(certified):
+    cert, zl, region = certified
+    bigger = dataclasses.replace(region, level=region.level * 1.05)
+    check = rg.verify_region(zl, cert.P, cert.N, bigger, LIMITS, classes=cert.classes)
+    assert not check.passed
+    assert check.level_ratio == pytest.approx(1.05, rel=1e-9)
+    # a faster decrease than the certificate's is refused by the trajectories
+    fast = dataclasses.replace(region, lambda_factor=0.5)
+    assert not rg.verify_region(zl, cert.P, cert.N, fast, LIMITS, classes=cert.classes).passed
+
+
+def test_region_scales_with_the_square_of_the_limit(certified):
+    cert, zl, region = certified
+    wide = rg.linear_region(zl, cert.P, cert.N, (-2.0, 3.0), cert.lambda_factor)
+    assert wide.level == pytest.approx(4.0 * region.level, rel=1e-12)
+    assert wide.u_limit == 2.0
+    with pytest.raises(AnalysisError, match="lo < 0 < hi"):
+        rg.linear_region(zl, cert.P, cert.N, (0.5, 1.0), cert.lambda_factor)
+
+
+def test_states_far_outside_the_region_saturate(certified):
+    # the region is not vacuous: 30 times its boundary the limit acts on every run
+    cert, zl, region = certified
+    x0 = 30.0 * rg.boundary_states(zl, cert.P, cert.N, region.level, 8, 1)
+    runs = ss.simulate_sampled(zl, x0, 2000, u_limits=LIMITS)
+    assert runs.max_clip > 1.0
