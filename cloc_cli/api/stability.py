@@ -235,7 +235,8 @@ def check_stability(specs: Sequence | None = None, *, plant=None, seed: int = 0,
             T, delay, method, truth, model, sat = setup
             sim_plant, where = _sampled_plant(p, truth, model, sat)
             try:
-                sl = sampled_loop(sim_plant, compiled, T, delay=delay, discretisation=method)
+                sl = sampled_loop(sim_plant, compiled, T, delay=delay, discretisation=method,
+                                  u_limits=sat)
             except (SpecError, AnalysisError) as exc:
                 warnings.append(f"{c.name}: sampled loop not analysed: {exc}")
         loops.append((name, c.name, cl, sl, where))

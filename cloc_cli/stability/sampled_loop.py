@@ -4,6 +4,7 @@ reset, ``e = c x`` (:mod:`cloc_cli.stability.sampled` for the certificate built 
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -45,6 +46,9 @@ class SampledLoop:
         command limit one sample is ``x+ = Phi x - b_u (u - sat(u))`` (the applied command is
         what the plant and the command history see, :func:`cloc_cli.simulation.loop.
         reference_step`).
+    u_limits : (float, float) or None
+        The experiment's command limits (V), for the regional certificate
+        (:mod:`cloc_cli.stability.regional`); the sampled certificate itself ignores them.
     """
 
     Phi: np.ndarray
@@ -59,6 +63,7 @@ class SampledLoop:
     has_reset: bool
     k_u: np.ndarray | None = None
     b_u: np.ndarray | None = None
+    u_limits: tuple | None = None
 
     @property
     def n(self) -> int:
@@ -100,11 +105,11 @@ class SampledLoop:
                            self.sample_time, self.discretisation, self.delay, self.n_plant,
                            self.n_controller, self.has_reset,
                            None if self.k_u is None else self.k_u @ Ti,
-                           None if self.b_u is None else T @ self.b_u)
+                           None if self.b_u is None else T @ self.b_u, self.u_limits)
 
 
 def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
-                 discretisation: str = "tustin") -> SampledLoop:
+                 discretisation: str = "tustin", u_limits: tuple | None = None) -> SampledLoop:
     """The loop ``cloc simulate`` runs (:func:`cloc_cli.simulation.discrete.discretise_loop`).
 
     Parameters
@@ -119,11 +124,16 @@ def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
         Command delay (samples, whole or fractional, as the experiment spec's
         ``computation_delay_samples``).
     discretisation : {"tustin", "zoh"}
+    u_limits : (float, float), optional
+        Command limits (V) of the experiment, kept for the regional certificate.
     """
     from ..simulation.discrete import discretise_loop
 
     dl = discretise_loop(plant, controller, sample_time, delay=delay, method=discretisation)
-    return SampledLoop.from_discrete(dl, discretisation, delay)
+    loop = SampledLoop.from_discrete(dl, discretisation, delay)
+    if u_limits is not None:
+        loop = dataclasses.replace(loop, u_limits=(float(u_limits[0]), float(u_limits[1])))
+    return loop
 
 
 def lyapunov_scaling(Phi: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:

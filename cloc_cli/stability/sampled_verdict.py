@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .regional import RegionalCertificate, RegionCheck, linear_region, verify_region
 from .sampled import VERDICT_SAMPLED, SampledCertificate, sampled_certificate
 from .sampled_loop import SampledLoop
 
@@ -36,6 +37,11 @@ class SampledAnalysis:
     where : str
         Words on the plant and limits of the sampled loop (set by the caller), e.g. "on the
         surrogate; +-10 V saturation not modelled".
+    region : RegionalCertificate or None
+        With the loop's command limits and a certificate: the sublevel set of ``V_T`` on which
+        the limit never acts (:func:`cloc_cli.stability.regional.linear_region`).
+    region_check : RegionCheck or None
+        Its independent check (:func:`cloc_cli.stability.regional.verify_region`).
     """
 
     loop: SampledLoop = field(repr=False)
@@ -43,6 +49,8 @@ class SampledAnalysis:
     certificate: SampledCertificate | None
     verdict: str
     where: str = ""
+    region: RegionalCertificate | None = None
+    region_check: RegionCheck | None = None
 
     @property
     def sample_rate_hz(self) -> float:
@@ -60,7 +68,20 @@ class SampledAnalysis:
         tail = ("; rho(J Phi^j) <= 1 for all j <= N" if above.size == 0 else
                 f"; rho(J Phi^j) > 1 for j = {above.min()}..{above.max()} (max {rho.max():.3g}),"
                 f" so no reset-interval condition without sign conditions can hold there")
-        return head + c.describe(timing) + tail
+        return head + c.describe(timing) + tail + self._describe_region()
+
+    def _describe_region(self) -> str:
+        r, chk = self.region, self.region_check
+        if r is None or chk is None:
+            return ""
+        if not chk.passed:
+            return (f"; region with the command limit not verified (level ratio "
+                    f"{chk.level_ratio:.6g}, clipped {chk.clipped:.3g} V)")
+        return (f"; with the command limit +-{r.u_limit:g} V: every state with V_T <= "
+                f"{r.level:.6g} converges without reaching the limit (|e| <= "
+                f"{r.error_extent * 1e6:.4g} um, |u| <= {r.command_extent:.4g} V at the "
+                f"checkpoint; set by {r.worst}; verified along {chk.n_runs} saturated runs "
+                f"from its boundary)")
 
 
 def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
@@ -82,6 +103,12 @@ def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     cert = sampled_certificate(loop, seed=seed, n_runs=n_runs, time_limit_s=time_limit_s,
                                progress=progress, n_check_runs=n_check_runs,
                                n_samples=n_samples)
+    region = region_check = None
+    if cert.certified and loop.u_limits is not None and loop.k_u is not None:
+        zl = loop.transformed(cert.T)
+        region = linear_region(zl, cert.P, cert.N, loop.u_limits, cert.lambda_factor, T=cert.T)
+        region_check = verify_region(zl, cert.P, cert.N, region, loop.u_limits,
+                                     classes=cert.classes, seed=seed)
     if cert.certified:
         verdict = VERDICT_SAMPLED
     elif cert.diverged:
@@ -90,4 +117,4 @@ def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         verdict = VERDICT_SAMPLED_DECAY
     else:
         verdict = VERDICT_SAMPLED_INCONCLUSIVE
-    return SampledAnalysis(loop, rho, cert, verdict, where)
+    return SampledAnalysis(loop, rho, cert, verdict, where, region, region_check)

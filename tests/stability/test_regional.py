@@ -19,6 +19,7 @@ from cloc_cli.simulation.discrete import discretise_loop
 from cloc_cli.simulation.loop import LoopOptions, StepState, reference_step
 from cloc_cli.stability import regional as rg
 from cloc_cli.stability import sampled as ss
+from cloc_cli.stability import sampled_verdict as sv
 
 PLANT = plant_from_tf([1.0, 1.0], [1.0, 0.2, 0.0])
 SAMPLE_TIME = 0.01
@@ -61,13 +62,37 @@ def _phi_without_command(dl):
 
 
 @pytest.fixture(scope="module")
-def certified():
-    loop = ss.sampled_loop(PLANT, clegg(0.3), SAMPLE_TIME)
-    cert = ss.sampled_certificate(loop, seed=0, n_runs=24)
+def analysed():
+    # the sampled verdict computes and checks the region when the loop carries command limits
+    loop = ss.sampled_loop(PLANT, clegg(0.3), SAMPLE_TIME, u_limits=LIMITS)
+    return loop, sv.analyse_sampled(loop, seed=0, n_runs=24)
+
+
+@pytest.fixture(scope="module")
+def certified(analysed):
+    loop, res = analysed
+    cert = res.certificate
     assert cert.certified, cert.note
     zl = loop.transformed(cert.T)
     region = rg.linear_region(zl, cert.P, cert.N, LIMITS, cert.lambda_factor, T=cert.T)
     return cert, zl, region
+
+
+def test_sampled_verdict_reports_the_verified_region(analysed, certified):
+    _, res = analysed
+    _, _, region = certified
+    assert res.verdict == sv.VERDICT_SAMPLED
+    assert res.region.level == region.level and res.region_check.passed
+    text = res.describe(timing=False)
+    assert "with the command limit +-1 V: every state with V_T <=" in text
+    assert f"{region.error_extent * 1e6:.4g} um" in text
+
+
+def test_diverging_loop_gets_no_region():
+    loop = ss.sampled_loop(PLANT, clegg(0.6), SAMPLE_TIME, u_limits=LIMITS)
+    res = sv.analyse_sampled(loop, seed=0, n_runs=12)
+    assert res.verdict == sv.VERDICT_SAMPLED_UNSTABLE
+    assert res.region is None and "command limit" not in res.describe()
 
 
 def test_linear_region_is_verified_and_tight(certified):
