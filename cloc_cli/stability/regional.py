@@ -23,7 +23,8 @@ condition of Tarbouriech et al. (``psi(u)' W (psi(u) - u + v) <= 0`` for the dea
 sector condition with a free ``v = H x`` is tried by :func:`sector_levels` (module notes there).
 
 **Verification** (:func:`verify_region`, numpy only): every map rebuilt with
-:func:`numpy.linalg.matrix_power`, ``g P^-1 g'`` by a Cholesky solve, the level checked against
+:func:`numpy.linalg.matrix_power` (the level uses repeated products and an eigendecomposition
+of ``P``), ``g P^-1 g'`` by a Cholesky solve, the level checked against
 ``u0^2`` with a relative tolerance; then the saturated loop is simulated
 (:func:`cloc_cli.stability.sampled_runs.simulate_sampled` with ``u_limits``, the applied command
 of :func:`cloc_cli.simulation.loop.reference_step`) from the states on the boundary of ``D_c``
@@ -86,13 +87,20 @@ class RegionalCertificate:
         return np.einsum("ki,ij,kj->k", x, P_T, x) / self.level
 
 
-def command_maps(loop: SampledLoop, N: int) -> dict:
+def command_maps(loop: SampledLoop, N: int, iterative: bool = False) -> dict:
     """``{kind: [(label, M), ...]}``: every map from a checkpoint of kind ``"T"`` or ``"R"`` to a
-    state whose command the loop computes before the next checkpoint (module docstring)."""
-    mp = np.linalg.matrix_power
+    state whose command the loop computes before the next checkpoint (module docstring).
+    ``iterative``: powers by repeated products (the level's path) instead of
+    :func:`numpy.linalg.matrix_power` (the check's path)."""
+    if iterative:
+        pw = [np.eye(loop.n)]
+        for _ in range(N):
+            pw.append(loop.Phi @ pw[-1])
+    else:
+        pw = [np.linalg.matrix_power(loop.Phi, i) for i in range(N + 1)]
     JP = loop.J @ loop.Phi
-    t_maps = [(f"T: Phi^{i}", mp(loop.Phi, i)) for i in range(N + 1)] + [("T: J", loop.J)]
-    r_maps = [("R: I", np.eye(loop.n))] + [(f"R: Phi^{i} J Phi", mp(loop.Phi, i) @ JP)
+    t_maps = [(f"T: Phi^{i}", pw[i]) for i in range(N + 1)] + [("T: J", loop.J)]
+    r_maps = [("R: I", np.eye(loop.n))] + [(f"R: Phi^{i} J Phi", pw[i] @ JP)
                                           for i in range(N + 1)]
     return {"T": t_maps, "R": r_maps}
 
@@ -104,19 +112,30 @@ def _u0(u_limits) -> float:
     return min(-lo, hi)
 
 
-def _gains(loop: SampledLoop, P: dict, N: int) -> list[tuple[str, str, float]]:
-    """``(kind of P, label, g P^-1 g')`` for every command map (Cholesky solves)."""
+def _gains(loop: SampledLoop, P: dict, N: int, check: bool = False
+           ) -> list[tuple[str, str, float]]:
+    """``(kind of P, label, g P^-1 g')`` for every command map: the level's path (repeated
+    products, ``P^-1`` by an eigendecomposition) or, with ``check``, the check's
+    (:func:`numpy.linalg.matrix_power`, Cholesky solves)."""
     if loop.k_u is None:
         raise AnalysisError("the loop carries no command row (k_u)")
-    maps = command_maps(loop, N)
+    maps = command_maps(loop, N, iterative=not check)
     out = []
     for kind, Pk in P.items():
         Pk = (np.asarray(Pk, float) + np.asarray(Pk, float).T) / 2
-        L = np.linalg.cholesky(Pk)
+        if check:
+            L = np.linalg.cholesky(Pk)
+        else:
+            w_, V_ = np.linalg.eigh(Pk)
+            Pi = (V_ / w_) @ V_.T
         for label, M in maps["T" if kind == "T" else "R"]:
             g = loop.k_u @ M
-            w = np.linalg.solve(L, g)
-            out.append((kind, label, float(w @ w)))
+            if check:
+                w = np.linalg.solve(L, g)
+                q = float(w @ w)
+            else:
+                q = float(g @ Pi @ g)
+            out.append((kind, label, q))
     return out
 
 
@@ -213,7 +232,7 @@ def verify_region(loop: SampledLoop, P: dict, N: int, region: RegionalCertificat
     the command maps rebuilt here, then saturated simulations from the boundary of the region
     (no command may clip, ``V`` must shrink by ``region.lambda_factor`` per checkpoint)."""
     u0 = _u0(u_limits)
-    worst = max(g[2] for g in _gains(loop, P, N))
+    worst = max(g[2] for g in _gains(loop, P, N, check=True))
     ratio = region.level * worst / (u0 * u0)
     x0 = boundary_states(loop, P, N, region.level, n_random, seed)
     runs = simulate_sampled(loop, x0, n_samples, n_tail=N, classes=classes,
