@@ -83,7 +83,10 @@ from .sampled_check import (  # noqa: F401
     verify_sampled_certificate,
 )
 from .sampled_loop import (  # noqa: F401
+    JOINT_SCALING_COND,
     SampledLoop,
+    certificate_scaling,
+    joint_scaling,
     lyapunov_scaling,
     sampled_loop,
     spectral_radius_reset_maps,
@@ -255,7 +258,7 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     """
     if not loop.has_reset:
         raise AnalysisError("the sampled reset-map LMI needs a controller with reset states")
-    T = lyapunov_scaling(loop.Phi, loop.J)
+    T = certificate_scaling(loop.Phi, loop.J)
     zl = loop.transformed(T)
     x0 = initial_states(loop, T, n_runs, seed) @ T.T
     K = 2000 if n_samples is None else int(n_samples)

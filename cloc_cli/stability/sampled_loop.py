@@ -158,6 +158,45 @@ def lyapunov_scaling(Phi: np.ndarray, J: np.ndarray | None = None) -> np.ndarray
     return L.T / d[None, :]
 
 
+#: above this ``cond(J)`` in the balanced Lyapunov coordinates, :func:`certificate_scaling`
+#: switches to :func:`joint_scaling`: measured on the voice-coil CgLp-PID (``cond(J) = 7.3e4``
+#: -> 16.7; feasibility solve 29 Clarabel iterations against 52, verified margin 3.0e-6 against
+#: 4.4e-9, run side by side); every paper loop on the exact model is below 400 and keeps its
+#: coordinates (issue 21)
+JOINT_SCALING_COND = 1e4
+
+
+def joint_scaling(Phi: np.ndarray, J: np.ndarray, target: float = 0.9) -> np.ndarray:
+    """``T`` with ``z = T x`` in which the flow and the reset are both well scaled: diagonal
+    balancing of ``|Phi| + |J|``, then ``T = chol(X)'`` with
+    ``X = I + (A' X A + (J_b A)' X (J_b A)) / (2 s)``, ``A = Phi_b``, ``s`` chosen so that the
+    spectral radius of the operator is ``target`` (a joint Stein equation, solved as an
+    ``n^2`` linear system). Then ``||A||_X^2 <= 2 s`` and ``||J_b A||_X^2 <= 2 s`` together."""
+    n = Phi.shape[0]
+    _, (d, _) = scipy.linalg.matrix_balance(np.abs(Phi) + np.abs(J), permute=False,
+                                             separate=True)
+    A = Phi * d[None, :] / d[:, None]
+    JA = (J * d[None, :] / d[:, None]) @ A
+    K = 0.5 * (np.kron(A.T, A.T) + np.kron(JA.T, JA.T))
+    r = float(np.max(np.abs(np.linalg.eigvals(K))))
+    X = np.linalg.solve(np.eye(n * n) - K * (target / max(r, 1e-300)),
+                        np.eye(n).ravel()).reshape(n, n)
+    L = np.linalg.cholesky((X + X.T) / 2)
+    return L.T / d[None, :]
+
+
+def certificate_scaling(Phi: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """The coordinates of the sampled certificate: :func:`lyapunov_scaling`, or
+    :func:`joint_scaling` where that leaves ``cond(J)`` above :data:`JOINT_SCALING_COND` and
+    the joint one is better conditioned."""
+    T = lyapunov_scaling(Phi, J)
+    cond = np.linalg.cond(T @ J @ np.linalg.inv(T))
+    if cond <= JOINT_SCALING_COND:
+        return T
+    T2 = joint_scaling(Phi, J)
+    return T2 if np.linalg.cond(T2 @ J @ np.linalg.inv(T2)) < cond else T
+
+
 def spectral_radius_reset_maps(loop: SampledLoop, n_max: int) -> np.ndarray:
     """``rho(J Phi^j)`` for ``j = 1..n_max`` (shape (n_max,)): a reset-interval condition that must
     hold for every interval sequence in a range (Banos et al. 2011, sampled) needs
