@@ -82,7 +82,7 @@ def _bad_own_plant(tmp_path):
 def test_check_specs_refuses_as_loading_does(tmp_path):
     """``check_specs`` (what ``cloc bode`` runs before its imports) raises the error loading
     raises, for a bad controller value, a bad own plant, a missing own plant, and a bad
-    ``--plant``; it reads a controller's own plant only where loading does (not when
+    ``--plant``; it reads a controller's own plant where loading does (also when
     ``resolve_kp`` re-solves K_p on a given plant); good specs pass."""
     from cloc_cli.errors import SpecError
     from cloc_cli.io.specs import check_specs, load_controller, load_plant
@@ -105,9 +105,13 @@ def test_check_specs_refuses_as_loading_does(tmp_path):
     with pytest.raises(SpecError) as checking:
         check_specs([CONFIGS / "controllers" / "pid.yaml"], tmp_path / "own_plant.yaml")
     assert str(checking.value) == str(loading.value) and "plant.den" in str(loading.value)
-    # the design plant is not read when K_p is re-solved on the given plant
-    check_specs([ctrl], good_plant, resolve_kp=True)
-    load_controller(ctrl, plant=load_plant(good_plant), resolve_kp=True)
+    # the design plant is read also when K_p is re-solved on the given plant (it gives the
+    # unit of a numeric kp): a bad one is refused alike by both
+    with pytest.raises(SpecError) as loading:
+        load_controller(ctrl, plant=load_plant(good_plant), resolve_kp=True)
+    with pytest.raises(SpecError) as checking:
+        check_specs([ctrl], good_plant, resolve_kp=True)
+    assert str(checking.value) == str(loading.value)
     check_specs([CONFIGS / "controllers" / f"{n}.yaml" for n in ("pid", "cloc_pi_2")],
                 good_plant)
 
