@@ -137,7 +137,8 @@ def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
             x /= nr[:, None]
             e_prev = e_prev / nr
             log_scale = log_scale + np.log(nr)
-    final = np.log(np.linalg.norm(x, axis=1)) + log_scale - log0
+    with np.errstate(divide="ignore"):  # a state that reached exactly 0: log 0 = -inf, rate inf
+        final = np.log(np.linalg.norm(x, axis=1)) + log_scale - log0
     ints = np.concatenate(intervals) if intervals else np.zeros(0, dtype=np.int64)
     rate = -final / (n_samples * loop.sample_time)
     checkpoints = None
