@@ -123,8 +123,7 @@ def _suspects(F: Flow, times, X, spans, points_per_period) -> np.ndarray:
     Z0 = np.concatenate([X[:m], F.gen_batch(times)], axis=1)
     C = Z0 @ F.Vinv.T
     ce, cde = C * F.rowsV["e"], C * F.rowsV["de"]
-    count = np.maximum(16, np.maximum(np.ceil(points_per_period * spans / T),
-                                      np.ceil(spans / F.max_step))).astype(np.int64)
+    count = F.points_many(spans, points_per_period)
     step = spans / count
     # the leaving offset (:func:`_leaving_offset`), for every segment
     u = T * 2.0 ** -np.arange(MERGE_BITS, 8, -3, dtype=float)

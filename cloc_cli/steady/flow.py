@@ -163,6 +163,11 @@ class Flow:
         return max(16, int(np.ceil(points_per_period * span / self.period)),
                    int(np.ceil(span / self.max_step)))
 
+    def points_many(self, spans: np.ndarray, points_per_period: int) -> np.ndarray:
+        """:meth:`points` of every span, shape like ``spans`` (int64)."""
+        return np.maximum(16, np.maximum(np.ceil(points_per_period * spans / self.period),
+                                         np.ceil(spans / self.max_step))).astype(np.int64)
+
     # -- primitives ------------------------------------------------------------------------
     def expm(self, s: float) -> np.ndarray:
         if self.eig:

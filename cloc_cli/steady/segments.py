@@ -162,8 +162,7 @@ def orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period, pea
                                                     * w)[:, None, :]
     fe = np.einsum("ml,mlh->h", ce, base)
     fu = np.einsum("ml,mlh->h", cu, base)
-    count = np.maximum(16, np.maximum(np.ceil(points_per_period * spans / T),
-                                      np.ceil(spans / F.max_step))).astype(np.int64)
+    count = F.points_many(spans, points_per_period)
     step = spans / count
     # energy: intervals [0, step 2^-12], doubling to step, then the uniform grid to span
     n_edges = count + 13
