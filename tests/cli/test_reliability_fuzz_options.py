@@ -103,16 +103,22 @@ def _paths(value: str | None, folder: Path) -> str | None:
 
 
 def _invoke(args: list[str], out: Path, command: str) -> None:
-    """Run ``cloc <args>`` in process; check the exit-0-or-one-line contract and the bounds."""
+    """Run ``cloc <args>`` in process; check the exit-0-or-one-line contract and the bounds;
+    no raw Python warning reaches the user (what the CLI would print as source lines)."""
     from typer.testing import CliRunner
 
-    from cloc_cli.cli import app
+    from cloc_cli.cli import _common, app
 
+    raw = []
     rss0 = _peak_rss_mib()
     t0 = time.process_time()
-    res = CliRunner().invoke(app, [*args, "--out", str(out)])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_common, "_default_showwarning", lambda msg, cat, *a, **k:
+                   raw.append(f"{cat.__name__}: {msg}"))
+        res = CliRunner().invoke(app, [*args, "--out", str(out)])
     seconds = time.process_time() - t0
     where = out / command
+    assert not raw, (args, raw)
     assert res.exit_code in (0, 2), (args, res.output[-800:], res.exception)
     if res.exit_code == 2 and "Usage: " in res.output:  # click's own contract for bad syntax
         assert "Traceback" not in res.output
