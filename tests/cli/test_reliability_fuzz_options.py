@@ -6,7 +6,7 @@ traceback, within a CPU-time and memory bound per run.
 
 In-process (typer's CliRunner): the test is about the options, not the process. Deterministic:
 hypothesis runs derandomised with no example database. ``make test`` runs a few draws of each
-(a few seconds); the ``slow`` variants draw many more. Work that is legitimately long but
+(about 6 s of CPU); the ``slow`` variants draw many more. Work that is legitimately long but
 bounded (``--points 2000`` exact orbits, the default 16 validation frequencies, the four
 Table II runs of ``--precision single``, ``--references``) is kept out of the draws: the other
 tests cover its bounds; here every run stays small so that a refusal that is missing shows as a
@@ -172,7 +172,7 @@ def _export_args(data: st.DataObject, folder: Path, max_size: int) -> list[str]:
     return ["export", str(spec), *options]
 
 
-@FAST
+@settings(FAST, max_examples=3)  # a predict run is about 1-2 s of CPU (orbits, figures)
 @given(data=st.data())
 def test_random_predict_options(data, tmp_path_factory):
     folder = tmp_path_factory.mktemp("predict")
@@ -197,7 +197,7 @@ def _named(folder: Path, spec: Path, name: str, i: int) -> Path:
     return path
 
 
-@FAST
+@settings(FAST, max_examples=4)
 @given(names=st.lists(st.sampled_from(NAMES), min_size=1, max_size=2),
        command=st.sampled_from(["predict", "export"]), data=st.data())
 def test_random_spec_names(names, command, data, tmp_path_factory):
