@@ -6,7 +6,7 @@ traceback, within a CPU-time and memory bound per run.
 
 In-process (typer's CliRunner): the test is about the options, not the process. Deterministic:
 hypothesis runs derandomised with no example database. ``make test`` runs a few draws of each
-(a few seconds); the ``slow`` variants draw many more. Work that is legitimately long but
+(about 6 s of CPU); the ``slow`` variants draw many more. Work that is legitimately long but
 bounded (``--points 2000`` exact orbits, the default 16 validation frequencies, the four
 Table II runs of ``--precision single``, ``--references``) is kept out of the draws: the other
 tests cover its bounds; here every run stays small so that a refusal that is missing shows as a
@@ -103,16 +103,22 @@ def _paths(value: str | None, folder: Path) -> str | None:
 
 
 def _invoke(args: list[str], out: Path, command: str) -> None:
-    """Run ``cloc <args>`` in process; check the exit-0-or-one-line contract and the bounds."""
+    """Run ``cloc <args>`` in process; check the exit-0-or-one-line contract and the bounds;
+    no raw Python warning reaches the user (what the CLI would print as source lines)."""
     from typer.testing import CliRunner
 
-    from cloc_cli.cli import app
+    from cloc_cli.cli import _common, app
 
+    raw = []
     rss0 = _peak_rss_mib()
     t0 = time.process_time()
-    res = CliRunner().invoke(app, [*args, "--out", str(out)])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_common, "_default_showwarning", lambda msg, cat, *a, **k:
+                   raw.append(f"{cat.__name__}: {msg}"))
+        res = CliRunner().invoke(app, [*args, "--out", str(out)])
     seconds = time.process_time() - t0
     where = out / command
+    assert not raw, (args, raw)
     assert res.exit_code in (0, 2), (args, res.output[-800:], res.exception)
     if res.exit_code == 2 and "Usage: " in res.output:  # click's own contract for bad syntax
         assert "Traceback" not in res.output
@@ -166,7 +172,7 @@ def _export_args(data: st.DataObject, folder: Path, max_size: int) -> list[str]:
     return ["export", str(spec), *options]
 
 
-@FAST
+@settings(FAST, max_examples=3)  # a predict run is about 1-2 s of CPU (orbits, figures)
 @given(data=st.data())
 def test_random_predict_options(data, tmp_path_factory):
     folder = tmp_path_factory.mktemp("predict")
@@ -191,7 +197,7 @@ def _named(folder: Path, spec: Path, name: str, i: int) -> Path:
     return path
 
 
-@FAST
+@settings(FAST, max_examples=4)
 @given(names=st.lists(st.sampled_from(NAMES), min_size=1, max_size=2),
        command=st.sampled_from(["predict", "export"]), data=st.data())
 def test_random_spec_names(names, command, data, tmp_path_factory):
