@@ -17,11 +17,17 @@ Time to answer (issue 23 goal 1), in the same run:
 * ``cloc bode`` of the five paper controllers with ``--plant`` and figures in at most 3x
   ``python -c "import numpy, scipy.linalg"`` plus the figures' own cost, measured alone (a
   process that has the result already times importing matplotlib and rendering them).
+
+Each is printed as a wall-time and a CPU-time ratio (user + sys of the process) of the same
+run; the targets are judged on CPU time. On a quiet machine the two agree (the commands are
+single-threaded); on this shared 2-core machine under load, wall time mostly measures the
+scheduler (ratios of 2.6x and 4.7x were measured for the same code in two runs).
 """
 
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -51,7 +57,7 @@ import sys, time, tempfile
 from cloc_cli.api.bode import bode
 r = bode({PAPER!r}, plant={PLANT!r})
 arts = r.artifacts()
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -60,7 +66,7 @@ for name, a in arts.items():
         fig = a.payload()
         fig.savefig(tempfile.mktemp(suffix=".png"), dpi=a.dpi)
         plt.close(fig)
-print(time.perf_counter() - t0)
+print(time.perf_counter() - t0, time.process_time() - c0)
 """
 
 
@@ -83,55 +89,89 @@ def _best(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0,)) -> fl
     return best
 
 
-def _figures_alone(repeats: int = 2) -> float:
+def _best_wall_cpu(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0,)
+                   ) -> tuple[float, float]:
+    """Best wall time and best CPU time (user + sys of the child process) of ``repeats`` runs
+    after one warm-up run."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    best = float("inf")
+    cmd = [sys.executable, "-c", code, *args]
+    subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=600)  # warm caches
+    wall = cpu = float("inf")
+    for _ in range(repeats):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        out = subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=600)
+        wall = min(wall, time.perf_counter() - t0)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = min(cpu, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+        if out.returncode not in ok:
+            raise RuntimeError(out.stderr.decode()[-2000:])
+    return wall, cpu
+
+
+def _figures_alone(repeats: int = 2) -> tuple[float, float]:
+    """Best wall and CPU time of importing matplotlib and rendering every figure."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    wall = cpu = float("inf")
     for _ in range(repeats):
         out = subprocess.run([sys.executable, "-c", FIGURES_ALONE], env=env,
-                             capture_output=True, check=True, timeout=600)
-        best = min(best, float(out.stdout.decode().split()[-1]))
-    return best
+                             capture_output=True, check=True, timeout=900)
+        w, c = (float(v) for v in out.stdout.decode().split()[-2:])
+        wall, cpu = min(wall, w), min(cpu, c)
+    return wall, cpu
 
 
 def time_to_answer() -> list[str]:
-    """Issue 23 goal 1: a bad spec's refusal and a paper bode run against their floors."""
+    """Issue 23 goal 1: a bad spec's refusal and a paper bode run against their floors, as
+    wall-time and CPU-time ratios of the same run; the targets are judged on CPU time."""
     lines = []
     with tempfile.TemporaryDirectory() as tmp:
         bad = Path(tmp) / "bad.yaml"
         bad.write_text((ROOT / "configs" / "controllers" / "cloc_pi_1.yaml").read_text()
                        .replace("crossover_hz: 150", "crossover_hz: -150")
                        .replace("plant: ../plant/spyder.yaml", f"plant: {PLANT}"))
-        t_bad = _best(HELP, "bode", str(bad), "--out", tmp, ok=(2,))
-        t_yp = _best("import yaml, pydantic")
-        t_bode = _best(HELP, "bode", *PAPER, "--plant", PLANT, "--out", tmp, repeats=3)
-        t_nofig = _best(HELP, "bode", *PAPER, "--plant", PLANT, "--no-figures", "--out", tmp,
-                        repeats=3)
-        t_np = _best("import numpy, scipy.linalg")
+        out = str(Path(tmp) / "out")
+        t_bad = _best_wall_cpu(HELP, "bode", str(bad), "--out", out, ok=(2,))
+        t_yp = _best_wall_cpu("import yaml, pydantic")
+        t_bode = _best_wall_cpu(HELP, "bode", *PAPER, "--plant", PLANT, "--out", out,
+                                repeats=3)
+        t_nofig = _best_wall_cpu(HELP, "bode", *PAPER, "--plant", PLANT, "--no-figures",
+                                 "--out", out, repeats=3)
+        t_np = _best_wall_cpu("import numpy, scipy.linalg")
         t_fig = _figures_alone()
-    bad_ratio = t_bad / t_yp
-    # the figures' share measured alone; the rest (imports, specs, DF, CSVs) against the floor.
-    # On a loaded machine the two figure timings can differ by more than the rest: the
-    # --no-figures run is the same rest measured directly.
-    bode_ratio = max(t_bode - t_fig, t_nofig) / t_np
-    bad_ok, bode_ok = bad_ratio <= TARGET_BAD_SPEC_RATIO, bode_ratio <= TARGET_BODE_RATIO
+    # ratios per measure (0: wall, 1: CPU). The figures' share is measured alone; the rest
+    # (imports, specs, DF, CSVs) against the floor. The --no-figures run is the same rest
+    # measured directly (on a loaded machine the two figure timings can differ by more than
+    # the rest).
+    bad_ratio = [t_bad[i] / t_yp[i] for i in (0, 1)]
+    bode_ratio = [max(t_bode[i] - t_fig[i], t_nofig[i]) / t_np[i] for i in (0, 1)]
+    bad_ok, bode_ok = bad_ratio[1] <= TARGET_BAD_SPEC_RATIO, bode_ratio[1] <= TARGET_BODE_RATIO
+
+    def row(label: str, t: tuple[float, float]) -> str:
+        return f"{label:42s}{t[0]:8.3f} s wall {t[1]:8.3f} s CPU"
+
     lines += [
-        f"bad spec refused by cloc bode:            {t_bad:.3f} s",
-        f"python -c 'import yaml, pydantic':        {t_yp:.3f} s",
-        f"bad spec / yaml+pydantic: {bad_ratio:.2f} (target <= {TARGET_BAD_SPEC_RATIO:.0f}: "
-        f"{_verdict(bad_ok)})",
-        f"cloc bode, 5 paper loops, figures:        {t_bode:.3f} s",
-        f"  the figures alone (measured):           {t_fig:.3f} s",
-        f"cloc bode, 5 paper loops, --no-figures:   {t_nofig:.3f} s",
-        f"python -c 'import numpy, scipy.linalg':   {t_np:.3f} s",
-        f"max(bode - figures, bode --no-figures) / numpy+scipy.linalg: {bode_ratio:.2f} "
-        f"(target <= {TARGET_BODE_RATIO:.0f}: {_verdict(bode_ok)})",
+        "time to answer (best of the runs; CPU = user + sys of the process; targets judged "
+        "on CPU time, which a loaded machine does not inflate)",
+        row("bad spec refused by cloc bode:", t_bad),
+        row("python -c 'import yaml, pydantic':", t_yp),
+        f"bad spec / yaml+pydantic: {bad_ratio[0]:.2f} wall, {bad_ratio[1]:.2f} CPU "
+        f"(target <= {TARGET_BAD_SPEC_RATIO:.0f}: {_verdict(bad_ok)})",
+        row("cloc bode, 5 paper loops, figures:", t_bode),
+        row("  the figures alone (measured):", t_fig),
+        row("cloc bode, 5 paper loops, --no-figures:", t_nofig),
+        row("python -c 'import numpy, scipy.linalg':", t_np),
+        f"max(bode - figures, bode --no-figures) / numpy+scipy.linalg: {bode_ratio[0]:.2f} "
+        f"wall, {bode_ratio[1]:.2f} CPU (target <= {TARGET_BODE_RATIO:.0f}: {_verdict(bode_ok)})",
     ]
     target(lines, bad_ok,
-           f"bad spec refused in {bad_ratio:.2f}x yaml+pydantic (> {TARGET_BAD_SPEC_RATIO})")
+           f"bad spec refused in {bad_ratio[1]:.2f}x yaml+pydantic (CPU; > "
+           f"{TARGET_BAD_SPEC_RATIO})")
     target(lines, bode_ok,
-           f"cloc bode takes {bode_ratio:.2f}x numpy+scipy.linalg plus figures "
-           f"(> {TARGET_BODE_RATIO})")
+           f"cloc bode takes {bode_ratio[1]:.2f}x numpy+scipy.linalg plus figures (CPU; > "
+           f"{TARGET_BODE_RATIO})")
     return lines
 
 

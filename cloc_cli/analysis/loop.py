@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import scipy.optimize
 
 from ..errors import AnalysisError
 from ..model.controller import first_harmonic_df
@@ -53,6 +52,8 @@ def plant_times(ctrl: HarmonicResponse, plant: Plant) -> HarmonicResponse:
 
 
 def _refine_root(fun, lo: float, hi: float) -> float:
+    import scipy.optimize  # only where a crossing is refined (a loop without a plant needs none)
+
     return float(np.exp(scipy.optimize.brentq(lambda u: fun(np.exp(u)), np.log(lo), np.log(hi),
                                               xtol=1e-13, rtol=1e-13)))
 
