@@ -146,7 +146,9 @@ def time_to_answer() -> list[str]:
     # measured directly (on a loaded machine the two figure timings can differ by more than
     # the rest).
     bad_ratio = [t_bad[i] / t_yp[i] for i in (0, 1)]
-    bode_ratio = [max(t_bode[i] - t_fig[i], t_nofig[i]) / t_np[i] for i in (0, 1)]
+    rest_ratio = [(t_bode[i] - t_fig[i]) / t_np[i] for i in (0, 1)]
+    nofig_ratio = [t_nofig[i] / t_np[i] for i in (0, 1)]
+    bode_ratio = [max(rest_ratio[i], nofig_ratio[i]) for i in (0, 1)]
     bad_ok, bode_ok = bad_ratio[1] <= TARGET_BAD_SPEC_RATIO, bode_ratio[1] <= TARGET_BODE_RATIO
 
     def row(label: str, t: tuple[float, float]) -> str:
@@ -163,6 +165,9 @@ def time_to_answer() -> list[str]:
         row("  the figures alone (measured):", t_fig),
         row("cloc bode, 5 paper loops, --no-figures:", t_nofig),
         row("python -c 'import numpy, scipy.linalg':", t_np),
+        f"(bode - figures) / numpy+scipy.linalg: {rest_ratio[0]:.2f} wall, "
+        f"{rest_ratio[1]:.2f} CPU; bode --no-figures / numpy+scipy.linalg: "
+        f"{nofig_ratio[0]:.2f} wall, {nofig_ratio[1]:.2f} CPU",
         f"max(bode - figures, bode --no-figures) / numpy+scipy.linalg: {bode_ratio[0]:.2f} "
         f"wall, {bode_ratio[1]:.2f} CPU (target <= {TARGET_BODE_RATIO:.0f}: {_verdict(bode_ok)})",
     ]
