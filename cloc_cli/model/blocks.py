@@ -8,16 +8,27 @@ error ``e`` (see :mod:`cloc_cli.model.controller`).
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..errors import SpecError
 from ..schema import Finite, Gamma, PositiveFloat
-from . import cglp
-from .crone import band_from_centre, crone_poles_zeros
-from .system import ResetSystem, linear_from_tf, series
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from .system import ResetSystem
+
+# numpy and the systems the blocks compile to are imported where a block is compiled (or a
+# CLOC block's poles computed), not with the schema: a spec with a bad value is refused by
+# pydantic alone (issue 23)
+
+
+def _sys():
+    from . import system
+
+    return system
 
 TWO_PI = 2 * math.pi
 
@@ -39,20 +50,20 @@ class _Block(BaseModel):
 
 def _lag(omega: float, gamma: float, name: str) -> ResetSystem:
     """``1 / (1 + s/omega)`` with its state equal to its output, reset by ``gamma``."""
-    return ResetSystem([[-omega]], [omega], [1.0], 0.0, [gamma], (name,))
+    return _sys().ResetSystem([[-omega]], [omega], [1.0], 0.0, [gamma], (name,))
 
 
 def _lead(omega_z: float, omega_p: float, name: str) -> ResetSystem:
     """``(1 + s/omega_z) / (1 + s/omega_p)``, one state, not reset."""
-    return ResetSystem([[-omega_p]], [omega_p], [1.0 - omega_p / omega_z], omega_p / omega_z,
-                       [1.0], (name,))
+    return _sys().ResetSystem([[-omega_p]], [omega_p], [1.0 - omega_p / omega_z],
+                              omega_p / omega_z, [1.0], (name,))
 
 
 def _second_order(omega: float, damping: float, gamma: float, name: str) -> ResetSystem:
     """``1 / ((s/omega)^2 + 2 damping s/omega + 1)``; states (position, velocity/omega)."""
     A = [[0.0, omega], [-omega, -2 * damping * omega]]
-    return ResetSystem(A, [0.0, omega], [1.0, 0.0], 0.0, [gamma, gamma],
-                       (f"{name}[0]", f"{name}[1]"))
+    return _sys().ResetSystem(A, [0.0, omega], [1.0, 0.0], 0.0, [gamma, gamma],
+                              (f"{name}[0]", f"{name}[1]"))
 
 
 def _second_order_lead(omega_z: float, damping_z: float, omega_p: float, damping_p: float,
@@ -60,7 +71,7 @@ def _second_order_lead(omega_z: float, damping_z: float, omega_p: float, damping
     """``((s/wz)^2 + 2 dz s/wz + 1) / ((s/wp)^2 + 2 dp s/wp + 1)``, not reset."""
     num = [1 / omega_z**2, 2 * damping_z / omega_z, 1.0]
     den = [1 / omega_p**2, 2 * damping_p / omega_p, 1.0]
-    return linear_from_tf(num, den, name)
+    return _sys().linear_from_tf(num, den, name)
 
 
 class Gain(_Block):
@@ -70,7 +81,9 @@ class Gain(_Block):
     k: Finite
 
     def compile(self, ctx=None):
-        return ResetSystem(np.zeros((0, 0)), [], [], self.k, [])
+        import numpy as np
+
+        return _sys().ResetSystem(np.zeros((0, 0)), [], [], self.k, [])
 
 
 class PI(_Block):
@@ -80,7 +93,8 @@ class PI(_Block):
     f_i_hz: PositiveFloat
 
     def compile(self, ctx=None):
-        return ResetSystem([[0.0]], [1.0], [TWO_PI * self.f_i_hz], 1.0, [1.0], (self._name(),))
+        return _sys().ResetSystem([[0.0]], [1.0], [TWO_PI * self.f_i_hz], 1.0, [1.0],
+                                  (self._name(),))
 
 
 class LeadLag(_Block):
@@ -124,7 +138,7 @@ class TransferFunction(_Block):
 
     def compile(self, ctx=None):
         try:
-            return linear_from_tf(self.num, self.den, self._name())
+            return _sys().linear_from_tf(self.num, self.den, self._name())
         except SpecError as err:
             raise err.located(prefix="num/den") from None
 
@@ -146,7 +160,7 @@ class Clegg(_Block):
         return gamma
 
     def compile(self, ctx=None):
-        return ResetSystem([[0.0]], [1.0], [1.0], 0.0, [self.gamma], (self._name(),))
+        return _sys().ResetSystem([[0.0]], [1.0], [1.0], 0.0, [self.gamma], (self._name(),))
 
 
 class GFORE(_Block):
@@ -199,6 +213,8 @@ class CgLp(_Block):
 
     def resolved(self) -> tuple[float, float]:
         """``(f_ralpha_hz, gamma)`` after the corner correction."""
+        from . import cglp
+
         if self.gamma is None:
             try:
                 g = cglp.gamma_from_corner(self.f_r_hz, self.f_ralpha_hz, self.order)
@@ -221,9 +237,10 @@ class CgLp(_Block):
         name = self._name()
         w_ra, w_r, w_f = TWO_PI * f_ralpha, TWO_PI * self.f_r_hz, TWO_PI * f_f
         if self.order == 1:
-            return series(_lag(w_ra, gamma, f"{name}.reset"), _lead(w_r, w_f, f"{name}.lead"))
-        return series(_second_order(w_ra, self.damping, gamma, f"{name}.reset"),
-                      _second_order_lead(w_r, self.damping, w_f, 1.0, f"{name}.lead"))
+            return _sys().series(_lag(w_ra, gamma, f"{name}.reset"),
+                                 _lead(w_r, w_f, f"{name}.lead"))
+        return _sys().series(_second_order(w_ra, self.damping, gamma, f"{name}.reset"),
+                             _second_order_lead(w_r, self.damping, w_f, 1.0, f"{name}.lead"))
 
 
 class CLOC(_Block):
@@ -280,11 +297,17 @@ class CLOC(_Block):
         if self.band_hz is not None:
             return self.band_hz[0], self.band_hz[1]
         if self.centre_hz is not None and self.decades is not None:
+            from .crone import band_from_centre
+
             return band_from_centre(self.centre_hz, self.decades)
         return None
 
     def poles_zeros_hz(self) -> tuple[np.ndarray, np.ndarray]:
         """Reset-lag poles and linear zeros (Hz), explicit or from the CRONE formula."""
+        import numpy as np
+
+        from .crone import crone_poles_zeros
+
         if self.poles_hz is not None:
             return np.asarray(self.poles_hz, float), np.asarray(self.zeros_hz, float)
         f_l, f_h = self.band()
@@ -292,6 +315,8 @@ class CLOC(_Block):
 
     def nonreset_poles(self) -> np.ndarray:
         """``w~_p,m`` in Hz."""
+        import numpy as np
+
         poles, _ = self.poles_zeros_hz()
         if self.nonreset_poles_hz is not None:
             if len(self.nonreset_poles_hz) != poles.size:
@@ -315,7 +340,7 @@ class CLOC(_Block):
                 for m, (p, g) in enumerate(zip(poles, self.a_rho, strict=True))]
         leads = [_lead(TWO_PI * z, TWO_PI * p, f"{name}.linear[{m}]")
                  for m, (z, p) in enumerate(zip(zeros, self.nonreset_poles(), strict=True))]
-        return series(*lags, *leads)
+        return _sys().series(*lags, *leads)
 
 
 class ResetStateSpace(_Block):
@@ -330,6 +355,8 @@ class ResetStateSpace(_Block):
     a_rho: list[Gamma]
 
     def compile(self, ctx=None):
+        import numpy as np
+
         n = len(self.A)
         for i, row in enumerate(self.A):
             if len(row) != n:
@@ -346,8 +373,9 @@ class ResetStateSpace(_Block):
         if len(self.a_rho) != n:
             raise SpecError(f"expected {n} entries (one per state); found {len(self.a_rho)}",
                             key_path="a_rho")
-        return ResetSystem(np.asarray(self.A, float).reshape(n, n), self.B, self.C, self.D,
-                           self.a_rho, tuple(f"{self._name()}[{i}]" for i in range(n)))
+        return _sys().ResetSystem(np.asarray(self.A, float).reshape(n, n), self.B, self.C,
+                                  self.D, self.a_rho,
+                                  tuple(f"{self._name()}[{i}]" for i in range(n)))
 
 
 Block = Annotated[

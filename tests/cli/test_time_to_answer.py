@@ -15,7 +15,7 @@ from .._reliability import CONFIGS, ROOT, cloc_env
 #: Modules a refused spec must not have imported: the computation's dependencies, the CLI's
 #: table/progress library (only drawn after a result), and the library's computation layers.
 #: numpy is not listed: the controller blocks' schema (``cloc_cli.model.blocks``) imports it.
-HEAVY = ("scipy", "control", "matplotlib", "numba", "cvxpy", "dask", "rich",
+HEAVY = ("numpy", "scipy", "control", "matplotlib", "numba", "cvxpy", "dask", "rich",
          "cloc_cli.analysis", "cloc_cli.simulation", "cloc_cli.tuning", "cloc_cli.plotting")
 
 _CODE = """
