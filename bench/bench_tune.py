@@ -18,6 +18,7 @@ crossover).
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from pathlib import Path
 
@@ -99,7 +100,9 @@ def main() -> list[str]:
 
     # (c) 2 workers vs 1 on a 134^3 grid (2.4 M combinations), alternating runs, best of 3
     # each (other jobs share this machine: the minimum is the least disturbed run)
+    # the machine's bare 2-vs-1 speed-up is measured between the rounds, best of 3 as well
     times = {1: [], 2: []}
+    bares = []
     for _ in range(3):
         for workers in (1, 2):
             t0 = time.perf_counter()
@@ -109,11 +112,16 @@ def main() -> list[str]:
                 ref_obj = res.objective
             else:
                 assert np.array_equal(ref_obj, res.objective)
+        bares.append(bare_parallel_speedup(model))
     t1c, t2c = min(times[1]), min(times[2])
-    bare = bare_parallel_speedup(model)
+    bare = max(bares)
+    of_bare = t1c / t2c / bare
     lines.append(f"(c) 2 workers {t2c:.2f} s vs 1 worker {t1c:.2f} s (best of 3, "
                  f"{res.combinations:,} comb): {t1c / t2c:.2f}x (target >= 1.7x); bare 2-vs-1 "
-                 f"process speed-up of the machine right now: {bare:.2f}x")
+                 f"process speed-up of the machine right now: {bare:.2f}x (best of 3: "
+                 f"{', '.join(f'{b:.2f}' for b in bares)}); sweep scaling = {of_bare:.2f} of "
+                 f"bare (issue 23 target >= 0.9; load average {os.getloadavg()[0]:.1f})")
+    target(lines, of_bare >= 0.9, f"(c) sweep 2-worker scaling {of_bare:.2f} of bare < 0.9")
     # a loaded machine cannot give 1.7x; then the target is what two bare processes got
     target(lines, t1c / t2c >= min(1.7, 0.95 * bare),
            f"(c) 2 workers {t1c / t2c:.2f}x < min(1.7, 0.95 x bare {bare:.2f}x)")
