@@ -26,7 +26,8 @@ sample time ``T`` of the experiment spec (10 kHz by default):
 * **Divergence**: a run stops when ``|r - y_q|``, the feedback command or the norm of the state
   exceeds the spec's bounds (or turns NaN); it is reported with the time, and never written.
 
-The hot loop is :func:`cloc_cli.simulation.kernel.run_loop`; :func:`reference_step` is the same
-step in
-plain numpy (:func:`simulate_reference` loops it; tests compare the two).
+The hot loop is :func:`cloc_cli.simulation.kernel.run_loop`; :func:`simulate` runs it specialised
+for the loop's orders and delay (:func:`cloc_cli.simulation.kernel.select_kernel`, equal to it bit
+for bit); :func:`reference_step` is the same step in plain numpy (:func:`simulate_reference`
+loops it; tests compare the two).
 """
