@@ -46,7 +46,7 @@ import contextlib
 import functools
 
 import numpy as np
-from numba import njit, typeof
+from numba import njit
 
 #: anti-windup modes of :func:`run_loop`
 AW_NONE, AW_CLAMPING, AW_BACK_CALCULATION = 0, 1, 2
@@ -463,7 +463,15 @@ def specialised_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras:
     name, src = specialised_source(n_c, n_p, delay, fractional, extras)
     namespace = {"np": np, "__name__": __name__}
     exec(compile(src, __file__, "exec"), namespace)  # noqa: S102 - our own generated source
-    return njit(cache=True)(namespace[name])
+    disp = njit(cache=True)(namespace[name])
+    compile_for_args = disp._compile_for_args  # what numba calls for a new signature
+
+    def compile_vectorised(*args, **kws):
+        with _slp_vectorised():  # load from the disk cache or compile, with SLP on
+            return compile_for_args(*args, **kws)
+
+    disp._compile_for_args = compile_vectorised
+    return disp
 
 
 def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True):
@@ -475,15 +483,7 @@ def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool
     leaves those branches out (:func:`kernel_extras` says which a run needs)."""
     if max(n_c, n_p) > MAX_SPECIALISED_STATES or delay > MAX_SPECIALISED_DELAY:
         return run_loop
-    disp = specialised_kernel(int(n_c), int(n_p), int(delay), bool(fractional), bool(extras))
-    if disp.overloads:
-        return disp
-
-    def first_call(*args):
-        with _slp_vectorised():  # load from the disk cache or compile, with SLP on
-            disp.compile(tuple(typeof(a) for a in args))
-        return disp(*args)
-    return first_call
+    return specialised_kernel(int(n_c), int(n_p), int(delay), bool(fractional), bool(extras))
 
 
 def kernel_extras(has_dist: bool, aw_mode: int, aw_index, block_reset: bool) -> bool:
