@@ -114,54 +114,24 @@ def _iter_inline(fn, context, chunks, with_chunk: bool = False) -> Iterator:
 
 
 def _iter_pool(fn, context, chunks, workers: int, with_chunk: bool = False) -> Iterator:
-    """``workers`` processes: this one and ``workers - 1`` forked children.
-
-    This process is one of the workers (it would only wait otherwise): it computes chunks from
-    the back of the list while the children take them from the front, two per child in flight
-    (one running, one queued, so a child never waits for this process to hand it the next).
-    So the pool's start (fork, initializer) overlaps work instead of preceding it, one process
-    fewer is forked and joined, and the two ends meet in the middle (the tail is at most about
-    one chunk). The results are those of :func:`_iter_inline`, chunk for chunk.
-    """
     import concurrent.futures as cf
     import multiprocessing as mp
-    from collections import deque
 
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    children = workers - 1
-    ex = cf.ProcessPoolExecutor(max_workers=children, mp_context=ctx, initializer=_pool_init,
+    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_pool_init,
                                 initargs=(fn, context, os.getpid()))
-    pending = deque(chunks)
-    futures: dict = {}
-    depth = 2 * children
     done = 0
-
-    def result_of(fut):
-        try:
-            return fut.result()
-        except cf.process.BrokenProcessPool:
-            raise PoolError(f"a worker process died (killed from outside: out of memory?) "
-                            f"after {done} of {len(chunks)} chunks (fewer workers need less "
-                            "memory)") from None
-
     try:
-        while pending or futures:
-            while len(pending) > 1 and len(futures) < depth:  # the last one is ours
-                chunk = pending.popleft()
-                futures[ex.submit(_pool_call, chunk)] = chunk
-            finished = [f for f in futures if f.done()]
-            if not finished and not pending:
-                finished = list(cf.wait(futures, return_when=cf.FIRST_COMPLETED)[0])
-            for fut in finished:
-                result = result_of(fut)
-                chunk = futures.pop(fut)
-                done += 1
-                yield (chunk, result) if with_chunk else result
-            if pending:
-                chunk = pending.pop()
-                result = fn(*context, chunk)
-                done += 1
-                yield (chunk, result) if with_chunk else result
+        futures = {ex.submit(_pool_call, c): c for c in chunks}
+        for fut in cf.as_completed(futures):
+            try:
+                result = fut.result()
+            except cf.process.BrokenProcessPool:
+                raise PoolError(f"a worker process died (killed from outside: out of memory?) "
+                                f"after {done} of {len(chunks)} chunks (fewer workers need less "
+                                "memory)") from None
+            done += 1
+            yield (futures[fut], result) if with_chunk else result
     except BaseException:
         ex.shutdown(wait=True, cancel_futures=True)  # running chunks finish (one chunk each)
         raise
@@ -414,8 +384,7 @@ def map_chunks(fn: Callable[..., Any], context: tuple, chunks: Iterable[int], wo
         Arguments shared by every chunk, shipped to each worker once.
     chunks : iterable of int
     workers : int
-        Local processes: this one and ``workers - 1`` forked children (:func:`_iter_pool`);
-        1 runs in this process only. Ignored when ``client`` is given.
+        Local processes; 1 runs in this process. Ignored when ``client`` is given.
     client : distributed.Client, optional
         Run on this dask cluster instead (see :func:`connect_scheduler`).
     warm_up : callable, optional
