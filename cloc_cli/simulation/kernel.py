@@ -292,6 +292,10 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
 #: largest controller / plant order and whole delay that get a specialised kernel
 MAX_SPECIALISED_STATES = 12
 MAX_SPECIALISED_DELAY = 4
+#: shortest run that gets one: compiling a variant costs about 3 s of CPU once per machine (then
+#: numba's disk cache loads it), the generic kernel costs about 25 ns per sample more; shorter
+#: runs (steps, tests) stay on :func:`run_loop`, the paper's scans (1.8 M samples) do not
+MIN_SPECIALISED_SAMPLES = 100_000
 
 
 def specialised_source(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True
@@ -474,14 +478,17 @@ def specialised_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras:
     return disp
 
 
-def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True):
+def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True,
+                  samples: int | None = None):
     """The kernel for these sizes: a specialised one when small enough, else :func:`run_loop`.
     Both take :func:`run_loop`'s arguments and give the same results bit for bit.
 
     ``extras``: the run has a disturbance (``has_dist``), anti-windup (``aw_mode`` and a
     non-empty ``aw_index``) or blocked resets (``block_reset``); without them the kernel
-    leaves those branches out (:func:`kernel_extras` says which a run needs)."""
-    if max(n_c, n_p) > MAX_SPECIALISED_STATES or delay > MAX_SPECIALISED_DELAY:
+    leaves those branches out (:func:`kernel_extras` says which a run needs). ``samples``: the
+    run's length; below :data:`MIN_SPECIALISED_SAMPLES` the generic kernel (None: any length)."""
+    if (max(n_c, n_p) > MAX_SPECIALISED_STATES or delay > MAX_SPECIALISED_DELAY
+            or (samples is not None and samples < MIN_SPECIALISED_SAMPLES)):
         return run_loop
     return specialised_kernel(int(n_c), int(n_p), int(delay), bool(fractional), bool(extras))
 

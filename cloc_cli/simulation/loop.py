@@ -204,7 +204,7 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     block = bool(options.saturation_blocks_reset)
     extras = kernel_extras(dist is not None, aw_mode, aw_index, block)
     run_loop = select_kernel(loop.c_c.size, loop.c_p.size, int(loop.delay), bool(loop.fractional),
-                             extras)
+                             extras, K)
     k_div = run_loop(loop.phi_p, loop.gam_p, gam_prev, loop.c_p, loop.phi_c, loop.gam_c,
                      loop.c_c, float(loop.d_c), bool(loop.has_reset),
                      np.ascontiguousarray(loop.reset_matrix.T), loop.reset_e, r, u_ff, noise,

@@ -152,9 +152,37 @@ def test_extras_are_chosen_from_the_arguments():
         assert need == (name in EXTRAS), name
 
 
-def test_large_loops_fall_back_to_run_loop():
+def test_large_loops_and_short_runs_fall_back_to_run_loop():
     assert select_kernel(K.MAX_SPECIALISED_STATES + 1, 2, 0, False) is run_loop
     assert select_kernel(2, 2, K.MAX_SPECIALISED_DELAY + 1, True) is run_loop
+    assert select_kernel(8, 2, 0, False, False, K.MIN_SPECIALISED_SAMPLES - 1) is run_loop
+    long_run = select_kernel(8, 2, 0, False, False, K.MIN_SPECIALISED_SAMPLES)
+    assert long_run is select_kernel(8, 2, 0, False, False) is not run_loop
+
+
+def test_simulate_runs_the_specialised_kernel_on_a_long_run(monkeypatch):
+    """simulate() picks the kernel by the run's length and its features (a scan of the paper's
+    length gets the specialised one); the results are bit for bit the generic kernel's."""
+    from cloc_cli.simulation import loop as loop_module
+    from cloc_cli.simulation.discrete import DiscreteLoop
+
+    s = _system(8, 2, 5)
+    dl = DiscreteLoop(1e-4, s["phi_p"], s["gam_p"], s["c_p"], s["phi_c"], s["gam_c"], s["c_c"],
+                      s["d_c"], 0, s["reset_t"].T.copy(), s["reset_e"], True,
+                      gam_p_prev=s["gam_p_prev"], fractional=True)
+    n = K.MIN_SPECIALISED_SAMPLES
+    r = np.sin(np.arange(n) * 0.013)
+    chosen = []
+    real = K.select_kernel
+    monkeypatch.setattr(K, "select_kernel", lambda *a: chosen.append(real(*a)) or chosen[-1])
+    opts = loop_module.LoopOptions(max_error=BIG, max_command=BIG, max_state=BIG,
+                                   saturation=(-0.3, 0.3))
+    fast = loop_module.simulate(dl, r, options=opts)
+    assert chosen[-1] is real(8, 2, 0, True, False) is not run_loop
+    monkeypatch.setattr(K, "select_kernel", lambda *a: run_loop)
+    slow = loop_module.simulate(dl, r, options=opts)
+    for name in ("y", "y_measured", "e", "u", "u_demand", "reset", "t"):
+        assert np.array_equal(getattr(fast, name), getattr(slow, name)), name
 
 
 def test_slp_switch_is_restored():
