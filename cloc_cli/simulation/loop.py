@@ -204,12 +204,12 @@ def simulate(loop: DiscreteLoop, r, u_ff=None, noise=None,
     block = bool(options.saturation_blocks_reset)
     extras = kernel_extras(dist is not None, aw_mode, aw_index, block)
     run_loop = select_kernel(loop.c_c.size, loop.c_p.size, int(loop.delay), bool(loop.fractional),
-                             extras)
+                             extras, K)
     k_div = run_loop(loop.phi_p, loop.gam_p, gam_prev, loop.c_p, loop.phi_c, loop.gam_c,
-                     loop.c_c, loop.d_c, loop.has_reset,
+                     loop.c_c, float(loop.d_c), bool(loop.has_reset),
                      np.ascontiguousarray(loop.reset_matrix.T), loop.reset_e, r, u_ff, noise,
                      float(options.quantum), int(loop.delay), bool(loop.fractional),
-                     sat is not None, sat[0] if sat else 0.0, sat[1] if sat else 0.0,
+                     sat is not None, float(sat[0]) if sat else 0.0, float(sat[1]) if sat else 0.0,
                      aw_mode, aw_index, aw_gain, block,
                      float(options.max_error), float(options.max_command),
                      float(options.max_state), weights, dist is not None,
