@@ -197,6 +197,7 @@ BODE_OPTIONS = {
     "--fmax": ["1e4", "1", "0.5", "1e300", "inf", "nan"],
     "--points": ["2", "1", "0", "-3", "50", "abc", "2000000", "1e3", str(10**12)],
 }
+#: CPU seconds (in-process run: process time is the run's own work, whatever the machine's load)
 BODE_MAX_SECONDS = 20.0
 
 
@@ -216,9 +217,9 @@ def test_random_bode_options(options, spec, data, tmp_path_factory):
         args += [flag, data.draw(st.sampled_from(BODE_OPTIONS[flag]))]
     out = tmp_path_factory.mktemp("bode")
     rss0 = _peak_rss_mib()
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     res = CliRunner().invoke(app, [*args, "--out", str(out)])
-    seconds = time.perf_counter() - t0
+    seconds = time.process_time() - t0
     assert res.exit_code in (0, 2), (args, res.output[-500:], res.exception)
     if res.exit_code == 2 and "Usage: " in res.output:  # click's own contract for bad syntax
         assert "Traceback" not in res.output
