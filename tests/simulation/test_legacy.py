@@ -98,6 +98,20 @@ def _digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def _without_kp(text: str) -> bytes:
+    """A CSV without the trailing K_p columns (kp, kp_unit, kp_source), written as before."""
+    import csv
+    import io
+
+    from cloc_cli.io.formats.kp import KP_COLUMNS
+
+    rows = list(csv.reader(io.StringIO(text)))
+    assert tuple(rows[0][-len(KP_COLUMNS):]) == KP_COLUMNS
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\n").writerows(r[:-len(KP_COLUMNS)] for r in rows)
+    return out.getvalue().encode()
+
+
 def _legacy_columns(text: str) -> bytes:
     """metrics.csv restricted to the columns it had before (the new command columns cut)."""
     import csv
@@ -127,6 +141,8 @@ def test_cli_outputs_equal_the_recorded_ones(tmp_path, runner, cli_app):
         data = (folder / name).read_bytes()
         if name == "metrics.csv":
             data = _legacy_columns(data.decode())
+        if name == "table2.csv":  # the K_p columns (issue 19 item 5) cut: every old cell checked
+            data = _without_kp(data.decode())
         assert _digest(data) == digest, name
     res = runner.invoke(cli_app, ["simulate", "--reference", "3", "--experiment", str(EXACT),
                                   "--out", str(tmp_path)])
