@@ -77,10 +77,12 @@ def _check_freq(freq_hz) -> np.ndarray | None:
     f = np.atleast_1d(np.asarray(freq_hz, dtype=float)).reshape(-1)
     if f.size == 0:
         return None
-    bad = ~np.isfinite(f) | (f <= 0)
+    from ..model.grid import MAX_FREQ_HZ
+
+    bad = ~np.isfinite(f) | (f <= 0) | (f > MAX_FREQ_HZ)
     if bad.any():
-        raise ParameterError("freq_hz", "expected positive finite frequencies (Hz); found "
-                             f"{float(f[bad][0])!r}")
+        raise ParameterError("freq_hz", "expected positive finite frequencies (Hz) at most "
+                             f"{MAX_FREQ_HZ:g} Hz; found {float(f[bad][0])!r}")
     return f
 
 

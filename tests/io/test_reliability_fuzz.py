@@ -10,8 +10,10 @@ from __future__ import annotations
 import re
 import resource
 import time
+import warnings
 from pathlib import Path
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -218,8 +220,13 @@ def test_random_bode_options(options, spec, data, tmp_path_factory):
     out = tmp_path_factory.mktemp("bode")
     rss0 = _peak_rss_mib()
     t0 = time.process_time()
-    res = CliRunner().invoke(app, [*args, "--out", str(out)])
+    with warnings.catch_warnings(record=True) as raw:
+        warnings.simplefilter("always")
+        res = CliRunner().invoke(app, [*args, "--out", str(out)])
     seconds = time.process_time() - t0
+    # a raw Python warning (numpy overflow, ...) would reach the user's terminal as source lines
+    assert not [w for w in raw if issubclass(w.category, RuntimeWarning)], \
+        (args, [str(w.message) for w in raw])
     assert res.exit_code in (0, 2), (args, res.output[-500:], res.exception)
     if res.exit_code == 2 and "Usage: " in res.output:  # click's own contract for bad syntax
         assert "Traceback" not in res.output
@@ -229,3 +236,24 @@ def test_random_bode_options(options, spec, data, tmp_path_factory):
         assert not (out / "bode").exists() or not any((out / "bode").iterdir())
     assert seconds < BODE_MAX_SECONDS, (args, seconds)
     assert _peak_rss_mib() - rss0 < 1500.0, args
+
+
+@pytest.mark.parametrize("option, value, code", [("--freq", "1e300", 2), ("--fmax", "1e300", 2),
+                                                 ("--freq", "1e12", 0)])
+def test_bode_frequencies_beyond_the_arithmetic_are_refused(option, value, code, tmp_path):
+    """Issue 22 (raw warnings): ``--freq 1e300`` / ``--fmax 1e300`` overflowed ``omega**2`` in
+    the DF and printed numpy RuntimeWarning source lines (exit 0); now one line naming the
+    option and the bound (1e12 Hz), and the bound itself evaluates without a raw warning."""
+    from typer.testing import CliRunner
+
+    from cloc_cli.cli import app
+
+    with warnings.catch_warnings(record=True) as raw:
+        warnings.simplefilter("always")
+        res = CliRunner().invoke(app, ["bode", str(CONFIGS / "controllers" / "cloc_pi_1.yaml"),
+                                       option, value, "--no-figures", "--out", str(tmp_path)])
+    assert res.exit_code == code, res.output
+    assert not [w for w in raw if issubclass(w.category, RuntimeWarning)]
+    if code == 2:
+        assert_one_error_line(res.output, only=False)
+        assert option in res.output and "1e+12" in res.output
