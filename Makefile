@@ -73,11 +73,13 @@ paper: $(STAMP)
 	$(BIN)/python docs/api_flow.py $(OUT)/api
 	$(BIN)/python docs/api_flow.py --compare $(OUT)/api $(OUT)
 
+# -n auto --dist loadfile (pytest-xdist): one worker per core, each test file on one worker (its
+# module fixtures are computed once); one BLAS thread per worker, not two workers x N threads
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow" -n auto --dist loadfile
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow -n auto --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python -m bench
