@@ -12,6 +12,7 @@ from pathlib import Path
 import typer
 
 from ._common import DEFAULT_OUT, handle_errors, print_table, progress_bar, warn
+from ._kp import RESOLVE_KP_OPTION, echo_kp
 
 _EXPERIMENT = Path(__file__).resolve().parents[2] / "configs" / "experiments" / "spyder.yaml"
 
@@ -41,6 +42,7 @@ def predict(
                                        "controllers)."),
     plant: Path | None = typer.Option(None, "--plant", help="Plant spec (overrides the specs' "
                                       "own)."),
+    resolve_kp: bool = RESOLVE_KP_OPTION,
     freq: list[float] = typer.Option(None, "--freq", help="Input frequency (Hz); repeatable. "
                                      "Replaces the grid."),
     fmin: float = typer.Option(1.0, "--fmin", help="Grid start (Hz)."),
@@ -56,7 +58,8 @@ def predict(
                                      "HOSISF reconstruction (pseudo-sensitivity, RMS)."),
     validate: bool = typer.Option(False, "--validate", help="Also compare both paths with an "
                                   "exact simulation to steady state and with the sampled loop "
-                                  "of cloc simulate (10 kHz, 1 MHz); writes validation.csv."),
+                                  "of cloc simulate (--sample-rate, 1 MHz); writes "
+                                  "validation.csv."),
     validate_freq: list[float] = typer.Option(None, "--validate-freq", help="Validation "
                                               "frequency (Hz), repeatable (default: 16 from "
                                               "1 Hz to 1 kHz)."),
@@ -67,7 +70,10 @@ def predict(
                                     "references.csv and ordering.csv."),
     experiment: Path = typer.Option(_EXPERIMENT, "--experiment",
                                     help="Experiment spec of --references (scans, "
-                                    "feedforward)."),
+                                    "feedforward) and of the default --sample-rate."),
+    sample_rate: float | None = typer.Option(None, "--sample-rate", help="Sample rate (Hz) of "
+                                             "the sampled loop of --validate and --references, "
+                                             "run beside 1 MHz (default: the experiment's)."),
     workers: int = typer.Option(os.cpu_count() or 1, "--workers", help="Local processes "
                                 "(frequencies are independent; results do not depend on the "
                                 "count)."),
@@ -91,7 +97,8 @@ def predict(
                      fmax_hz=fmax, points=points, harmonics=harmonics, method=method,
                      input=input, max_harmonic=max_harmonic, validate=validate,
                      validate_freq=validate_freq or None, references=references,
-                     experiment=experiment, workers=workers, progress=progress)
+                     experiment=experiment, sample_rate_hz=sample_rate, workers=workers,
+                     progress=progress, resolve_kp=resolve_kp)
     for message in result.warnings:
         warn(message)
     paths = result.save(out)
@@ -103,6 +110,7 @@ def predict(
         cols["validation_exact_peak_max_rel_error"] = "exact vs sim peak"
     print_table("cloc predict (columns of summary.csv)", list(cols.values()),
                 [[s.get(k) for k in cols] for s in result.summary_rows()])
+    echo_kp(result.kp_lines())
     typer.echo(f"wrote {len(paths)} files to {Path(out) / 'predict'}")
 
 

@@ -100,9 +100,11 @@ def load_experiment(path: str | Path):
                                 references_file=str(ref_path), **plants)
 
 
-def load_campaign(path: str | Path, default_controllers=(), samples: int | None = None):
+def load_campaign(path: str | Path, default_controllers=(), samples: int | None = None,
+                  resolve_kp: bool = False):
     """Load a campaign spec, its experiment and its controllers (``default_controllers`` when
-    the spec lists none); ``samples`` overrides the spec's sample count."""
+    the spec lists none); ``samples`` overrides the spec's sample count; ``resolve_kp``
+    re-solves ``kp: auto`` on the experiment's model (see :func:`load_controller`)."""
     from ..simulation.campaign import CampaignFile, build_campaign
 
     path = Path(path)
@@ -114,6 +116,8 @@ def load_campaign(path: str | Path, default_controllers=(), samples: int | None 
     if samples is not None:
         spec = spec.model_copy(update={"samples": int(samples)})
         text += f"\n# samples overridden: {int(samples)}\n"
+    if resolve_kp:  # part of the checkpoint key: other gains, other results
+        text += "\n# resolve_kp: kp: auto re-solved on the experiment's model\n"
 
     def resolve(rel: str, key: str) -> Path:
         p = path.parent / rel
@@ -128,9 +132,9 @@ def load_campaign(path: str | Path, default_controllers=(), samples: int | None 
         raise SpecError("expected at least one controller; found none", file=file,
                         key_path="controllers")
     model = experiment.model
-    controllers = [load_controller(p, plant=model) for p in ctrl_paths]
-    bases = [load_controller(resolve(g.controller, f"variants[{i}].controller"), plant=model)
-             for i, g in enumerate(spec.variants)]
+    controllers = [load_controller(p, plant=model, resolve_kp=resolve_kp) for p in ctrl_paths]
+    bases = [load_controller(resolve(g.controller, f"variants[{i}].controller"), plant=model,
+                             resolve_kp=resolve_kp) for i, g in enumerate(spec.variants)]
     try:
         name = safe_name(spec.name or path.stem, "campaign")
         if not name.strip("."):  # "." / ".." would put the outputs (and the checkpoint that is
@@ -476,19 +480,38 @@ class FRFPlantSection(StrictModel):
         "from the FRF by the Nyquist criterion"))
 
 
+#: ``plant.type`` values whose sections live here: a plant spec of these types is validated
+#: (and refused) before the simulation testbed (scipy.optimize) is imported (issue 23).
+_LIGHT_PLANT_TYPES = ("transfer_function", "frf")
+
+
 @functools.cache
-def plant_file_model():
+def plant_file_model(light: bool = False):
     """The plant spec schema (built on first use: its ``two_mass`` section lives in the
-    simulation testbed, imported only when a plant spec is read)."""
-    from ..simulation.testbed import TwoMassPlantSection
+    simulation testbed, imported only when a plant spec is read).
+
+    ``light``: the schema without the ``two_mass`` section, for a spec whose ``plant.type`` is
+    one of :data:`_LIGHT_PLANT_TYPES` (the discriminated union validates such a spec against
+    that section alone, so the two schemas accept the same specs with the same messages)."""
+    if light:
+        section = Annotated[TFPlantSection | FRFPlantSection, Field(discriminator="type")]
+    else:
+        from ..simulation.testbed import TwoMassPlantSection
+
+        section = Annotated[TFPlantSection | FRFPlantSection | TwoMassPlantSection,
+                            Field(discriminator="type")]
 
     class PlantFile(StrictModel):
         name: str | None = None
         description: str = ""
-        plant: Annotated[TFPlantSection | FRFPlantSection | TwoMassPlantSection,
-                         Field(discriminator="type")]
+        plant: section
 
     return PlantFile
+
+
+def _plant_type(data) -> object:
+    section = data.get("plant") if isinstance(data, dict) else None
+    return section.get("type") if isinstance(section, dict) else None
 
 
 def __getattr__(name: str):
@@ -497,19 +520,68 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+def _plant_spec(path: Path):
+    """A plant spec file read and validated (nothing built)."""
+    data = load_yaml(path)
+    _expect_kind(data, "plant", str(path))
+    light = _plant_type(data) in _LIGHT_PLANT_TYPES
+    return validate(plant_file_model(light), data, str(path))
+
+
+def _controller_spec(path: Path, plant_given: bool, resolve_kp: bool):
+    """A controller spec file read and validated, and the path of its own plant spec (the
+    design plant; read also with ``resolve_kp``, for the unit of a numeric ``kp``);
+    nothing built."""
+    data = load_yaml(path)
+    _expect_kind(data, "controller", str(path))
+    spec = validate(ControllerFile, data, str(path))
+    plant_path = None
+    if spec.plant is not None:
+        plant_path = path.parent / spec.plant
+        if not plant_path.exists():
+            raise SpecError(f"expected an existing plant file; found no {plant_path}",
+                            file=str(path), key_path="plant")
+    return spec, plant_path
+
+
+def check_specs(specs, plant=None, resolve_kp: bool = False) -> None:
+    """Read and validate the controller specs among ``specs`` (paths; other items are
+    skipped) and the plant specs they name, and ``plant`` when it is a path: the checks
+    :func:`load_plant` and :func:`load_controller` make first, in their order, without
+    building anything, so a command refuses a bad spec before numpy, scipy or the
+    computation modules are needed (issue 23).
+
+    Raises
+    ------
+    SpecError
+        The first problem, exactly as loading would report it.
+    """
+    import os
+
+    plant_given = plant is not None
+    if isinstance(plant, str | os.PathLike):
+        _plant_spec(Path(plant))
+    if isinstance(specs, str | os.PathLike):
+        specs = [specs]
+    for s in specs:
+        if isinstance(s, str | os.PathLike):
+            _, plant_path = _controller_spec(Path(s), plant_given, resolve_kp)
+            if plant_path is not None:
+                _plant_spec(plant_path)
+
+
 def load_plant(path: str | Path):
     """Load a plant spec (``plant: {type: transfer_function | frf | two_mass, ...}``)."""
     path = Path(path)
-    data = load_yaml(path)
-    _expect_kind(data, "plant", str(path))
-    spec = validate(plant_file_model(), data, str(path))
+    spec = _plant_spec(path)
     from ..model.plant import plant_from_tf
-    from ..simulation.testbed import two_mass_plant
     from .frf import read_frf_csv
 
     name = spec.name or path.stem
     p = spec.plant
     if p.type == "two_mass":
+        from ..simulation.testbed import two_mass_plant
+
         try:
             return two_mass_plant(p, name, spec.description, str(path))
         except SpecError as err:
@@ -543,21 +615,14 @@ def load_controller(path: str | Path, plant=None, resolve_kp: bool = False):
         solved on it and a numeric ``kp`` is read per its output unit (see
         :meth:`cloc_cli.model.controller.Controller.kp_choice`).
     resolve_kp : bool
-        Re-solve ``kp: auto`` on ``plant`` instead (``--resolve-kp``).
+        Re-solve ``kp: auto`` on ``plant`` instead (``--resolve-kp``); a numeric ``kp`` is
+        still read per the output unit of the spec's own plant.
     """
     path = Path(path)
-    data = load_yaml(path)
-    _expect_kind(data, "controller", str(path))
-    spec = validate(ControllerFile, data, str(path))
+    spec, plant_path = _controller_spec(path, plant is not None, resolve_kp)
     from ..model.controller import Controller  # scipy: after the spec is known to be valid
 
-    own_plant = None
-    if spec.plant is not None and (plant is None or not resolve_kp):
-        plant_path = path.parent / spec.plant
-        if not plant_path.exists():
-            raise SpecError(f"expected an existing plant file; found no {plant_path}",
-                            file=str(path), key_path="plant")
-        own_plant = load_plant(plant_path)
+    own_plant = None if plant_path is None else load_plant(plant_path)
     section = spec.controller
     ctrl = Controller(name=spec.name or path.stem, blocks=list(section.blocks), kp=section.kp,
                       crossover_hz=section.crossover_hz, plant=plant or own_plant,

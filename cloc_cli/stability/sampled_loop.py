@@ -4,6 +4,7 @@ reset, ``e = c x`` (:mod:`cloc_cli.stability.sampled` for the certificate built 
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -37,6 +38,17 @@ class SampledLoop:
         Command delay (samples).
     n_plant, n_controller : int
     has_reset : bool
+    k_u : ndarray, shape (n,), or None
+        Command row: the controller's command at a sample is ``u = k_u x`` with ``x`` the state
+        after that sample's reset (V per state unit).
+    b_u : ndarray, shape (n,), or None
+        Where the *applied* command enters: ``Phi = Phi_0 + outer(b_u, k_u)``, so with a
+        command limit one sample is ``x+ = Phi x - b_u (u - sat(u))`` (the applied command is
+        what the plant and the command history see, :func:`cloc_cli.simulation.loop.
+        reference_step`).
+    u_limits : (float, float) or None
+        The experiment's command limits (V), for the regional certificate
+        (:mod:`cloc_cli.stability.regional`); the sampled certificate itself ignores them.
     """
 
     Phi: np.ndarray
@@ -49,6 +61,9 @@ class SampledLoop:
     n_plant: int
     n_controller: int
     has_reset: bool
+    k_u: np.ndarray | None = None
+    b_u: np.ndarray | None = None
+    u_limits: tuple | None = None
 
     @property
     def n(self) -> int:
@@ -70,20 +85,31 @@ class SampledLoop:
         c[:n_p] = -dl.c_p
         b_d = np.zeros(n)
         b_d[:n_p] = dl.gam_p
+        # the command row and where the applied command enters (DiscreteLoop.base_linear_matrix)
+        k_u = np.zeros(n)
+        k_u[:n_p] = -dl.d_c * dl.c_p
+        k_u[n_p:n_p + n_c] = dl.c_c
+        b_u = np.zeros(n)
+        if dl.delay == 0:
+            b_u[:n_p] = dl.gam_p
+        if dl.history:
+            b_u[n_p + n_c] = 1.0
         return cls(Phi, J, c, b_d, float(dl.sample_time), str(discretisation),
                    float(dl.delay if delay is None else delay),
-                   int(n_p), int(n_c), bool(dl.has_reset))
+                   int(n_p), int(n_c), bool(dl.has_reset), k_u, b_u)
 
     def transformed(self, T: np.ndarray) -> SampledLoop:
         """The same loop in coordinates ``z = T x``."""
         Ti = np.linalg.inv(T)
         return SampledLoop(T @ self.Phi @ Ti, T @ self.J @ Ti, self.c @ Ti, T @ self.b_d,
                            self.sample_time, self.discretisation, self.delay, self.n_plant,
-                           self.n_controller, self.has_reset)
+                           self.n_controller, self.has_reset,
+                           None if self.k_u is None else self.k_u @ Ti,
+                           None if self.b_u is None else T @ self.b_u, self.u_limits)
 
 
 def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
-                 discretisation: str = "tustin") -> SampledLoop:
+                 discretisation: str = "tustin", u_limits: tuple | None = None) -> SampledLoop:
     """The loop ``cloc simulate`` runs (:func:`cloc_cli.simulation.discrete.discretise_loop`).
 
     Parameters
@@ -98,11 +124,16 @@ def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
         Command delay (samples, whole or fractional, as the experiment spec's
         ``computation_delay_samples``).
     discretisation : {"tustin", "zoh"}
+    u_limits : (float, float), optional
+        Command limits (V) of the experiment, kept for the regional certificate.
     """
     from ..simulation.discrete import discretise_loop
 
     dl = discretise_loop(plant, controller, sample_time, delay=delay, method=discretisation)
-    return SampledLoop.from_discrete(dl, discretisation, delay)
+    loop = SampledLoop.from_discrete(dl, discretisation, delay)
+    if u_limits is not None:
+        loop = dataclasses.replace(loop, u_limits=(float(u_limits[0]), float(u_limits[1])))
+    return loop
 
 
 def lyapunov_scaling(Phi: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
@@ -125,6 +156,45 @@ def lyapunov_scaling(Phi: np.ndarray, J: np.ndarray | None = None) -> np.ndarray
     X = (X + X.T) / 2
     L = np.linalg.cholesky(X)
     return L.T / d[None, :]
+
+
+#: above this ``cond(J)`` in the balanced Lyapunov coordinates, :func:`certificate_scaling`
+#: switches to :func:`joint_scaling`: measured on the voice-coil CgLp-PID (``cond(J) = 7.3e4``
+#: -> 16.7; feasibility solve 29 Clarabel iterations against 52, verified margin 3.0e-6 against
+#: 4.4e-9, run side by side); every paper loop on the exact model is below 400 and keeps its
+#: coordinates (issue 21)
+JOINT_SCALING_COND = 1e4
+
+
+def joint_scaling(Phi: np.ndarray, J: np.ndarray, target: float = 0.9) -> np.ndarray:
+    """``T`` with ``z = T x`` in which the flow and the reset are both well scaled: diagonal
+    balancing of ``|Phi| + |J|``, then ``T = chol(X)'`` with
+    ``X = I + (A' X A + (J_b A)' X (J_b A)) / (2 s)``, ``A = Phi_b``, ``s`` chosen so that the
+    spectral radius of the operator is ``target`` (a joint Stein equation, solved as an
+    ``n^2`` linear system). Then ``||A||_X^2 <= 2 s`` and ``||J_b A||_X^2 <= 2 s`` together."""
+    n = Phi.shape[0]
+    _, (d, _) = scipy.linalg.matrix_balance(np.abs(Phi) + np.abs(J), permute=False,
+                                             separate=True)
+    A = Phi * d[None, :] / d[:, None]
+    JA = (J * d[None, :] / d[:, None]) @ A
+    K = 0.5 * (np.kron(A.T, A.T) + np.kron(JA.T, JA.T))
+    r = float(np.max(np.abs(np.linalg.eigvals(K))))
+    X = np.linalg.solve(np.eye(n * n) - K * (target / max(r, 1e-300)),
+                        np.eye(n).ravel()).reshape(n, n)
+    L = np.linalg.cholesky((X + X.T) / 2)
+    return L.T / d[None, :]
+
+
+def certificate_scaling(Phi: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """The coordinates of the sampled certificate: :func:`lyapunov_scaling`, or
+    :func:`joint_scaling` where that leaves ``cond(J)`` above :data:`JOINT_SCALING_COND` and
+    the joint one is better conditioned."""
+    T = lyapunov_scaling(Phi, J)
+    cond = np.linalg.cond(T @ J @ np.linalg.inv(T))
+    if cond <= JOINT_SCALING_COND:
+        return T
+    T2 = joint_scaling(Phi, J)
+    return T2 if np.linalg.cond(T2 @ J @ np.linalg.inv(T2)) < cond else T
 
 
 def spectral_radius_reset_maps(loop: SampledLoop, n_max: int) -> np.ndarray:
