@@ -73,13 +73,14 @@ paper: $(STAMP)
 	$(BIN)/python docs/api_flow.py $(OUT)/api
 	$(BIN)/python docs/api_flow.py --compare $(OUT)/api $(OUT)
 
-# -n auto --dist loadfile (pytest-xdist): one worker per core, each test file on one worker (its
-# module fixtures are computed once); one BLAS thread per worker, not two workers x N threads
+# pytest-xdist, one worker per core and one BLAS thread per worker (not workers x N threads).
+# make test: --dist loadfile, each test file on one worker (its module fixtures computed once);
+# make test-slow: --dist worksteal, a few long independent tests spread over the workers
 test: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow" -n auto --dist loadfile
 
 test-slow: $(STAMP)
-	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow -n auto --dist loadfile
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow -n auto --dist worksteal
 
 bench: $(STAMP)
 	$(BIN)/python -m bench
