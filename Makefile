@@ -73,11 +73,14 @@ paper: $(STAMP)
 	$(BIN)/python docs/api_flow.py $(OUT)/api
 	$(BIN)/python docs/api_flow.py --compare $(OUT)/api $(OUT)
 
+# pytest-xdist, one worker per core and one BLAS thread per worker (not workers x N threads).
+# make test: --dist loadfile, each test file on one worker (its module fixtures computed once);
+# make test-slow: --dist worksteal, a few long independent tests spread over the workers
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow" -n auto --dist loadfile
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow -n auto --dist worksteal
 
 bench: $(STAMP)
 	$(BIN)/python -m bench
