@@ -210,8 +210,14 @@ def load_stage(problem, experiment=None):
         return experiment, None, True
     path = experiment if experiment is not None else getattr(problem, "experiment_path", None)
     named = path is not None
-    path = Path(path) if named else DEFAULT_EXPERIMENT
-    return load_experiment(path), path, named
+    if named:
+        from ..io.artifacts import shown_path
+
+        return load_experiment(Path(path)), shown_path(path), True
+    # shown relative to the project (configs/experiments/...): the CSVs do not depend on where
+    # the checkout is
+    return (load_experiment(DEFAULT_EXPERIMENT),
+            DEFAULT_EXPERIMENT.relative_to(DEFAULT_EXPERIMENT.parents[2]), False)
 
 
 def tune(spec, *, step: float | None = None, points: int | None = None, top: int | None = None,
