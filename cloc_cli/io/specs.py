@@ -268,7 +268,7 @@ def _plant_spec(path: Path):
     return validate(plant_file_model(light), data, str(path))
 
 
-def _controller_spec(path: Path, plant_given: bool, resolve_kp: bool):
+def _controller_spec(path: Path):
     """A controller spec file read and validated, and the path of its own plant spec (the
     design plant; read also with ``resolve_kp``, for the unit of a numeric ``kp``);
     nothing built."""
@@ -289,7 +289,8 @@ def check_specs(specs, plant=None, resolve_kp: bool = False) -> None:
     skipped) and the plant specs they name, and ``plant`` when it is a path: the checks
     :func:`load_plant` and :func:`load_controller` make first, in their order, without
     building anything, so a command refuses a bad spec before numpy, scipy or the
-    computation modules are needed (issue 23).
+    computation modules are needed (issue 23). ``resolve_kp`` changes nothing here: the
+    design plant is read either way (it gives the unit of a numeric ``kp``).
 
     Raises
     ------
@@ -298,14 +299,13 @@ def check_specs(specs, plant=None, resolve_kp: bool = False) -> None:
     """
     import os
 
-    plant_given = plant is not None
     if isinstance(plant, str | os.PathLike):
         _plant_spec(Path(plant))
     if isinstance(specs, str | os.PathLike):
         specs = [specs]
     for s in specs:
         if isinstance(s, str | os.PathLike):
-            _, plant_path = _controller_spec(Path(s), plant_given, resolve_kp)
+            _, plant_path = _controller_spec(Path(s))
             if plant_path is not None:
                 _plant_spec(plant_path)
 
@@ -359,7 +359,7 @@ def load_controller(path: str | Path, plant=None, resolve_kp: bool = False):
         still read per the output unit of the spec's own plant.
     """
     path = Path(path)
-    spec, plant_path = _controller_spec(path, plant is not None, resolve_kp)
+    spec, plant_path = _controller_spec(path)
     from ..model.controller import Controller  # scipy: after the spec is known to be valid
 
     own_plant = None if plant_path is None else load_plant(plant_path)
