@@ -30,11 +30,9 @@ from ..errors import ParameterError
 def shown_path(path) -> str:
     """``path`` as a CSV shows it: relative to the working folder when it lies inside it (so a
     run's CSVs do not depend on where the checkout is), else as given."""
-    p = Path(path)
     try:
-        return Path(os.path.relpath(p.resolve(), Path.cwd().resolve())).as_posix() \
-            if p.resolve().is_relative_to(Path.cwd().resolve()) else str(path)
-    except (OSError, ValueError):
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except (OSError, ValueError):  # outside the working folder (or no such folder)
         return str(path)
 
 
