@@ -131,13 +131,11 @@ def load_loop_controllers(controllers, plant, exp, resolve_kp: bool = False
         override = plant if isinstance(plant, Plant) else as_plant(plant)
     model = override if override is not None else exp.model
     items = PAPER_SPECS if controllers is None else controllers
-    loaded = load_loops(items, model, resolve_kp=resolve_kp, argument="controllers")
+    loaded = load_loops(items, model, need_plant=True, resolve_kp=resolve_kp,
+                        argument="controllers")
     out, warnings, kp = [], [], {}
     for name, c, the_plant in loaded:
         own = c.design_plant
-        if the_plant is None:
-            raise SpecError("expected a plant (give --plant or 'plant:' in the spec); found none",
-                            file=c.source, key_path="plant")
         if override is None and own is not None and model is not None and not _same(own, model):
             warnings.append(f"{c.name}: designed and simulated on the experiment's plants "
                             f"({model.name}), not on its own plant {own.name!r} (give --plant "
