@@ -287,10 +287,8 @@ def export(specs: Sequence | str | Path | None = None, *, plant=None,
     warnings: list[str] = []
     jobs = []
     for (name, c, the_plant), prefix in zip(loaded, prefixes, strict=True):
-        shape = c.shape()
-        choice = c.kp_choice(the_plant, shape)
+        system, choice = c.compile_with_kp(the_plant)
         kp = choice.value
-        system = shape.scaled(kp)
         warnings.extend(_rate_warnings(c, exp, sample_rate_hz is not None))
         try:
             ctrl = discrete_controller(system, exp.sample_time, exp.discretisation,

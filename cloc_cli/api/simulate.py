@@ -143,10 +143,9 @@ def load_loop_controllers(controllers, plant, exp, resolve_kp: bool = False
         if the_plant.system is None:
             raise SpecError("expected a model plant for simulation; found a measured FRF",
                             file=c.source, key_path="plant")
-        shape = c.shape()
-        choice = c.kp_choice(the_plant, shape)
+        system, choice = c.compile_with_kp(the_plant)
         kp[name] = kp_cells(choice, the_plant)
-        out.append((name, c.name, shape.scaled(choice.value), the_plant))
+        out.append((name, c.name, system, the_plant))
     return out, warnings, override, kp
 
 

@@ -202,8 +202,28 @@ class Controller:
 
     def compile(self, plant: Plant | None = None) -> ResetSystem:
         """The one model of this controller: ``(A, B, C, D, A_R)`` with ``K_p`` applied."""
+        return self.compile_with_kp(plant)[0]
+
+    def compile_with_kp(self, plant: Plant | None = None, resolve: bool | None = None
+                        ) -> tuple[ResetSystem, KpChoice]:
+        """:meth:`compile` and the :class:`KpChoice` it applied (one solve of ``kp: auto``).
+
+        Parameters
+        ----------
+        plant : Plant, optional
+            The loop's plant (default :attr:`plant`).
+        resolve : bool, optional
+            As in :meth:`kp_choice` (default :attr:`resolve_kp`).
+
+        Returns
+        -------
+        system : ResetSystem
+            The compiled chain times ``choice.value``.
+        choice : KpChoice
+        """
         shape = self.shape()
-        return shape.scaled(self.gain(plant, shape))
+        choice = self.kp_choice(plant, shape, resolve)
+        return shape.scaled(choice.value), choice
 
     def base_linear(self, plant: Plant | None = None):
         """Base linear controller (reset ignored) as a python-control ``StateSpace``."""

@@ -25,3 +25,24 @@ def test_printed_kp_copied_into_a_spec_gives_the_same_loop(tmp_path):
     assert np.isclose(numeric.gain(plant), summary.kp * 1e6, rtol=1e-12)
     assert np.isclose(numeric.gain(plant), auto.gain(plant), rtol=1e-12)
     assert np.allclose(numeric.compile(plant).C, auto.compile(plant).C, rtol=1e-12, atol=0)
+
+
+def test_compile_with_kp_solves_once_and_returns_the_gain_it_applied(monkeypatch):
+    """compile_with_kp is what every command uses: its system must be compile()'s bit for bit,
+    its choice the one kp_choice gives, and kp: auto solved once (not once per question)."""
+    import cloc_cli.model.controller as controller_module
+
+    plant = load_plant(PLANT)
+    auto = load_controller(PAPER_SPECS[0], plant=plant)
+    reference = auto.compile(plant)
+    calls = []
+    solve = controller_module.kp_for_crossover
+    monkeypatch.setattr(controller_module, "kp_for_crossover",
+                        lambda *a: calls.append(1) or solve(*a))
+    system, choice = auto.compile_with_kp(plant)
+    assert len(calls) == 1
+    assert choice == auto.kp_choice(plant)
+    for name in ("A", "B", "C", "D", "a_r"):
+        assert np.array_equal(getattr(system, name), getattr(reference, name)), name
+    # the applied gain is the one reported: C of the unit-gain chain times choice.value
+    assert np.array_equal(system.C, auto.shape().scaled(choice.value).C)
