@@ -213,7 +213,7 @@ def load(spec=None, *, controllers=None, experiment=None, samples: int | None = 
     import dataclasses
 
     from ..io.specs import load_campaign
-    from ..simulation.campaign import Campaign, CampaignFile, build_campaign
+    from ..simulation.campaign import Campaign, CampaignFile, build_campaign, with_resolve_kp_line
 
     samples = _check_samples(samples)
     seed = None if seed is None else check_seed(seed)
@@ -254,8 +254,8 @@ def load(spec=None, *, controllers=None, experiment=None, samples: int | None = 
         text += "\n# controllers overridden: " + ", ".join(c.name for c in ctrls) + "\n"
     if experiment is not None:
         text += f"\n# experiment overridden: {exp.name}\n"
-    if resolve_kp and "# resolve_kp" not in text:  # part of the checkpoint key
-        text += "\n# resolve_kp: kp: auto re-solved on the experiment's model\n"
+    if resolve_kp:  # part of the checkpoint key
+        text = with_resolve_kp_line(text)
     name = camp.name if camp is not None else "campaign"
     return build_campaign(file, name, exp, ctrls, bases, spec_text=text)
 

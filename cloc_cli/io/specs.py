@@ -103,7 +103,7 @@ def load_campaign(path: str | Path, default_controllers=(), samples: int | None 
     """Load a campaign spec, its experiment and its controllers (``default_controllers`` when
     the spec lists none); ``samples`` overrides the spec's sample count; ``resolve_kp``
     re-solves ``kp: auto`` on the experiment's model (see :func:`load_controller`)."""
-    from ..simulation.campaign import CampaignFile, build_campaign
+    from ..simulation.campaign import CampaignFile, build_campaign, with_resolve_kp_line
 
     path = Path(path)
     file = str(path)
@@ -115,7 +115,7 @@ def load_campaign(path: str | Path, default_controllers=(), samples: int | None 
         spec = spec.model_copy(update={"samples": int(samples)})
         text += f"\n# samples overridden: {int(samples)}\n"
     if resolve_kp:  # part of the checkpoint key: other gains, other results
-        text += "\n# resolve_kp: kp: auto re-solved on the experiment's model\n"
+        text = with_resolve_kp_line(text)
 
     def resolve(rel: str, key: str) -> Path:
         p = path.parent / rel

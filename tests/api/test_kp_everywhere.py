@@ -243,6 +243,9 @@ def test_campaign_variants_keep_the_design_plant_and_resolve_kp_is_in_the_checkp
 
     kept, resolved = load(stage["campaign"]), load(stage["campaign"], resolve_kp=True)
     assert kept.key != resolved.key
+    # re-solving a built campaign is the same campaign as loading its file with resolve_kp:
+    # the same checkpoint key (one key line, written by both paths), resumable either way
+    assert load(kept, resolve_kp=True).key == resolved.key
     for camp, resolve in ((kept, False), (resolved, True)):
         for entry in camp.controllers:
             assert entry.controller.design_plant.name == "voicecoil", entry.label

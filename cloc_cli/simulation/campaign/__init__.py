@@ -21,12 +21,14 @@ The CSV rows are built in :mod:`cloc_cli.io.formats.campaign`, the figures in
 from .build import (
     CHECKPOINT_VERSION,
     DESIGN_FIELDS,
+    RESOLVE_KP_KEY_LINE,
     RUN_FIELDS,
     STATUS_CODES,
     Campaign,
     CampaignController,
     build_campaign,
     checkpoint_key,
+    with_resolve_kp_line,
 )
 from .evaluate import (
     SERIAL_COMPILE_LIMIT,
@@ -57,10 +59,12 @@ from .variants import controller_variants, variant_count, variant_text
 CampaignResult = CampaignRuns
 
 __all__ = ["CHECKPOINT_VERSION", "DESIGN_FIELDS", "FACTORS", "PERTURBATION_ORDER", "PHYSICAL",
-           "RUN_FIELDS", "SAMPLE_COLUMNS", "SERIAL_COMPILE_LIMIT", "STATUS_CODES", "Campaign",
+           "RESOLVE_KP_KEY_LINE", "RUN_FIELDS", "SAMPLE_COLUMNS", "SERIAL_COMPILE_LIMIT",
+           "STATUS_CODES", "Campaign",
            "CampaignController", "CampaignFile", "CampaignResult", "CampaignRuns",
            "Distribution", "ExtraResonanceSpec", "PerturbationsSpec", "PlantSample",
            "RankStatistics", "VariantGridSpec", "build_campaign", "campaign_chunk",
            "check_sample_plants", "checkpoint_key", "clear_caches", "compile_one",
            "controller_variants", "draw_samples", "evaluate_task", "rank_statistics",
-           "run_campaign", "sample_plant", "variant_count", "variant_text", "warm_up"]
+           "run_campaign", "sample_plant", "variant_count", "variant_text", "warm_up",
+           "with_resolve_kp_line"]

@@ -131,6 +131,17 @@ _KNOWN = ("sample_time", "options", "noise_distribution", "noise_amplitude", "de
           "model")
 
 
+#: Appended to a campaign's ``spec_text`` when ``kp: auto`` is re-solved on the experiment's
+#: model: part of the checkpoint key (other gains, other results); one line wherever it is
+#: added (the spec loader and :func:`cloc_cli.api.campaign.load`).
+RESOLVE_KP_KEY_LINE = "\n# resolve_kp: kp: auto re-solved on the experiment's model\n"
+
+
+def with_resolve_kp_line(text: str) -> str:
+    """``text`` with :data:`RESOLVE_KP_KEY_LINE` appended once."""
+    return text if RESOLVE_KP_KEY_LINE in text else text + RESOLVE_KP_KEY_LINE
+
+
 def checkpoint_key(campaign: Campaign) -> str:
     """Everything a campaign's results depend on, hashed (the checkpoint identity)."""
     h = hashlib.sha256()
