@@ -46,6 +46,59 @@ def _best_wall_and_cpu(fn, repeat: int) -> tuple[float, float]:
     return wall, cpu
 
 
+_COLD_RUN = """
+import sys, time
+import numpy as np
+from cloc_cli.io.specs import load_controller
+from cloc_cli.simulation.discrete import discretise_loop
+from cloc_cli.simulation.loop import LoopOptions, simulate
+ctrl = load_controller(sys.argv[1])
+loop = discretise_loop(ctrl.plant, ctrl.compile(), 1e-4)
+n = int(sys.argv[2])
+r = np.full(n, 1e-6)
+simulate(loop, r[:1000], None, np.zeros(1000), LoopOptions(quantum=1e-7))  # generic kernel
+t0 = time.process_time()
+simulate(loop, r, None, np.zeros(n), LoopOptions(quantum=1e-7))
+print(time.process_time() - t0)
+"""
+
+
+def _threshold_lines(loop, r, noise, opts) -> list[str]:
+    """Where :data:`cloc_cli.simulation.kernel.MIN_SPECIALISED_SAMPLES` comes from: the
+    generic kernel just below the threshold against the specialised variant at it (per
+    sample, CPU), and the variant's compile cost on a cold numba cache (a fresh process with
+    an empty ``NUMBA_CACHE_DIR``: a run at the threshold minus a run one sample shorter)."""
+    from cloc_cli.simulation.kernel import MIN_SPECIALISED_SAMPLES as n
+
+    below = _best_wall_and_cpu(lambda: simulate_at(loop, r, noise, opts, n - 1), 5)[1] / (n - 1)
+    at = _best_wall_and_cpu(lambda: simulate_at(loop, r, noise, opts, n), 5)[1] / n
+    cold = []
+    for length in (n - 1, n):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            spec = str(ROOT / "configs" / "controllers" / "cloc_pi_2.yaml")
+            out = subprocess.run([sys.executable, "-c", _COLD_RUN, spec, str(length)],
+                                 capture_output=True, text=True, env=env, cwd=ROOT,
+                                 check=True, timeout=600)
+            cold.append(float(out.stdout.split()[-1]))
+    compile_s = cold[1] - cold[0]
+    saved = below - at
+    even = compile_s / saved if saved > 0 else float("inf")
+    return [f"simulate: kernel variant threshold {n} samples: generic {below * 1e9:.1f} ns/sample "
+            f"(at {n - 1}) vs specialised {at * 1e9:.1f} ns/sample (at {n}), "
+            f"{saved * 1e9:.1f} ns saved per sample; compiling the variant on a cold cache "
+            f"{compile_s:.2f} s CPU = {even / 1e6:.0f} M samples of saving (then cached: "
+            f"every later run of >= {n} samples saves from its first sample)"]
+
+
+def simulate_at(loop, r, noise, opts, n: int):
+    """One `simulate` of the first ``n`` samples (n - 1 and n straddle the variant
+    threshold)."""
+    from cloc_cli.simulation.loop import simulate
+
+    return simulate(loop, r[:n], None, noise[:n], opts)
+
+
 def main() -> list[str]:
     from cloc_cli.io.specs import load_controller
     from cloc_cli.simulation.discrete import discretise_loop
@@ -102,6 +155,7 @@ def main() -> list[str]:
         f"{'met' if tb_cpu >= 2e7 else 'MISSED'} per CPU-second, "
         f"{'met' if tb_rate >= 2e7 else 'missed'} on the wall clock",
     ]
+    lines.extend(_threshold_lines(loop, r, noise, opts))
     with tempfile.TemporaryDirectory() as tmp:
         cloc = Path(sys.executable).with_name("cloc")
         cmd = [str(cloc)] if cloc.exists() else [sys.executable, "-m", "cloc_cli.cli"]

@@ -292,9 +292,13 @@ def run_loop(phi_p, gam_p, gam_p_prev, c_p, phi_c, gam_c, c_c, d_c, has_reset, r
 #: largest controller / plant order and whole delay that get a specialised kernel
 MAX_SPECIALISED_STATES = 12
 MAX_SPECIALISED_DELAY = 4
-#: shortest run that gets one: compiling a variant costs about 3 s of CPU once per machine (then
-#: numba's disk cache loads it), the generic kernel costs about 25 ns per sample more; shorter
-#: runs (steps, tests) stay on :func:`run_loop`, the paper's scans (1.8 M samples) do not
+#: shortest run that gets one. Not a one-run break-even: bench_simulate measures (CLOC-PI 2,
+#: 2026-12-18, 2-core machine at load 5) a cold-cache compile of 3.8 s CPU against 35 ns saved
+#: per sample (generic 73 ns, variant 37 ns), i.e. 107 M samples to repay one compile; numba's
+#: disk cache keeps the variant, so every later run saves from its first sample. The threshold
+#: is a policy: runs that a user repeats at scale (the paper's scans: 1.8 M samples per run, 4
+#: runs per loop, campaigns of thousands) take the variant; short runs (steps, the 2 s
+#: reference runs at 10 kHz, tests) never pay a compile for a saving of milliseconds
 MIN_SPECIALISED_SAMPLES = 100_000
 
 
