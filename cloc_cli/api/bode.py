@@ -300,6 +300,14 @@ class BodeResult(Result):
         return (f"{len(self.data)} controllers [{', '.join(d.name for d in self.data)}], "
                 f"{where}, harmonics {list(self.harmonics)}{plant}")
 
+    def kp_lines(self) -> list[str]:
+        """One printed line per controller: the K_p it used (per the plant's output unit) and
+        where it came from, as every command prints it (``summary.csv``'s K_p cells)."""
+        from ..io.formats.bode import summary_row
+        from ..io.formats.kp import kp_lines
+
+        return kp_lines((d.name, summary_row(d)) for d in self.data)
+
     @property
     def summaries(self) -> list:
         """Each controller's :class:`cloc_cli.analysis.loop.LoopSummary`."""

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from ._common import DEFAULT_OUT, handle_errors, print_table, warn
+from ._kp import echo_kp
 
 
 def parse_harmonics(text: str) -> tuple[int, ...]:
@@ -57,8 +58,7 @@ def bode(
     rows = [summary_row(d) for d in result.data]
     columns, table = summary_table(rows)
     print_table("cloc bode: DF loop summary (columns of summary.csv)", columns, table)
-    for d in result.data:
-        typer.echo(f"K_p of {d.name}: {d.kp_source}")
+    echo_kp(result.kp_lines())
     typer.echo(f"wrote {len(paths)} files to {Path(out) / 'bode'}")
 
 

@@ -286,7 +286,11 @@ def test_cli_writes_what_it_says_with_figures(tmp_path, runner, cli_app):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert (out / name).stat().st_size > 10_000
     assert "CLOC-PI 1" in result.output and "PM [deg]" in result.output
-    assert "K_p of PID: kp: auto at 150 Hz on plant 'spyder'" in result.output
+    # the K_p line has the form of every command's (value, unit, source), from summary.csv
+    for row in _rows(out / "summary.csv"):
+        line = f"K_p of {row['name']}: {float(row['kp']):.6g} {row['kp_unit']} ({row['kp_source']})"
+        assert line in result.output.splitlines()
+    assert "K_p of PID: 0.118851 command/um (kp: auto at 150 Hz on plant 'spyder'" in result.output
     assert "CLOC-PI 1: the base linear closed loop is unstable" in result.output
 
 
