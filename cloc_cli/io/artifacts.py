@@ -182,17 +182,68 @@ def format_value(value) -> str:
     return str(value)
 
 
+#: Rows formatted per batch by :func:`csv_text` (bounds the memory of a long generator).
+_CSV_BATCH = 8192
+
+
+def _float_cells(values) -> list[str]:
+    """:func:`format_value` of a column of python floats (and None): ``repr`` where finite,
+    else empty; the same text cell by cell, without the per-cell type dispatch."""
+    return ["" if v is None or v - v != 0 else repr(v) for v in values]
+
+
+def _format_column(values: tuple) -> list[str]:
+    """:func:`format_value` of every cell of a column, each type formatted in one pass (a
+    column of one exact type is the usual case: python floats, ints, strings)."""
+    kinds = set(map(type, values))
+    if kinds <= {float, type(None)}:
+        return _float_cells(values)
+    if kinds == {str}:
+        return list(values)
+    if kinds == {int}:
+        return list(map(int.__repr__, values))
+    if kinds == {bool}:
+        return ["1" if v else "0" for v in values]
+    return list(map(format_value, values))
+
+
 def csv_text(columns: Sequence[str], rows: Iterable[Mapping | Sequence]) -> str:
-    """Render rows (mappings keyed by column, or sequences in column order) as CSV text."""
+    """Render rows (mappings keyed by column, or sequences in column order) as CSV text; every
+    cell is :func:`format_value` of its value (formatted column by column, per batch of rows)."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(columns)
+    batch: list = []
     for row in rows:
-        if isinstance(row, Mapping):
-            writer.writerow([format_value(row.get(c)) for c in columns])
-        else:
-            writer.writerow([format_value(v) for v in row])
+        if type(row) is not tuple and type(row) is not list:  # noqa: E721 (exact types: fast)
+            row = [row.get(c) for c in columns] if isinstance(row, Mapping) else list(row)
+        batch.append(row)
+        if len(batch) == _CSV_BATCH:
+            _write_batch(writer, buf, batch)
+            batch = []
+    if batch:
+        _write_batch(writer, buf, batch)
     return buf.getvalue()
+
+
+def _write_batch(writer, buf, batch: list) -> None:
+    width = len(batch[0])
+    if width < 2 or any(len(row) != width for row in batch):  # ragged or one column: csv's
+        writer.writerows([format_value(v) for v in row] for row in batch)  # rules, per cell
+        return
+    cols = [_format_column(col) for col in zip(*batch, strict=True)]
+    if any(_needs_quotes(col) for col in cols):
+        writer.writerows(zip(*cols, strict=True))
+        return
+    # no cell csv would quote: the same text joined directly
+    buf.write("\n".join(map(",".join, zip(*cols, strict=True))))
+    buf.write("\n")
+
+
+def _needs_quotes(cells: list[str]) -> bool:
+    """Whether csv.writer (minimal quoting, ``,`` and ``"``) would quote any of ``cells``."""
+    text = "".join(cells)
+    return "," in text or '"' in text or "\n" in text or "\r" in text
 
 
 class ArtifactSet:
