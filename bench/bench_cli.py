@@ -74,9 +74,19 @@ def _verdict(ok: bool) -> str:
     return "met" if ok else "MISSED"
 
 
-def _best(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0,)) -> float:
+def _env() -> dict:
+    """The children's environment: this tree first on the path, and bytecode caching on (an
+    inherited ``PYTHONDONTWRITEBYTECODE`` would make every run compile cloc_cli from source
+    while the floors' packages load their cached bytecode: the warm-up run writes it, as a
+    user's first run does)."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def _best(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0,)) -> float:
+    env = _env()
     cmd = [sys.executable, "-c", code, *args]
     subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=300)  # warm caches
     best = float("inf")
@@ -93,8 +103,7 @@ def _best_wall_cpu(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0
                    ) -> tuple[float, float]:
     """Best wall time and best CPU time (user + sys of the child process) of ``repeats`` runs
     after one warm-up run."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env = _env()
     cmd = [sys.executable, "-c", code, *args]
     subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=600)  # warm caches
     wall = cpu = float("inf")
@@ -112,8 +121,7 @@ def _best_wall_cpu(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0
 
 def _figures_alone(repeats: int = 2) -> tuple[float, float]:
     """Best wall and CPU time of importing matplotlib and rendering every figure."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env = _env()
     wall = cpu = float("inf")
     for _ in range(repeats):
         out = subprocess.run([sys.executable, "-c", FIGURES_ALONE], env=env,
@@ -141,42 +149,41 @@ def time_to_answer() -> list[str]:
                                  "--out", out, repeats=3)
         t_np = _best_wall_cpu("import numpy, scipy.linalg")
         t_fig = _figures_alone()
-    # ratios per measure (0: wall, 1: CPU). The figures' share is measured alone; the rest
-    # (imports, specs, DF, CSVs) against the floor. The --no-figures run is the same rest
-    # measured directly (on a loaded machine the two figure timings can differ by more than
-    # the rest).
-    bad_ratio = [t_bad[i] / t_yp[i] for i in (0, 1)]
-    rest_ratio = [(t_bode[i] - t_fig[i]) / t_np[i] for i in (0, 1)]
-    nofig_ratio = [t_nofig[i] / t_np[i] for i in (0, 1)]
-    bode_ratio = [max(rest_ratio[i], nofig_ratio[i]) for i in (0, 1)]
-    bad_ok, bode_ok = bad_ratio[1] <= TARGET_BAD_SPEC_RATIO, bode_ratio[1] <= TARGET_BODE_RATIO
+    # ratios per measure (0: wall, 1: CPU), each against its own target: the refusal against
+    # yaml+pydantic; bode with figures less the figures' own cost (measured alone) and bode
+    # --no-figures against numpy+scipy.linalg (on a loaded machine the two figure timings can
+    # differ by more than the rest, so both are checked)
+    ratios = [
+        ("bad spec refused / yaml+pydantic", [t_bad[i] / t_yp[i] for i in (0, 1)],
+         TARGET_BAD_SPEC_RATIO),
+        ("(bode with figures - figures alone) / numpy+scipy.linalg",
+         [(t_bode[i] - t_fig[i]) / t_np[i] for i in (0, 1)], TARGET_BODE_RATIO),
+        ("bode --no-figures / numpy+scipy.linalg", [t_nofig[i] / t_np[i] for i in (0, 1)],
+         TARGET_BODE_RATIO),
+    ]
 
     def row(label: str, t: tuple[float, float]) -> str:
         return f"{label:42s}{t[0]:8.3f} s wall {t[1]:8.3f} s CPU"
 
     lines += [
         "time to answer (best of the runs; CPU = user + sys of the process; targets judged "
-        "on CPU time, which a loaded machine does not inflate)",
+        f"on CPU time, which a loaded machine inflates less; load average "
+        f"{os.getloadavg()[0]:.1f})",
         row("bad spec refused by cloc bode:", t_bad),
         row("python -c 'import yaml, pydantic':", t_yp),
-        f"bad spec / yaml+pydantic: {bad_ratio[0]:.2f} wall, {bad_ratio[1]:.2f} CPU "
-        f"(target <= {TARGET_BAD_SPEC_RATIO:.0f}: {_verdict(bad_ok)})",
         row("cloc bode, 5 paper loops, figures:", t_bode),
         row("  the figures alone (measured):", t_fig),
         row("cloc bode, 5 paper loops, --no-figures:", t_nofig),
         row("python -c 'import numpy, scipy.linalg':", t_np),
-        f"(bode - figures) / numpy+scipy.linalg: {rest_ratio[0]:.2f} wall, "
-        f"{rest_ratio[1]:.2f} CPU; bode --no-figures / numpy+scipy.linalg: "
-        f"{nofig_ratio[0]:.2f} wall, {nofig_ratio[1]:.2f} CPU",
-        f"max(bode - figures, bode --no-figures) / numpy+scipy.linalg: {bode_ratio[0]:.2f} "
-        f"wall, {bode_ratio[1]:.2f} CPU (target <= {TARGET_BODE_RATIO:.0f}: {_verdict(bode_ok)})",
+        f"bode with figures: {t_bode[1]:.3f} s CPU against its budget "
+        f"{TARGET_BODE_RATIO:.0f} x {t_np[1]:.3f} + {t_fig[1]:.3f} (figures) = "
+        f"{TARGET_BODE_RATIO * t_np[1] + t_fig[1]:.3f} s CPU",
     ]
-    target(lines, bad_ok,
-           f"bad spec refused in {bad_ratio[1]:.2f}x yaml+pydantic (CPU; > "
-           f"{TARGET_BAD_SPEC_RATIO})")
-    target(lines, bode_ok,
-           f"cloc bode takes {bode_ratio[1]:.2f}x numpy+scipy.linalg plus figures (CPU; > "
-           f"{TARGET_BODE_RATIO})")
+    for label, r, goal in ratios:
+        ok = r[1] <= goal
+        lines.append(f"{label}: {r[0]:.2f} wall, {r[1]:.2f} CPU (target <= {goal:.0f} "
+                     f"CPU: {_verdict(ok)})")
+        target(lines, ok, f"{label} = {r[1]:.2f} CPU (> {goal:.0f})")
     return lines
 
 

@@ -30,11 +30,30 @@ def magnitude_label(unit: str = "") -> str:
     return label("Magnitude", "dB" if unit in ("", "1") else f"dB re 1 {unit}")
 
 
+#: Margins of a new figure (inches): room for the y label and tick labels on the left, the
+#: x label below, the title above. A fixed layout: matplotlib's constrained layout measured
+#: every tick label at every draw, two thirds of the time of these figures (issue 23).
+MARGINS_IN = {"left": 0.9, "right": 0.2, "bottom": 0.55, "top": 0.4}
+#: Gap between stacked axes (inches): the upper one's x tick labels are hidden (shared x).
+GAP_IN = 0.15
+
+
+def new_figure(nrows: int = 1, figsize=(7.5, 4.0), sharex: bool = True):
+    """``(figure, axes)``: ``nrows`` stacked axes on a fixed layout of :data:`MARGINS_IN`."""
+    fig, axes = plt.subplots(nrows, 1, sharex=sharex, figsize=figsize, squeeze=False)
+    w, h = figsize
+    m = MARGINS_IN
+    body = h - m["bottom"] - m["top"]
+    fig.subplots_adjust(left=m["left"] / w, right=1 - m["right"] / w, bottom=m["bottom"] / h,
+                        top=1 - m["top"] / h,
+                        hspace=GAP_IN * nrows / max(body - GAP_IN * (nrows - 1), 1e-3))
+    return fig, list(axes[:, 0])
+
+
 def bode_axes(ax=None, figsize=(7.5, 6.0)):
     """``(figure, magnitude axes, phase axes)``: the given pair or a new shared-x figure."""
     if ax is None:
-        fig, (ax_mag, ax_ph) = plt.subplots(2, 1, sharex=True, figsize=figsize,
-                                            layout="constrained")
+        fig, (ax_mag, ax_ph) = new_figure(2, figsize)
         return fig, ax_mag, ax_ph
     ax_mag, ax_ph = ax
     return ax_mag.figure, ax_mag, ax_ph

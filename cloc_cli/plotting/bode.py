@@ -8,7 +8,6 @@ of the low-frequency asymptote); magnitudes are labelled with the results' units
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from ..analysis.bode import BodeData, ComplexOrderComparison
@@ -116,7 +115,7 @@ def plot_third_harmonic(data: list[BodeData], ax=None,
                         title: str = "Open-loop third harmonic normalised by the first"):
     """``|L_3(w)| / |L_1(w)|`` in dB for several controllers (linear ones are omitted)."""
     if ax is None:
-        fig, ax = plt.subplots(figsize=(7.5, 4.0), layout="constrained")
+        fig, (ax,) = _style.new_figure(1, (7.5, 4.0))
     else:
         fig = ax.figure
     curves = []
