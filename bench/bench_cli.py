@@ -16,7 +16,10 @@ Time to answer (issue 23 goal 1), in the same run:
   most 3x ``python -c "import yaml, pydantic"``;
 * ``cloc bode`` of the five paper controllers with ``--plant`` and figures in at most 3x
   ``python -c "import numpy, scipy.linalg"`` plus the figures' own cost, measured alone (a
-  process that has the result already times importing matplotlib and rendering them).
+  process that has the result already times importing matplotlib and rendering them);
+* the same ``cloc bode`` with ``--no-figures`` in at most 3x that floor.
+
+Three ratios, each printed with its target and checked on its own.
 
 Each is printed as a wall-time and a CPU-time ratio (user + sys of the process) of the same
 run; the targets are judged on CPU time. On a quiet machine the two agree (the commands are
