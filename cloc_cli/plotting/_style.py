@@ -13,6 +13,10 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import rcParams
+from matplotlib.artist import Artist
+from matplotlib.collections import LineCollection
+from matplotlib.ticker import NullLocator
 
 BAND_COLOR = "0.88"
 FREQ_LABEL = "Frequency [Hz]"
@@ -59,11 +63,46 @@ def bode_axes(ax=None, figsize=(7.5, 6.0)):
     return ax_mag.figure, ax_mag, ax_ph
 
 
+GRID = {"alpha": 0.3, "lw": 0.5}
+
+
+class _MinorLogGrid(Artist):
+    """The minor grid of a log x axis (2..9 x each decade of the current view) as one line
+    collection: matplotlib's minor ticks build five artists per tick (marks, gridline, two
+    labels), about 40 % of a Bode figure's drawing time (issue 23)."""
+
+    def __init__(self, ax):
+        super().__init__()
+        self._ax = ax
+        self.set_zorder(0.5)  # under the lines, like the grid
+        self.set_in_layout(False)
+
+    def draw(self, renderer):
+        lo, hi = sorted(self._ax.get_xlim())
+        if not (lo > 0 and np.isfinite(hi)) or not self.get_visible():
+            return
+        decades = np.arange(np.floor(np.log10(lo)), np.ceil(np.log10(hi)) + 1)
+        x = (10.0 ** decades[:, None] * np.arange(2, 10)[None, :]).ravel()
+        x = x[(x > lo) & (x < hi)]
+        if x.size > 2000:  # a view over hundreds of decades: no minor grid
+            return
+        color = rcParams["grid.color"]
+        lines = LineCollection([[(v, 0.0), (v, 1.0)] for v in x], colors=color,
+                               linewidths=GRID["lw"], alpha=GRID["alpha"],
+                               transform=self._ax.get_xaxis_transform())
+        lines.set_figure(self._ax.figure)
+        lines.draw(renderer)
+
+
 def style_axes(ax, log_x: bool = True) -> None:
-    """Log frequency axis (unless ``log_x`` is False) and the common grid."""
+    """Log frequency axis (unless ``log_x`` is False) and the common grid: major lines from
+    the ticks, the log axis' minor lines from one :class:`_MinorLogGrid` (no minor ticks)."""
     if log_x:
         ax.set_xscale("log")
-    ax.grid(True, which="both", alpha=0.3, lw=0.5)
+        ax.xaxis.set_minor_locator(NullLocator())
+        if not any(isinstance(a, _MinorLogGrid) for a in ax.artists):
+            ax.add_artist(_MinorLogGrid(ax))
+    ax.grid(True, which="major", **GRID)
 
 
 def legend(ax, **kwargs) -> None:
