@@ -81,7 +81,8 @@ def _env() -> dict:
     """The children's environment: this tree first on the path, and bytecode caching on (an
     inherited ``PYTHONDONTWRITEBYTECODE`` would make every run compile cloc_cli from source
     while the floors' packages load their cached bytecode: the warm-up run writes it, as a
-    user's first run does)."""
+    user's first run does). The children run in the tree's root: ``python -c`` puts the working
+    folder first on the path, so another folder's cloc_cli would be timed instead."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env.pop("PYTHONDONTWRITEBYTECODE", None)
@@ -91,11 +92,11 @@ def _env() -> dict:
 def _best(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0,)) -> float:
     env = _env()
     cmd = [sys.executable, "-c", code, *args]
-    subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=300)  # warm caches
+    subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, check=False, timeout=300)  # warm
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
-        out = subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=300)
+        out = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, check=False, timeout=300)
         best = min(best, time.perf_counter() - t0)
         if out.returncode not in ok:
             raise RuntimeError(out.stderr.decode()[-2000:])
@@ -108,12 +109,12 @@ def _best_wall_cpu(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0
     after one warm-up run."""
     env = _env()
     cmd = [sys.executable, "-c", code, *args]
-    subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=600)  # warm caches
+    subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, check=False, timeout=600)  # warm
     wall = cpu = float("inf")
     for _ in range(repeats):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        out = subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=600)
+        out = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, check=False, timeout=600)
         wall = min(wall, time.perf_counter() - t0)
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = min(cpu, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
@@ -127,7 +128,7 @@ def _figures_alone(repeats: int = 2) -> tuple[float, float]:
     env = _env()
     wall = cpu = float("inf")
     for _ in range(repeats):
-        out = subprocess.run([sys.executable, "-c", FIGURES_ALONE], env=env,
+        out = subprocess.run([sys.executable, "-c", FIGURES_ALONE], env=env, cwd=ROOT,
                              capture_output=True, check=True, timeout=900)
         w, c = (float(v) for v in out.stdout.decode().split()[-2:])
         wall, cpu = min(wall, w), min(cpu, c)
