@@ -16,7 +16,10 @@ Time to answer (issue 23 goal 1), in the same run:
   most 3x ``python -c "import yaml, pydantic"``;
 * ``cloc bode`` of the five paper controllers with ``--plant`` and figures in at most 3x
   ``python -c "import numpy, scipy.linalg"`` plus the figures' own cost, measured alone (a
-  process that has the result already times importing matplotlib and rendering them).
+  process that has the result already times importing matplotlib and rendering them);
+* the same ``cloc bode`` with ``--no-figures`` in at most 3x that floor.
+
+Three ratios, each printed with its target and checked on its own.
 
 Each is printed as a wall-time and a CPU-time ratio (user + sys of the process) of the same
 run; the targets are judged on CPU time. On a quiet machine the two agree (the commands are
@@ -74,15 +77,26 @@ def _verdict(ok: bool) -> str:
     return "met" if ok else "MISSED"
 
 
-def _best(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0,)) -> float:
+def _env() -> dict:
+    """The children's environment: this tree first on the path, and bytecode caching on (an
+    inherited ``PYTHONDONTWRITEBYTECODE`` would make every run compile cloc_cli from source
+    while the floors' packages load their cached bytecode: the warm-up run writes it, as a
+    user's first run does). The children run in the tree's root: ``python -c`` puts the working
+    folder first on the path, so another folder's cloc_cli would be timed instead."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def _best(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0,)) -> float:
+    env = _env()
     cmd = [sys.executable, "-c", code, *args]
-    subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=300)  # warm caches
+    subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, check=False, timeout=300)  # warm
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
-        out = subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=300)
+        out = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, check=False, timeout=300)
         best = min(best, time.perf_counter() - t0)
         if out.returncode not in ok:
             raise RuntimeError(out.stderr.decode()[-2000:])
@@ -93,15 +107,14 @@ def _best_wall_cpu(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0
                    ) -> tuple[float, float]:
     """Best wall time and best CPU time (user + sys of the child process) of ``repeats`` runs
     after one warm-up run."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env = _env()
     cmd = [sys.executable, "-c", code, *args]
-    subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=600)  # warm caches
+    subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, check=False, timeout=600)  # warm
     wall = cpu = float("inf")
     for _ in range(repeats):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        out = subprocess.run(cmd, env=env, capture_output=True, check=False, timeout=600)
+        out = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, check=False, timeout=600)
         wall = min(wall, time.perf_counter() - t0)
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = min(cpu, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
@@ -112,11 +125,10 @@ def _best_wall_cpu(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0
 
 def _figures_alone(repeats: int = 2) -> tuple[float, float]:
     """Best wall and CPU time of importing matplotlib and rendering every figure."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env = _env()
     wall = cpu = float("inf")
     for _ in range(repeats):
-        out = subprocess.run([sys.executable, "-c", FIGURES_ALONE], env=env,
+        out = subprocess.run([sys.executable, "-c", FIGURES_ALONE], env=env, cwd=ROOT,
                              capture_output=True, check=True, timeout=900)
         w, c = (float(v) for v in out.stdout.decode().split()[-2:])
         wall, cpu = min(wall, w), min(cpu, c)
@@ -141,42 +153,41 @@ def time_to_answer() -> list[str]:
                                  "--out", out, repeats=3)
         t_np = _best_wall_cpu("import numpy, scipy.linalg")
         t_fig = _figures_alone()
-    # ratios per measure (0: wall, 1: CPU). The figures' share is measured alone; the rest
-    # (imports, specs, DF, CSVs) against the floor. The --no-figures run is the same rest
-    # measured directly (on a loaded machine the two figure timings can differ by more than
-    # the rest).
-    bad_ratio = [t_bad[i] / t_yp[i] for i in (0, 1)]
-    rest_ratio = [(t_bode[i] - t_fig[i]) / t_np[i] for i in (0, 1)]
-    nofig_ratio = [t_nofig[i] / t_np[i] for i in (0, 1)]
-    bode_ratio = [max(rest_ratio[i], nofig_ratio[i]) for i in (0, 1)]
-    bad_ok, bode_ok = bad_ratio[1] <= TARGET_BAD_SPEC_RATIO, bode_ratio[1] <= TARGET_BODE_RATIO
+    # ratios per measure (0: wall, 1: CPU), each against its own target: the refusal against
+    # yaml+pydantic; bode with figures less the figures' own cost (measured alone) and bode
+    # --no-figures against numpy+scipy.linalg (on a loaded machine the two figure timings can
+    # differ by more than the rest, so both are checked)
+    ratios = [
+        ("bad spec refused / yaml+pydantic", [t_bad[i] / t_yp[i] for i in (0, 1)],
+         TARGET_BAD_SPEC_RATIO),
+        ("(bode with figures - figures alone) / numpy+scipy.linalg",
+         [(t_bode[i] - t_fig[i]) / t_np[i] for i in (0, 1)], TARGET_BODE_RATIO),
+        ("bode --no-figures / numpy+scipy.linalg", [t_nofig[i] / t_np[i] for i in (0, 1)],
+         TARGET_BODE_RATIO),
+    ]
 
     def row(label: str, t: tuple[float, float]) -> str:
         return f"{label:42s}{t[0]:8.3f} s wall {t[1]:8.3f} s CPU"
 
     lines += [
         "time to answer (best of the runs; CPU = user + sys of the process; targets judged "
-        "on CPU time, which a loaded machine does not inflate)",
+        f"on CPU time, which a loaded machine inflates less; load average "
+        f"{os.getloadavg()[0]:.1f})",
         row("bad spec refused by cloc bode:", t_bad),
         row("python -c 'import yaml, pydantic':", t_yp),
-        f"bad spec / yaml+pydantic: {bad_ratio[0]:.2f} wall, {bad_ratio[1]:.2f} CPU "
-        f"(target <= {TARGET_BAD_SPEC_RATIO:.0f}: {_verdict(bad_ok)})",
         row("cloc bode, 5 paper loops, figures:", t_bode),
         row("  the figures alone (measured):", t_fig),
         row("cloc bode, 5 paper loops, --no-figures:", t_nofig),
         row("python -c 'import numpy, scipy.linalg':", t_np),
-        f"(bode - figures) / numpy+scipy.linalg: {rest_ratio[0]:.2f} wall, "
-        f"{rest_ratio[1]:.2f} CPU; bode --no-figures / numpy+scipy.linalg: "
-        f"{nofig_ratio[0]:.2f} wall, {nofig_ratio[1]:.2f} CPU",
-        f"max(bode - figures, bode --no-figures) / numpy+scipy.linalg: {bode_ratio[0]:.2f} "
-        f"wall, {bode_ratio[1]:.2f} CPU (target <= {TARGET_BODE_RATIO:.0f}: {_verdict(bode_ok)})",
+        f"bode with figures: {t_bode[1]:.3f} s CPU against its budget "
+        f"{TARGET_BODE_RATIO:.0f} x {t_np[1]:.3f} + {t_fig[1]:.3f} (figures) = "
+        f"{TARGET_BODE_RATIO * t_np[1] + t_fig[1]:.3f} s CPU",
     ]
-    target(lines, bad_ok,
-           f"bad spec refused in {bad_ratio[1]:.2f}x yaml+pydantic (CPU; > "
-           f"{TARGET_BAD_SPEC_RATIO})")
-    target(lines, bode_ok,
-           f"cloc bode takes {bode_ratio[1]:.2f}x numpy+scipy.linalg plus figures (CPU; > "
-           f"{TARGET_BODE_RATIO})")
+    for label, r, goal in ratios:
+        ok = r[1] <= goal
+        lines.append(f"{label}: {r[0]:.2f} wall, {r[1]:.2f} CPU (target <= {goal:.0f} "
+                     f"CPU: {_verdict(ok)})")
+        target(lines, ok, f"{label} = {r[1]:.2f} CPU (> {goal:.0f})")
     return lines
 
 

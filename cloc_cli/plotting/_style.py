@@ -13,6 +13,10 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import rcParams
+from matplotlib.artist import Artist
+from matplotlib.collections import LineCollection
+from matplotlib.ticker import NullLocator
 
 BAND_COLOR = "0.88"
 FREQ_LABEL = "Frequency [Hz]"
@@ -30,21 +34,75 @@ def magnitude_label(unit: str = "") -> str:
     return label("Magnitude", "dB" if unit in ("", "1") else f"dB re 1 {unit}")
 
 
+#: Margins of a new figure (inches): room for the y label and tick labels on the left, the
+#: x label below, the title above. A fixed layout: matplotlib's constrained layout measured
+#: every tick label at every draw, two thirds of the time of these figures (issue 23).
+MARGINS_IN = {"left": 0.9, "right": 0.2, "bottom": 0.55, "top": 0.4}
+#: Gap between stacked axes (inches): the upper one's x tick labels are hidden (shared x).
+GAP_IN = 0.15
+
+
+def new_figure(nrows: int = 1, figsize=(7.5, 4.0), sharex: bool = True):
+    """``(figure, axes)``: ``nrows`` stacked axes on a fixed layout of :data:`MARGINS_IN`."""
+    fig, axes = plt.subplots(nrows, 1, sharex=sharex, figsize=figsize, squeeze=False)
+    w, h = figsize
+    m = MARGINS_IN
+    body = h - m["bottom"] - m["top"]
+    fig.subplots_adjust(left=m["left"] / w, right=1 - m["right"] / w, bottom=m["bottom"] / h,
+                        top=1 - m["top"] / h,
+                        hspace=GAP_IN * nrows / max(body - GAP_IN * (nrows - 1), 1e-3))
+    return fig, list(axes[:, 0])
+
+
 def bode_axes(ax=None, figsize=(7.5, 6.0)):
     """``(figure, magnitude axes, phase axes)``: the given pair or a new shared-x figure."""
     if ax is None:
-        fig, (ax_mag, ax_ph) = plt.subplots(2, 1, sharex=True, figsize=figsize,
-                                            layout="constrained")
+        fig, (ax_mag, ax_ph) = new_figure(2, figsize)
         return fig, ax_mag, ax_ph
     ax_mag, ax_ph = ax
     return ax_mag.figure, ax_mag, ax_ph
 
 
+GRID = {"alpha": 0.3, "lw": 0.5}
+
+
+class _MinorLogGrid(Artist):
+    """The minor grid of a log x axis (2..9 x each decade of the current view) as one line
+    collection: matplotlib's minor ticks build five artists per tick (marks, gridline, two
+    labels), about 40 % of a Bode figure's drawing time (issue 23)."""
+
+    def __init__(self, ax):
+        super().__init__()
+        self._ax = ax
+        self.set_zorder(0.5)  # under the lines, like the grid
+        self.set_in_layout(False)
+
+    def draw(self, renderer):
+        lo, hi = sorted(self._ax.get_xlim())
+        if not (lo > 0 and np.isfinite(hi)) or not self.get_visible():
+            return
+        decades = np.arange(np.floor(np.log10(lo)), np.ceil(np.log10(hi)) + 1)
+        x = (10.0 ** decades[:, None] * np.arange(2, 10)[None, :]).ravel()
+        x = x[(x > lo) & (x < hi)]
+        if x.size > 2000:  # a view over hundreds of decades: no minor grid
+            return
+        color = rcParams["grid.color"]
+        lines = LineCollection([[(v, 0.0), (v, 1.0)] for v in x], colors=color,
+                               linewidths=GRID["lw"], alpha=GRID["alpha"],
+                               transform=self._ax.get_xaxis_transform())
+        lines.set_figure(self._ax.figure)
+        lines.draw(renderer)
+
+
 def style_axes(ax, log_x: bool = True) -> None:
-    """Log frequency axis (unless ``log_x`` is False) and the common grid."""
+    """Log frequency axis (unless ``log_x`` is False) and the common grid: major lines from
+    the ticks, the log axis' minor lines from one :class:`_MinorLogGrid` (no minor ticks)."""
     if log_x:
         ax.set_xscale("log")
-    ax.grid(True, which="both", alpha=0.3, lw=0.5)
+        ax.xaxis.set_minor_locator(NullLocator())
+        if not any(isinstance(a, _MinorLogGrid) for a in ax.artists):
+            ax.add_artist(_MinorLogGrid(ax))
+    ax.grid(True, which="major", **GRID)
 
 
 def legend(ax, **kwargs) -> None:
