@@ -137,3 +137,36 @@ def test_states_far_outside_the_region_saturate(certified):
     x0 = 30.0 * rg.boundary_states(zl, cert.P, cert.N, region.level, 8, 1)
     runs = ss.simulate_sampled(zl, x0, 2000, u_limits=LIMITS)
     assert runs.max_clip > 1.0
+
+
+def test_linear_region_is_not_needlessly_small(certified):
+    # the lower bound of "tight": a level 1e-6 larger is rejected by the independent check, and
+    # an optimiser (SLSQP, not the closed form of the level) finds a state with V = 1.001 c from
+    # which the worst command map, rebuilt here from its label with matrix powers, exceeds the
+    # limit: the region cannot be scaled up by 1.001 under its own sector condition
+    import scipy.optimize
+
+    cert, zl, region = certified
+    grown = dataclasses.replace(region, level=region.level * (1 + 1e-6))
+    check = rg.verify_region(zl, cert.P, cert.N, grown, LIMITS, classes=cert.classes,
+                             n_random=0)
+    assert not check.passed and check.level_ratio > 1 + rg.LEVEL_TOL
+    label, kind = region.worst[:-len(" (V_R)")], region.worst[-2:-1]
+    mp = np.linalg.matrix_power
+    if label.startswith("R: Phi^"):
+        M = mp(zl.Phi, int(label[len("R: Phi^"):].split()[0])) @ zl.J @ zl.Phi
+    elif label.startswith("T: Phi^"):
+        M = mp(zl.Phi, int(label[len("T: Phi^"):]))
+    else:
+        M = {"R: I": np.eye(zl.n), "T: J": zl.J}[label]
+    g = zl.k_u @ M
+    P = (cert.P[kind] + cert.P[kind].T) / 2
+    level = 1.001 * region.level
+    x_start = np.linalg.solve(P, g)
+    x_start *= 0.5 * np.sqrt(level / (x_start @ P @ x_start))
+    opt = scipy.optimize.minimize(lambda x: -g @ x, x_start, method="SLSQP",
+                                  constraints=[{"type": "ineq",
+                                                "fun": lambda x: level - x @ P @ x}],
+                                  options={"ftol": 1e-14, "maxiter": 500})
+    assert opt.x @ P @ opt.x <= level * (1 + 1e-9)
+    assert -opt.fun > region.u_limit * (1 + 4e-4)      # sqrt(1.001) = 1 + 5.0e-4
