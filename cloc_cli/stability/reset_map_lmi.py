@@ -13,6 +13,8 @@ import numpy as np
 
 #: upper bound of every ``P`` (``I <= P <= P_MAX I``)
 _P_MAX = 1e6
+#: Clarabel statuses whose last iterate ``accept_unfinished`` returns (the caller verifies it)
+_UNFINISHED = ("MaxIterations", "MaxTime", "NumericalError", "InsufficientProgress")
 
 # ----------------------------------------------------------------------------------------------
 # transitions and the LMI
@@ -121,7 +123,7 @@ def _svec(S: np.ndarray) -> np.ndarray:
 def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
                rho_map: np.ndarray | None = None, t_min: float | None = None,
                time_limit_s: float | None = None, max_iter: int = 400,
-               accept_unfinished: bool = False) -> _Solution:
+               accept_unfinished: bool = False, settings: dict | None = None) -> _Solution:
     """The LMI of the module docstring, assembled as sparse conic data for Clarabel directly
     (cvxpy's compilation of a few hundred small LMIs takes several times the solve;
     :func:`_solve_lmi_cvxpy` is the same problem through cvxpy, for tests).
@@ -140,6 +142,7 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
     import clarabel
     import scipy.sparse as sp
 
+    extra = settings
     n_sym = n * (n + 1) // 2
     kinds = sorted({tr.kind_in for tr in trs} | {tr.kind_out for tr in trs})
     off = {k: i * n_sym for i, k in enumerate(kinds)}
@@ -220,6 +223,8 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
     settings.max_iter = int(max_iter)
     if time_limit_s is not None:
         settings.time_limit = float(max(time_limit_s, 1e-3))
+    for key, value in (extra or {}).items():
+        setattr(settings, key, value)
     t0 = time.perf_counter()
     solver = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), q, A, b, cones, settings)
     sol = solver.solve()
@@ -235,7 +240,7 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
         ii, jj = _triu(size)
         duals.append(float(np.sum(z[pos:pos + ln][ii == jj])))
         pos += ln
-    unfinished = accept_unfinished and status in ("MaxIterations", "MaxTime") and \
+    unfinished = accept_unfinished and status in _UNFINISHED and \
         len(sol.x) == n_var and np.all(np.isfinite(sol.x))
     if status not in ("Solved", "AlmostSolved") and not unfinished:
         # an infeasibility certificate's z is the dual ray: its weights say what blocks

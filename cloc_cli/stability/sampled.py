@@ -103,6 +103,18 @@ T_FEASIBLE = 1e-6
 #: upper bound of ``P`` in the improvement solve (coordinates where the feasible ``V_T`` is
 #: ``I``): 1e3 gave margin 2e-3 on CLOC-PI 1 against 4e-9 of the feasible point (issue 21)
 IMPROVE_P_MAX = 1e3
+#: without a time limit, a loop whose first solve is estimated (:func:`estimate_seconds`, a
+#: deterministic function of the LMI's size, so the verdict is too) above this is not attempted:
+#: the largest certified so far is the voice-coil CgLp-PID (5.3e8 work units, 107 s estimated,
+#: 187 s measured); every LMI above it tried so far (designed CLOC-PI 1/2 on the exact and
+#: testbed models, 5.7e8-1.6e9 units, 114-312 s estimated) ended in NumericalError or
+#: InsufficientProgress after 574-2357 s; the voice-coil CLOC-PI (9.1e8 units, 181 s) is above
+#: it (issue 21)
+UNTIMED_MAX_ESTIMATE_S = 150.0
+#: without a time limit, the budget (s) of all solves of one loop (a Clarabel time limit on each
+#: solve and the "not attempted" rule on the refinements): about 8 times the largest estimate
+#: admitted, 5-20 times what the certified paper loops take
+UNTIMED_LOOP_LIMIT_S = 900.0
 #: iterations of the improvement solve: its iterate is verified independently, so it need not
 #: converge (Clarabel takes about 54 iterations to "AlmostSolved" on CgLp-PI)
 IMPROVE_ITERATIONS = 400
@@ -252,7 +264,10 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         ``n_runs`` simulations themselves.
     time_limit_s : float, optional
         Wall-time budget of the solves (s): a solve estimated at more than 3 times what is
-        left is not attempted, Clarabel stops at what is left.
+        left is not attempted, Clarabel stops at what is left. Without it, a loop whose first
+        solve is estimated above :data:`UNTIMED_MAX_ESTIMATE_S` is not attempted (the reason,
+        with the LMI's size, is the certificate's note) and the loop's solves share
+        :data:`UNTIMED_LOOP_LIMIT_S`.
     progress : callable, optional
         ``progress(message)`` before each solve (with the problem size and the estimate).
     """
@@ -311,8 +326,11 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     trs = []
     start = time.perf_counter()
 
+    untimed = time_limit_s is None
+    budget = UNTIMED_LOOP_LIMIT_S if untimed else time_limit_s
+
     def remaining():
-        return None if time_limit_s is None else time_limit_s - (time.perf_counter() - start)
+        return budget - (time.perf_counter() - start)
 
     def say(msg):
         if progress is not None:
@@ -326,7 +344,14 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         size = lmi_size(trs, zl.n)
         estimate = estimate_seconds(trs, zl.n)
         left = remaining()
-        if left is not None and estimate > 3 * left:
+        if untimed and it == 0 and estimate > UNTIMED_MAX_ESTIMATE_S:
+            note_stop = (f"not attempted: N = {N} samples for {zl.n} states make "
+                         f"{len(trs)} transitions, {size['variables']} variables, "
+                         f"{size['work']:.2g} work units; one solve is estimated at "
+                         f"{estimate:.0f} s, above the {UNTIMED_MAX_ESTIMATE_S:g} s a loop "
+                         "gets without a time limit (a time limit lifts this rule)")
+            break
+        if estimate > 3 * left:
             note_stop = (f"not attempted: solve {it + 1} estimated at {estimate:.0f} s "
                          f"({size['variables']} variables, {len(trs)} transitions) against "
                          f"{max(left, 0):.0f} s left of the time limit")
@@ -369,8 +394,8 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         if "Infeasible" in sol.status:
             note = (f"LMI infeasible after {n_solves} solves (blocking: "
                     f"{', '.join(blocking) or '-'})")
-        elif "Time" in sol.status or (time_limit_s is not None and remaining() <= 0):
-            note = f"time limit of {time_limit_s:g} s reached in solve {n_solves}"
+        elif "Time" in sol.status or remaining() <= 0:
+            note = f"time limit of {budget:g} s reached in solve {n_solves}"
         else:
             note = f"solver: {sol.status}"
         return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=sol.t,
@@ -383,7 +408,7 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     # I <= P <= IMPROVE_P_MAX I (a well-conditioned problem; the solver's status may read
     # "inaccurate": the numpy check decides)
     left = remaining()
-    if improve and (left is None or estimate < left):
+    if improve and estimate < left:
         PT = (sol.P["T"] + sol.P["T"].T) / 2
         L = np.linalg.cholesky(PT / np.linalg.eigvalsh(PT)[0]).T
         zl2 = zl.transformed(L)
