@@ -243,8 +243,13 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
     unfinished = accept_unfinished and status in _UNFINISHED and \
         len(sol.x) == n_var and np.all(np.isfinite(sol.x))
     if status not in ("Solved", "AlmostSolved") and not unfinished:
-        # an infeasibility certificate's z is the dual ray: its weights say what blocks
-        weights = np.array(duals) if "Infeasible" in status else np.zeros(len(trs))
+        # an infeasibility certificate's z is the dual ray: its weights say what blocks; so
+        # do, approximately, those of a solve that stalls (on the testbed's CLOC-PI 1 the
+        # NumericalError iterate's kappa/tau grew 3 -> 106: an infeasibility certificate
+        # forming, and the re-solve reported PrimalInfeasible)
+        stalled = status in ("NumericalError", "InsufficientProgress")
+        weights = (np.array(duals) if "Infeasible" in status or stalled
+                   else np.zeros(len(trs)))
         return _Solution(status, -np.inf, None, [], np.abs(weights), dt)
     duals = np.array(duals)
     x = np.array(sol.x)

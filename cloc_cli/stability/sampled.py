@@ -398,6 +398,8 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
             note = f"time limit of {budget:g} s reached in solve {n_solves}"
         else:
             note = f"solver: {sol.status}"
+            if blocking:
+                note += f" (dual weight at its last iterate: {', '.join(blocking)})"
         return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=sol.t,
                                   check=None, trajectories=None, note=note, status=sol.status,
                                   transitions=trs, **base)
