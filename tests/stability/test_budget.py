@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 from cloc_cli.model.plant import plant_from_tf
@@ -63,3 +64,21 @@ def test_untimed_solves_get_the_loop_budget(monkeypatch):
     with pytest.raises(_Attempted) as info:
         ss.sampled_certificate(LOOP, seed=0, n_runs=12)
     assert info.value.args[0] is not None and 0 < info.value.args[0] <= ss.UNTIMED_LOOP_LIMIT_S
+
+
+def test_a_stalled_solve_names_where_its_dual_weight_lies(monkeypatch):
+    # a NumericalError / InsufficientProgress solve (the testbed CLOC-PI's) reports the dual
+    # weight of its last iterate, largest first, in the certificate's note
+    from cloc_cli.stability.reset_map_lmi import _Solution
+
+    def stalled(trs, n, **kwargs):
+        duals = np.zeros(len(trs))
+        duals[:3] = [1.0, 3.0, 0.5]
+        return _Solution("NumericalError", -np.inf, None, [], duals, 0.1)
+
+    monkeypatch.setattr(ss, "_solve_lmi", stalled)
+    cert = ss.sampled_certificate(LOOP, seed=0, n_runs=12)
+    trs = ss._transitions(LOOP.transformed(cert.T), cert.N, {})
+    assert not cert.certified and cert.n_solves == 1
+    assert cert.note == (f"solver: NumericalError (dual weight at its last iterate: "
+                         f"{trs[1].label} (67 %), {trs[0].label} (22 %), {trs[2].label} (11 %))")
