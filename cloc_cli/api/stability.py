@@ -233,10 +233,8 @@ def check_stability(specs: Sequence | None = None, *, plant=None, seed: int = 0,
     warnings: list[str] = []
     loops, kp = [], []
     for name, c, p in loaded:
-        shape = c.shape()
-        choice = c.kp_choice(p, shape)
+        compiled, choice = c.compile_with_kp(p)
         kp.append(kp_cells(choice, p))
-        compiled = shape.scaled(choice.value)
         try:
             cl = close_loop(p, compiled)
         except SpecError as exc:
