@@ -26,6 +26,7 @@ from __future__ import annotations
 import functools
 import warnings
 
+import numba
 import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
@@ -136,19 +137,38 @@ def _fixed_time_states(F: Flow, times: np.ndarray, P: float, flip: bool = False
     return _solve(J[: m * n, : m * n], -res[: m * n]).reshape(m, n)
 
 
+#: Newton gives up when the smallest step of the last :data:`STAGNATION_WINDOW` iterations is
+#: not below this fraction of the smallest before them (from iteration
+#: :data:`STAGNATION_START` on): no progress in that many iterations (a failing run wanders at
+#: steps of order 1 for all its 40 iterations; the slowest converging runs measured on the
+#: paper loops shrink their step by 2 to 8 times over any 8 iterations)
+STAGNATION_START, STAGNATION_WINDOW, STAGNATION_RATIO = 12, 8, 0.7
+
+
 def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
-    """Newton on the orbit equations. Returns ``(times, X, iterations, step, ok)``."""
+    """Newton on the orbit equations. Returns ``(times, X, iterations, step, ok)``.
+
+    With the closed-form flow the residuals, blocks and (condensed) step come from the
+    kernels (:func:`_kernel_step`), otherwise from :func:`_residual` and :func:`_solve`. A run
+    that stagnates (:data:`STAGNATION_RATIO`) stops early as failed."""
     n, m = F.n, times.size
     times, X = times.copy(), X.copy()
     step = previous = np.inf
+    fast = _kernel_ready(F)
+    history = []
     for it in range(1, max_iter + 1):
-        res, J = _residual(F, times, X, P, flip=flip)
-        try:
-            with np.errstate(all="ignore"), warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # a singular system shows as non-finite
-                delta = _solve(J, -res)
-        except (np.linalg.LinAlgError, RuntimeError):
-            return times, X, it, np.inf, False
+        if fast:
+            res, delta = _kernel_step(F, times, X, P, flip)
+            if delta is None:
+                return times, X, it, np.inf, False
+        else:
+            res, J = _residual(F, times, X, P, flip=flip)
+            try:
+                with np.errstate(all="ignore"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # a singular system shows as non-finite
+                    delta = _solve(J, -res)
+            except (np.linalg.LinAlgError, RuntimeError):
+                return times, X, it, np.inf, False
         if not np.all(np.isfinite(delta)):
             return times, X, it, np.inf, False
         dX, dt = delta[: m * n].reshape(m, n), delta[m * n:]
@@ -164,8 +184,11 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
         if scale == 1.0 and (step < tol or (step < STALL_STEP and step > 0.5 * previous)):
             return times, X, it, step, True  # converged, or stalled at the rounding level
         previous = step
+        history.append(step)
+        if it >= STAGNATION_START and min(history[-STAGNATION_WINDOW:]) >= \
+                STAGNATION_RATIO * min(history[:-STAGNATION_WINDOW]):
+            return times, X, it, step, False
     return times, X, max_iter, step, False
-
 
 
 def _multipliers(F: Flow, times, X, P, flip: bool = False) -> np.ndarray:
@@ -191,3 +214,228 @@ def _multipliers(F: Flow, times, X, P, flip: bool = False) -> np.ndarray:
         mu = mu**2
     return mu[np.argsort(-np.abs(mu))]
 
+
+# -- the same equations in one numba kernel (closed-form flow), solved by condensing -----------
+
+
+@numba.njit(cache=True)
+def _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
+                   res, E, a, b, alpha, beta, zms):  # pragma: no cover - compiled
+    """Residuals of the orbit equations (the layout of :func:`_residual`) and, per segment
+    ``i``, the flow's loop block ``E_i = expm(A s_i)``, the state ``zms_i`` before the
+    reset at its end and the Jacobian's blocks ``a_i``, ``b_i`` (d continuity / d t_i,
+    d t_{i+1}), ``alpha_i``, ``beta_i`` (d e / d t_i, d t_{i+1}) (:func:`_blocks`)."""
+    m, n = X.shape
+    N = h.size
+    J = kw.size
+    z = np.empty(N)
+    gd = np.empty(N)
+    zm = np.empty(N)
+    dz = np.empty(N)
+    f = np.empty(N)
+    w = np.empty(N, dtype=np.complex128)
+    wd = np.empty(N, dtype=np.complex128)
+    ex = np.empty(N, dtype=np.complex128)
+    exA = np.empty(n, dtype=np.complex128)
+    for i in range(m):
+        t = times[i]
+        s = (times[i + 1] if i + 1 < m else times[0] + P) - t
+        for k in range(n):
+            z[k] = X[i, k]
+            gd[k] = 0.0
+        for j in range(J):
+            ph = kw[j] * t
+            z[n + j] = np.sin(ph)
+            z[n + J + j] = np.cos(ph)
+            gd[n + j] = kw[j] * np.cos(ph)
+            gd[n + J + j] = -kw[j] * np.sin(ph)
+        if const:
+            z[N - 1] = 1.0
+            gd[N - 1] = 0.0
+        for l in range(N):
+            e = lam[l] * s
+            ex[l] = np.exp(complex(max(e.real, -700.0), e.imag))
+            acc = 0j
+            accd = 0j
+            for k in range(N):
+                acc += Vinv[l, k] * z[k]
+                accd += Vinv[l, k] * gd[k]
+            w[l] = acc * ex[l]
+            wd[l] = accd * ex[l]
+        for k in range(N):
+            acc = 0j
+            accd = 0j
+            for l in range(N):
+                acc += V[k, l] * w[l]
+                accd += V[k, l] * wd[l]
+            zm[k] = acc.real
+            dz[k] = accd.real
+        for k in range(N):
+            acc = 0.0
+            for l in range(N):
+                acc += M[k, l] * zm[l]
+            f[k] = acc
+        for k in range(N):
+            dz[k] -= f[k]
+        close = -1.0 if (flip and i == m - 1) else 1.0
+        nxt = i + 1 if i + 1 < m else 0
+        ev = 0.0
+        al = 0.0
+        be = 0.0
+        for k in range(N):
+            ev += h[k] * zm[k]
+            al += h[k] * dz[k]
+            be += h[k] * f[k]
+        for k in range(n):
+            res[i * n + k] = r[k] * zm[k] - close * X[nxt, k]
+            a[i, k] = r[k] * dz[k]
+            b[i, k] = r[k] * f[k]
+        res[m * n + i] = ev
+        alpha[i] = al
+        beta[i] = be
+        for l in range(n):
+            e = lamA[l] * s
+            exA[l] = np.exp(complex(max(e.real, -700.0), e.imag))
+        for k in range(N):
+            zms[i, k] = zm[k]
+        for k in range(n):
+            for q in range(n):
+                acc = 0j
+                for l in range(n):
+                    acc += VA[k, l] * exA[l] * VAinv[l, q]
+                E[i, k, q] = acc.real
+
+
+@numba.njit(cache=True)
+def _condensed_kernel(res, A, a, b, c, alpha, beta, flip, delta):  # pragma: no cover
+    """Newton step ``delta`` of :func:`_residual`'s system by condensing: each segment's
+    ``e = 0`` row gives ``dt_{i+1}`` from ``(dx_i, dt_i)``, its continuity rows ``dx_{i+1}``:
+    ``w_{i+1} = G_i w_i + g_i`` (``w = (dx, dt)``), closed by ``w_m = (+-dx_0, dt_0)``, one
+    ``(n + 1)`` system; then the rows' residual of the full system (returned, relative to the
+    largest right-hand side: the caller falls back to the full solve when it is not small)."""
+    m, n = a.shape
+    q = n + 1
+    Phi = np.zeros((m + 1, q, q))
+    phi = np.zeros((m + 1, q))
+    for k in range(q):
+        Phi[0, k, k] = 1.0
+    G = np.empty((q, q))
+    g = np.empty(q)
+    for i in range(m):
+        be = beta[i]
+        for k in range(n):
+            for l in range(n):
+                G[k, l] = A[i, k, l] - b[i, k] * c[i, l] / be
+            G[k, n] = a[i, k] - b[i, k] * alpha[i] / be
+            g[k] = res[i * n + k] - b[i, k] * res[m * n + i] / be
+        for l in range(n):
+            G[n, l] = -c[i, l] / be
+        G[n, n] = -alpha[i] / be
+        g[n] = -res[m * n + i] / be
+        for k in range(q):
+            acc = g[k]
+            for l in range(q):
+                acc += G[k, l] * phi[i, l]
+            phi[i + 1, k] = acc
+            for j in range(q):
+                acc = 0.0
+                for l in range(q):
+                    acc += G[k, l] * Phi[i, l, j]
+                Phi[i + 1, k, j] = acc
+    sign = -1.0 if flip else 1.0
+    D = np.zeros((q, q))
+    for k in range(n):
+        D[k, k] = sign
+    D[n, n] = 1.0
+    w0 = np.linalg.solve(D - Phi[m], phi[m])
+    for i in range(m):
+        for k in range(q):
+            acc = phi[i, k]
+            for l in range(q):
+                acc += Phi[i, k, l] * w0[l]
+            if k < n:
+                delta[i * n + k] = acc
+            else:
+                delta[m * n + i] = acc
+    # the full system's rows at this solution
+    worst = 0.0
+    scale = 0.0
+    for i in range(m):
+        nxt = i + 1 if i + 1 < m else 0
+        close = -1.0 if (flip and i == m - 1) else 1.0
+        dt0 = delta[m * n + i]
+        dt1 = delta[m * n + nxt]
+        for k in range(n):
+            acc = res[i * n + k] + a[i, k] * dt0 + b[i, k] * dt1 - close * delta[nxt * n + k]
+            for l in range(n):
+                acc += A[i, k, l] * delta[i * n + l]
+            worst = max(worst, abs(acc))
+            scale = max(scale, abs(res[i * n + k]))
+        acc = res[m * n + i] + alpha[i] * dt0 + beta[i] * dt1
+        for l in range(n):
+            acc += c[i, l] * delta[i * n + l]
+        worst = max(worst, abs(acc))
+        scale = max(scale, abs(res[m * n + i]))
+    return worst / scale if scale > 0 else 0.0
+
+
+#: the condensed Newton step is used when it solves the full system to this (relative to the
+#: largest residual); otherwise the full system is solved (LAPACK or sparse LU)
+CONDENSED_RESIDUAL = 1e-9
+
+
+def _kernel_ready(F: Flow) -> bool:
+    """The closed-form flow of both the augmented and the loop matrix (the kernels' path)."""
+    return bool(F.eig and F.eig_a)
+
+
+def _blocks(F: Flow, times, X, P, flip: bool = False):
+    """:func:`_blocks_kernel` on ``F``: ``(res, E, a, b, alpha, beta, zm)``."""
+    m, n = X.shape
+    N = F.h.size
+    res = np.empty(m * (n + 1))
+    E = np.empty((m, n, n))
+    a, b = np.empty((m, n)), np.empty((m, n))
+    alpha, beta = np.empty(m), np.empty(m)
+    zm = np.empty((m, N))
+    _blocks_kernel(F.M, F.h, F.r, F.lam, F.V, F.Vinv, F.lamA, F.VA, F.VAinv,
+                   np.ascontiguousarray(F.k * F.omega), bool(F.const),
+                   np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(X, dtype=float),
+                   float(P), bool(flip), res, E, a, b, alpha, beta, zm)
+    return res, E, a, b, alpha, beta, zm
+
+
+def _kernel_step(F: Flow, times, X, P, flip: bool = False):
+    """Residuals and Newton step of the orbit equations by the kernels: condensed
+    (:func:`_condensed_kernel`) when that solves the full system to
+    :data:`CONDENSED_RESIDUAL`, else the full system assembled from the same blocks
+    (:func:`_solve`). Returns ``(res, delta)`` (``delta`` None if singular)."""
+    m, n = X.shape
+    res, E, a, b, alpha, beta, _ = _blocks(F, times, X, P, flip)
+    A = F.r[None, :n, None] * E
+    c = np.ascontiguousarray(np.einsum("i,mij->mj", F.h[:n], E))
+    delta = np.empty(res.size)
+    with np.errstate(all="ignore"):
+        try:
+            rel = _condensed_kernel(res, A, a, b, c, alpha, beta, bool(flip), delta)
+        except Exception:  # a singular condensed system (numba raises its own LinAlgError)
+            rel = np.inf
+    if np.isfinite(rel) and rel <= CONDENSED_RESIDUAL and np.all(np.isfinite(delta)):
+        return res, delta
+    close = np.ones(m)
+    close[-1] = -1.0 if flip else 1.0
+    rows, cols = _pattern(m, n)
+    vals = np.concatenate([A.reshape(-1), -np.repeat(close, n), a.ravel(), b.ravel(),
+                           c.ravel(), alpha, beta])
+    size = m * (n + 1)
+    if size <= DENSE_SIZE:
+        J = np.bincount(rows * size + cols, weights=vals, minlength=size * size)
+        J = J.reshape(size, size)
+    else:
+        J = scipy.sparse.csc_matrix((vals, (rows, cols)), shape=(size, size))
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return res, _solve(J, -res)
+    except (np.linalg.LinAlgError, RuntimeError):
+        return res, None

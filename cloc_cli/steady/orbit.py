@@ -276,10 +276,11 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
     T, n = F.period, F.n
     iterations = 0
 
-    def result(status, times, X, k, step, flip=False):
+    def result(status, times, X, k, step, flip=False, mu=None):
         P = k * T
         if times.size:
-            mu = _multipliers(F, times, X, T / 2 if flip else P, flip)
+            if mu is None:
+                mu = _multipliers(F, times, X, T / 2 if flip else P, flip)
             if flip:  # the whole orbit: the half and its mirror image
                 times, X = np.concatenate([times, times + T / 2]), np.concatenate([X, -X])
             starts, ends, Xs = times, _ends(times, P), X
@@ -336,9 +337,8 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
             times, X = np.sort(np.concatenate([times, extra])), None
         return None
 
-    def attracting(found, k, flip):
-        mu = _multipliers(F, found[0], found[1], T / 2 if flip else k * T, flip)
-        return bool(np.max(np.abs(mu)) < 1)
+    def multipliers(found, k, flip):
+        return _multipliers(F, found[0], found[1], T / 2 if flip else k * T, flip)
 
     # a sine (or any odd-harmonic series without mean) makes the loop odd-symmetric: its
     # period-1 orbits are usually half-wave symmetric, and half an orbit is half the work
@@ -347,15 +347,21 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
                                dtype=float))
     unstable = None
     attempts = []
+    half = guess[guess < guess[0] + T / 2]
     if symmetric:
-        half = guess[guess < guess[0] + T / 2]
         attempts.append((half, True))
-    attempts.append((guess, False))
+    # a half-wave symmetric guess: Newton on the whole orbit repeats the half's iterations
+    # (the equations are equivariant), so it is tried only when the half was not
+    mirrored = half.size * 2 == guess.size and \
+        np.allclose(guess[half.size:], half + T / 2, rtol=0.0, atol=1e-12 * T)
+    if not (symmetric and mirrored):
+        attempts.append((guess, False))
     for times0, flip in attempts:
         found = solve(times0, 1, flip=flip)
         if found is not None:
-            if attracting(found, 1, flip):
-                return result("converged", found[0], found[1], 1, found[2], flip)
+            mu = multipliers(found, 1, flip)
+            if np.max(np.abs(mu)) < 1:
+                return result("converged", found[0], found[1], 1, found[2], flip, mu)
             unstable = unstable or (found, 1, flip)
             break
     # run the loop forward from rest until it repeats; Newton on that orbit: first a loose
@@ -368,8 +374,9 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
         k, flip, times, X = sim
         found = solve(times, k, X, flip)
         if found is not None:
-            if attracting(found, k, flip):
-                return result("converged", found[0], found[1], k, found[2], flip)
+            mu = multipliers(found, k, flip)
+            if np.max(np.abs(mu)) < 1:
+                return result("converged", found[0], found[1], k, found[2], flip, mu)
             unstable = unstable or (found, k, flip)
     if unstable is not None:
         (times, X, step), k, flip = unstable

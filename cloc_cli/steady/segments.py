@@ -64,6 +64,181 @@ def _modal_sum_kernel(lam_r, c_r, lam_re, lam_im, d_re, d_im, s, out):  # pragma
         out[p] = acc
 
 
+@numba.njit(cache=True)
+def _modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, sp):  # pragma: no cover
+    """One point of :func:`_modal_sum_kernel` (row ``p`` at offset ``sp``), the same sum."""
+    acc = 0.0
+    for k in range(lam_r.size):
+        acc += c_r[p, k] * np.exp(max(lam_r[k] * sp, -700.0))
+    for k in range(lam_re.size):
+        mag = np.exp(max(lam_re[k] * sp, -700.0))
+        ph = lam_im[k] * sp
+        acc += mag * np.cos(ph) * d_re[p, k] - mag * np.sin(ph) * d_im[p, k]
+    return acc
+
+
+#: on the uniform grid of a segment the exponentials are powers of one step's, recomputed
+#: directly every this many steps (the rounding of the products stays below ~16 ulp)
+_REFRESH = 16
+#: powers below this are flushed to zero (spares the slow subnormal path; ``e^-700`` is the
+#: floor of the direct evaluation, both far below every other term)
+_TINY = 1e-280
+
+
+@numba.njit(cache=True)
+def _powers(lam_r, lam_re, lam_im, s, pr, pc_re, pc_im):  # pragma: no cover - compiled
+    """``e^{lam s}`` of the real modes (``pr``) and of the upper members of the pairs
+    (``pc``), exponents floored at -700 as :func:`_modal_point`."""
+    for k in range(lam_r.size):
+        pr[k] = np.exp(max(lam_r[k] * s, -700.0))
+    for k in range(lam_re.size):
+        mag = np.exp(max(lam_re[k] * s, -700.0))
+        ph = lam_im[k] * s
+        pc_re[k] = mag * np.cos(ph)
+        pc_im[k] = mag * np.sin(ph)
+
+
+@numba.njit(cache=True)
+def _dot_modes(c_r, d_re, d_im, i, pr, pc_re, pc_im):  # pragma: no cover - compiled
+    """``sum c_r e^{lam_r s} + Re sum d e^{lam s}`` of row ``i`` from the powers."""
+    acc = 0.0
+    for k in range(pr.size):
+        acc += c_r[i, k] * pr[k]
+    for k in range(pc_re.size):
+        acc += pc_re[k] * d_re[i, k] - pc_im[k] * d_im[i, k]
+    return acc
+
+
+@numba.njit(cache=True)
+def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, spans, count,
+                    gl_x, gl_w, geometric, near, energy, value, lo, hi, bad):  # pragma: no cover
+    """Per segment ``i``: ``int e^2`` (:data:`GL_NODES` on the intervals of
+    :func:`_numbers_numpy`), and for ``e`` (row 0) and ``u`` (row 1) the largest ``|.|`` on
+    the grid ``j span / count`` and on the probes ``step near``, with the bracket of the
+    bounded search around it (as :func:`_numbers_numpy`); ``bad[0]``: some grid or probe value
+    is not finite. The geometric intervals and the probes are evaluated directly, the uniform
+    grid and its quadrature nodes from powers of one step's exponentials (:data:`_REFRESH`)."""
+    m = spans.size
+    nr, nc = lam_r.size, lam_re.size
+    n_geo, n_near, n_gl = geometric.size, near.size, gl_x.size
+    pr, pc_re, pc_im = np.empty(nr), np.empty(nc), np.empty(nc)
+    sr, sc_re, sc_im = np.empty(nr), np.empty(nc), np.empty(nc)  # one step's
+    qr, qc_re, qc_im = np.empty(nr), np.empty(nc), np.empty(nc)  # running powers
+    nd_r, nd_re, nd_im = np.empty((n_gl, nr)), np.empty((n_gl, nc)), np.empty((n_gl, nc))
+    tr, tc_re, tc_im = np.empty(nr), np.empty(nc), np.empty(nc)
+    for i in range(m):
+        c = count[i]
+        span = spans[i]
+        step = span / c
+        acc = 0.0
+        # geometric intervals [0, g_0], ..., [g_11, g_12 = 1] (times step): direct
+        prev = 0.0
+        for q in range(n_geo):
+            a, b = step * prev, step * geometric[q]
+            part = 0.0
+            for k in range(n_gl):
+                _powers(lam_r, lam_re, lam_im, a + (b - a) * (gl_x[k] + 1) / 2, pr, pc_re,
+                        pc_im)
+                v = _dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im)
+                part += v * v * gl_w[k]
+            acc += part * (b - a)
+            prev = geometric[q]
+        # probes right after the reset: direct
+        fmax_e = fmax_u = -1.0
+        k_e = k_u = 0
+        for k in range(n_near):
+            _powers(lam_r, lam_re, lam_im, step * near[k], pr, pc_re, pc_im)
+            ve = abs(_dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im))
+            vu = abs(_dot_modes(ur, ud_re, ud_im, i, pr, pc_re, pc_im))
+            if not (np.isfinite(ve) and np.isfinite(vu)):
+                bad[0] = True
+            if ve > fmax_e:
+                fmax_e, k_e = ve, k
+            if vu > fmax_u:
+                fmax_u, k_u = vu, k
+        # the uniform grid j step (j = 0..c) and the nodes of [j, j + 1] (j = 1..c - 1)
+        _powers(lam_r, lam_re, lam_im, step, sr, sc_re, sc_im)
+        for k in range(n_gl):
+            _powers(lam_r, lam_re, lam_im, step * (gl_x[k] + 1) / 2, nd_r[k], nd_re[k],
+                    nd_im[k])
+        vmax_e = vmax_u = -1.0
+        j_e = j_u = 0
+        for j in range(c + 1):
+            if j % _REFRESH == 0:
+                _powers(lam_r, lam_re, lam_im, span * j / c, qr, qc_re, qc_im)
+            else:
+                for k in range(nr):
+                    qr[k] *= sr[k]
+                    if qr[k] < _TINY:
+                        qr[k] = 0.0
+                for k in range(nc):
+                    re = qc_re[k] * sc_re[k] - qc_im[k] * sc_im[k]
+                    im = qc_re[k] * sc_im[k] + qc_im[k] * sc_re[k]
+                    if abs(re) + abs(im) < _TINY:
+                        re = im = 0.0
+                    qc_re[k], qc_im[k] = re, im
+            ve = abs(_dot_modes(er, ed_re, ed_im, i, qr, qc_re, qc_im))
+            vu = abs(_dot_modes(ur, ud_re, ud_im, i, qr, qc_re, qc_im))
+            if not (np.isfinite(ve) and np.isfinite(vu)):
+                bad[0] = True
+            if ve > vmax_e:
+                vmax_e, j_e = ve, j
+            if vu > vmax_u:
+                vmax_u, j_u = vu, j
+            if 1 <= j < c:
+                part = 0.0
+                for k in range(n_gl):
+                    for r in range(nr):
+                        tr[r] = qr[r] * nd_r[k, r]
+                    for r in range(nc):
+                        tc_re[r] = qc_re[r] * nd_re[k, r] - qc_im[r] * nd_im[k, r]
+                        tc_im[r] = qc_re[r] * nd_im[k, r] + qc_im[r] * nd_re[k, r]
+                    v = _dot_modes(er, ed_re, ed_im, i, tr, tc_re, tc_im)
+                    part += v * v * gl_w[k]
+                acc += part * step
+        energy[i] = acc / 2
+        for w in range(2):
+            vmax, jmax = (vmax_e, j_e) if w == 0 else (vmax_u, j_u)
+            fmax, kmax = (fmax_e, k_e) if w == 0 else (fmax_u, k_u)
+            if fmax > vmax:
+                value[w, i] = fmax
+                lo[w, i] = near[kmax - 1] * step if kmax > 0 else 0.0
+                hi[w, i] = near[kmax + 1] * step if kmax + 1 < n_near else step
+            else:
+                value[w, i] = vmax
+                lo[w, i] = max(jmax - 1, 0) * step
+                hi[w, i] = min(jmax + 1, c) * step
+
+
+@numba.njit(cache=True)
+def _golden_kernel(lam_r, lam_re, lam_im, c_r, d_re, d_im, lo, hi, steps, gold, out):
+    """:func:`_golden_max` row by row (the same steps and arithmetic per row).
+    """  # pragma: no cover
+    for p in range(lo.size):
+        a, b = lo[p], hi[p]
+        c, d = b - gold * (b - a), a + gold * (b - a)
+        fc = abs(_modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, c))
+        fd = abs(_modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, d))
+        best = max(abs(_modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, a)),
+                   abs(_modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, b)))
+        for _ in range(steps):
+            if fc > fd:  # the maximum lies in [a, d]
+                b = d
+                keep = fc
+                d = c
+                c = b - gold * (b - a)
+                fc = abs(_modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, c))
+                fd = keep
+            else:
+                a = c
+                keep = fd
+                c = d
+                d = a + gold * (b - a)
+                fd = abs(_modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, d))
+                fc = keep
+        out[p] = max(best, max(fc, fd))
+
+
 def _modal_sum_numpy(F: Flow, coef, s):
     """:func:`_modal_sum` in numpy (the reference of the kernel)."""
     real, upper, partner = _pairs(F)
@@ -150,7 +325,7 @@ def orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period, pea
         ``int e e^{-j n w t}`` and the same for ``u`` over the orbit (shape (H,)), ``int e^2``,
         and the largest ``|e|``, ``|u|``.
     """
-    T, w = F.period, F.omega
+    w = F.omega
     m = starts.size
     spans = ends - starts
     Z0 = np.concatenate([X[:m], F.gen_batch(starts)], axis=1)
@@ -163,6 +338,57 @@ def orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period, pea
     fe = np.einsum("ml,mlh->h", ce, base)
     fu = np.einsum("ml,mlh->h", cu, base)
     count = F.points_many(spans, points_per_period)
+    numbers = _numbers_kernel if _pairs(F) is not None else _numbers_numpy
+    energy, peak_e, peak_u = numbers(F, ce, cu, spans, count, peak_refine)
+    return fe, fu, energy, peak_e, peak_u
+
+
+def _numbers_kernel(F: Flow, ce, cu, spans, count, peak_refine):
+    """``int e^2`` and the peaks of ``|e|``, ``|u|`` (:func:`orbit_quantities`) by the numba
+    kernels: per segment the quadrature, the grid and probe maxima (:func:`_segment_kernel`),
+    then the bounded search of the candidates (:func:`_golden_kernel`). The same points and
+    arithmetic per point as :func:`_numbers_numpy` (the sums' order differs: rounding)."""
+    real, upper, partner = _pairs(F)
+    lam = F.lam
+    m = spans.size
+    lam_r = np.ascontiguousarray(lam[real].real)
+    lam_re, lam_im = np.ascontiguousarray(lam[upper].real), np.ascontiguousarray(lam[upper].imag)
+    parts = []
+    for coef in (ce, cu):
+        d = coef[:, upper] + np.conj(coef[:, partner])
+        parts += [np.ascontiguousarray(coef[:, real].real), np.ascontiguousarray(d.real),
+                  np.ascontiguousarray(d.imag)]
+    energy = np.empty(m)
+    value, lo, hi = np.empty((2, m)), np.empty((2, m)), np.empty((2, m))
+    bad = np.zeros(1, dtype=np.bool_)
+    _segment_kernel(lam_r, lam_re, lam_im, *parts, np.ascontiguousarray(spans, dtype=float),
+                    np.ascontiguousarray(count, dtype=np.int64), GL_NODES, GL_WEIGHTS,
+                    _GEOMETRIC, _NEAR, energy, value, lo, hi, bad)
+    total = float(np.sum(energy))
+    if bad[0]:
+        return total, np.nan, np.nan  # never reported (``_consistent``)
+    tops = value.max(axis=1)
+    # 16 grid points per period of the fastest mode: a grid maximum may lie up to 1.9 % below
+    # the true one; the refinement never lowers the largest value
+    cand = [np.flatnonzero(value[w] >= peak_refine * tops[w]) for w in range(2)]
+    width = max(float(np.max(hi[w, c] - lo[w, c], initial=0.0)) for w, c in enumerate(cand))
+    steps = int(np.ceil(np.log(max(width / (1e-13 * F.period), 1.0)) / -np.log(_GOLD))) + 2
+    peaks = []
+    for w, c in enumerate(cand):
+        out = np.empty(c.size)
+        _golden_kernel(lam_r, lam_re, lam_im, *(np.ascontiguousarray(a[c]) for a in
+                                                parts[3 * w:3 * w + 3]),
+                       np.ascontiguousarray(lo[w, c]), np.ascontiguousarray(hi[w, c]), steps,
+                       _GOLD, out)
+        peaks.append(max(float(tops[w]), float(np.max(out, initial=-np.inf))))
+    return total, peaks[0], peaks[1]
+
+
+def _numbers_numpy(F: Flow, ce, cu, spans, count, peak_refine):
+    """:func:`_numbers_kernel` in numpy (the reference of the kernels, and the path of a
+    spectrum that does not split exactly into real modes and conjugate pairs)."""
+    T = F.period
+    m = spans.size
     step = spans / count
     # energy: intervals [0, step 2^-12], doubling to step, then the uniform grid to span
     n_edges = count + 13
@@ -190,7 +416,7 @@ def orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period, pea
     tops, rows = [], []
     for coef, grid, near in ((ce, grid_e, near_e), (cu, grid_u, near_u)):
         if not (np.all(np.isfinite(grid)) and np.all(np.isfinite(near))):
-            return fe, fu, energy, np.nan, np.nan  # never reported (``_consistent``)
+            return energy, np.nan, np.nan  # never reported (``_consistent``)
         vals = np.abs(grid)
         j = _segment_argmax(vals, gfirst, count + 1)
         vmax = vals[gfirst + j]
@@ -215,7 +441,7 @@ def orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period, pea
     refined = _golden_max(F, *(np.concatenate(parts) for parts in zip(*rows, strict=True)),
                           1e-13 * T)
     split = rows[0][1].size
-    return fe, fu, energy, max(tops[0], float(np.max(refined[:split], initial=-np.inf))), \
+    return energy, max(tops[0], float(np.max(refined[:split], initial=-np.inf))), \
         max(tops[1], float(np.max(refined[split:], initial=-np.inf)))
 
 
