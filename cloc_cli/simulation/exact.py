@@ -287,9 +287,13 @@ class ExactFlow:
         period ``T``).
     n_state : int, optional
         Leading components whose largest grid values are tracked (default all).
+    ladder : ndarray, shape (53, N, N), optional
+        ``expm(M h 2^-q)``, ``q = 0..52``, computed by the caller (default: scipy's ``expm``
+        of each).
     """
 
-    def __init__(self, M, c_e, a_r, h: float, merge_time: float, n_state: int | None = None):
+    def __init__(self, M, c_e, a_r, h: float, merge_time: float, n_state: int | None = None,
+                 ladder=None):
         self.M = np.ascontiguousarray(M, dtype=float)
         self.c_e = np.ascontiguousarray(c_e, dtype=float)
         self.a_r = np.ascontiguousarray(a_r, dtype=float)
@@ -299,7 +303,11 @@ class ExactFlow:
         self.q_first = int(np.floor(np.log2(self.h / merge_time)))
         self.n_state = self.M.shape[0] if n_state is None else int(n_state)
         self.ladder = np.ascontiguousarray(
-            [scipy.linalg.expm(self.M * (self.h * 2.0**-q)) for q in range(_LADDER)])
+            [scipy.linalg.expm(self.M * (self.h * 2.0**-q)) for q in range(_LADDER)]
+            if ladder is None else ladder, dtype=float)
+        if self.ladder.shape != (_LADDER,) + self.M.shape:
+            raise ValueError(f"expected a ladder of shape {(_LADDER,) + self.M.shape}; found "
+                             f"{self.ladder.shape}")
 
     def flow(self, z, frac):
         """``z`` flown over ``frac h`` (``0 <= frac <= 1``) by the binary digits of ``frac``."""

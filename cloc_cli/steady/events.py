@@ -13,7 +13,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from .flow import Flow
 from .newton import _ends
-from .segments import _ragged, signals_at
+from .segments import _pairs, _ragged, signals_at, suspects
 
 #: a zero of e within T 2^-33 (~1e-10 T) after a reset is the same event (a grazing touch
 #: after a reset that left the state unchanged would otherwise repeat without end)
@@ -111,25 +111,30 @@ def _zeros_along(F: Flow, z0, span, points_per_period, from_reset: bool = True,
     return (zeros[:1] if first_only else zeros), True
 
 
-def _suspects(F: Flow, times, X, spans, points_per_period) -> np.ndarray:
+def _suspects(F: Flow, times, X, spans, points_per_period, kernel: bool = True) -> np.ndarray:
     """Segments on which :func:`_zeros_along` may find a zero or fail, from one batched
     evaluation of its grid on all segments (closed-form flow): every segment but those whose
     leaving offset exists and whose grid shows no sign change, no zero and no dip of ``|e|``
     between grid points (those :func:`_zeros_along` answers with no zero and ``ok``).
 
+    With ``kernel`` (and a spectrum of real modes and conjugate pairs) one numba kernel over
+    all segments (:func:`.segments.suspects`), otherwise numpy (its reference).
+
     Returns the indices (ascending)."""
     m = times.size
     T = F.period
     Z0 = np.concatenate([X[:m], F.gen_batch(times)], axis=1)
-    C = Z0 @ F.Vinv.T
-    ce, cde = C * F.rowsV["e"], C * F.rowsV["de"]
     count = F.points_many(spans, points_per_period)
-    step = spans / count
-    # the leaving offset (:func:`_leaving_offset`), for every segment
     u = T * 2.0 ** -np.arange(MERGE_BITS, 8, -3, dtype=float)
-    (e_u,) = signals_at(F, [ce], np.repeat(np.arange(m), u.size), np.tile(u, m))
     noise = np.maximum(64 * np.finfo(float).eps * (np.abs(Z0) @ np.abs(F.h)),
                        10 * np.abs(Z0 @ F.h))
+    if kernel and _pairs(F) is not None:
+        return np.flatnonzero(suspects(F, Z0, spans, count, noise, u))
+    C = Z0 @ F.Vinv.T
+    ce, cde = C * F.rowsV["e"], C * F.rowsV["de"]
+    step = spans / count
+    # the leaving offset (:func:`_leaving_offset`), for every segment
+    (e_u,) = signals_at(F, [ce], np.repeat(np.arange(m), u.size), np.tile(u, m))
     clear = (np.abs(e_u.reshape(m, u.size)) > noise[:, None]) & (u[None, :] < step[:, None])
     has_lead = np.any(clear, axis=1)
     lead = u[np.argmax(clear, axis=1)]

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..simulation.exact import MERGE_BITS, OK, ExactFlow
-from .flow import Flow
+from ..simulation.exact import _LADDER, MERGE_BITS, OK, ExactFlow
+from .flow import Flow, _exp
 
 #: bound on the forward run (resets), so that a chattering loop ends in bounded time
 MAX_FORWARD_RESETS = 200_000
@@ -36,7 +36,14 @@ class _ForwardRun:
         steps = max(MIN_STEPS_PER_PERIOD, int(np.ceil(4 * T / F.max_step)))
         self.half_steps = (steps + 1) // 2
         self.h = T / (2 * self.half_steps)
-        self.flow = ExactFlow(F.M, F.h, F.r, self.h, T * 2.0**-MERGE_BITS, n_state=n)
+        # the ladder expm(M h 2^-q) from the flow's eigendecomposition (one batched product
+        # instead of 53 scaling-and-squaring runs; the forward run only guesses an orbit)
+        ladder = None
+        if F.eig:
+            ex = _exp(np.multiply.outer(self.h * 2.0 ** -np.arange(_LADDER), F.lam))
+            ladder = ((F.V[None, :, :] * ex[:, None, :]) @ F.Vinv).real
+        self.flow = ExactFlow(F.M, F.h, F.r, self.h, T * 2.0**-MERGE_BITS, n_state=n,
+                              ladder=ladder)
         self.z = F.z(np.zeros(n), 0.0)
         self.t = 0.0
         self.half = 0

@@ -152,11 +152,26 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
     kernels (:func:`_kernel_step`), otherwise from :func:`_residual` and :func:`_solve`. A run
     that stagnates (:data:`STAGNATION_RATIO`) stops early as failed."""
     n, m = F.n, times.size
-    times, X = times.copy(), X.copy()
+    times = np.array(times, dtype=float)
+    X = np.array(X, dtype=float)
     step = previous = np.inf
+    done = 0
+    kept: list = []
+    if _kernel_ready(F):
+        history = np.empty(max_iter)
+        with np.errstate(all="ignore"):
+            done, step, status = _newton_kernel(
+                F.M, F.h, F.r, F.lam, F.V, F.Vinv, F.lamA, F.VA, F.VAinv,
+                np.ascontiguousarray(F.k * F.omega), bool(F.const), times, X, float(P),
+                bool(flip), F.omega, float(tol), int(max_iter), STALL_STEP, STAGNATION_START,
+                STAGNATION_WINDOW, STAGNATION_RATIO, CONDENSED_RESIDUAL, history)
+        if status != 2:
+            return times, X, done, step, status == 0
+        previous = history[done - 1] if done else np.inf  # on with the full solve
+        kept = history[:done].tolist()
     fast = _kernel_ready(F)
-    history = []
-    for it in range(1, max_iter + 1):
+    history = kept
+    for it in range(done + 1, max_iter + 1):
         if fast:
             res, delta = _kernel_step(F, times, X, P, flip)
             if delta is None:
@@ -196,23 +211,46 @@ def _multipliers(F: Flow, times, X, P, flip: bool = False) -> np.ndarray:
 
     With ``flip`` (half of a symmetric orbit) the second half's linearisation equals the
     first's (flows and saltation matrices are even in the state), so the period's multipliers
-    are the squares of the half's."""
+    are the squares of the half's. With the closed-form flow the flows come from
+    :func:`_blocks` and the product from :func:`_monodromy_kernel`."""
     n = F.n
     M, h, r = F.M, F.h, F.r
-    spans = _ends(times, P) - times
-    Exx = F.expm_x_batch(spans)
-    z_minus = F.propagate(np.concatenate([X, F.gen_batch(times)], axis=1), spans)
+    if _kernel_ready(F):
+        _, Exx, _, _, _, _, z_minus = _blocks(F, times, X, P, flip)
+    else:
+        spans = _ends(times, P) - times
+        Exx = F.expm_x_batch(spans)
+        z_minus = F.propagate(np.concatenate([X, F.gen_batch(times)], axis=1), spans)
     f_minus = z_minus @ M.T
     f_plus = (r * z_minus) @ M.T
     jump = (f_plus - r * f_minus)[:, :n] / (f_minus @ h)[:, None]
     Psi = np.eye(n)
-    for i in range(times.size):
-        S = np.diag(r[:n]) + np.outer(jump[i], h[:n])
-        Psi = S @ (Exx[i] @ Psi)
+    _monodromy_kernel(np.ascontiguousarray(Exx), np.ascontiguousarray(r[:n]),
+                      np.ascontiguousarray(jump), np.ascontiguousarray(h[:n]), Psi)
     mu = np.linalg.eigvals(Psi)
     if flip:
         mu = mu**2
     return mu[np.argsort(-np.abs(mu))]
+
+
+@numba.njit(cache=True)
+def _monodromy_kernel(E, r, jump, h, Psi):  # pragma: no cover - compiled
+    """``Psi <- S_i E_i Psi`` for every segment in order, ``S_i = diag(r) + jump_i h^T``."""
+    m, n, _ = E.shape
+    W = np.empty((n, n))
+    for i in range(m):
+        for k in range(n):
+            for j in range(n):
+                acc = 0.0
+                for l in range(n):
+                    acc += E[i, k, l] * Psi[l, j]
+                W[k, j] = acc
+        for j in range(n):
+            hw = 0.0
+            for l in range(n):
+                hw += h[l] * W[l, j]
+            for k in range(n):
+                Psi[k, j] = r[k] * W[k, j] + jump[i, k] * hw
 
 
 # -- the same equations in one numba kernel (closed-form flow), solved by condensing -----------
@@ -347,7 +385,9 @@ def _condensed_kernel(res, A, a, b, c, alpha, beta, flip, delta):  # pragma: no 
     for k in range(n):
         D[k, k] = sign
     D[n, n] = 1.0
-    w0 = np.linalg.solve(D - Phi[m], phi[m])
+    w0, ok = _gauss_solve(D - Phi[m], phi[m].copy())
+    if not ok:
+        return np.inf
     for i in range(m):
         for k in range(q):
             acc = phi[i, k]
@@ -416,10 +456,7 @@ def _kernel_step(F: Flow, times, X, P, flip: bool = False):
     c = np.ascontiguousarray(np.einsum("i,mij->mj", F.h[:n], E))
     delta = np.empty(res.size)
     with np.errstate(all="ignore"):
-        try:
-            rel = _condensed_kernel(res, A, a, b, c, alpha, beta, bool(flip), delta)
-        except Exception:  # a singular condensed system (numba raises its own LinAlgError)
-            rel = np.inf
+        rel = _condensed_kernel(res, A, a, b, c, alpha, beta, bool(flip), delta)
     if np.isfinite(rel) and rel <= CONDENSED_RESIDUAL and np.all(np.isfinite(delta)):
         return res, delta
     close = np.ones(m)
@@ -439,3 +476,110 @@ def _kernel_step(F: Flow, times, X, P, flip: bool = False):
             return res, _solve(J, -res)
     except (np.linalg.LinAlgError, RuntimeError):
         return res, None
+
+
+@numba.njit(cache=True)
+def _gauss_solve(A, rhs):  # pragma: no cover - compiled
+    """``A x = rhs`` by Gaussian elimination with partial pivoting (``A``, ``rhs``
+    overwritten); returns ``(x, ok)``, ``ok`` False on a zero or non-finite pivot."""
+    q = rhs.size
+    for k in range(q):
+        p = k
+        for i in range(k + 1, q):
+            if abs(A[i, k]) > abs(A[p, k]):
+                p = i
+        if not (abs(A[p, k]) > 0.0 and np.isfinite(A[p, k])):
+            return rhs, False
+        if p != k:
+            for j in range(q):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            rhs[k], rhs[p] = rhs[p], rhs[k]
+        for i in range(k + 1, q):
+            f = A[i, k] / A[k, k]
+            for j in range(k, q):
+                A[i, j] -= f * A[k, j]
+            rhs[i] -= f * rhs[k]
+    for k in range(q - 1, -1, -1):
+        acc = rhs[k]
+        for j in range(k + 1, q):
+            acc -= A[k, j] * rhs[j]
+        rhs[k] = acc / A[k, k]
+    return rhs, True
+
+
+@numba.njit(cache=True)
+def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
+                   omega, tol, max_iter, stall, start, window, ratio, limit_rel,
+                   history):  # pragma: no cover - compiled
+    """:func:`_newton`'s loop with the condensed step (:func:`_condensed_kernel`), ``times``
+    and ``X`` updated in place. Returns ``(iterations, step, status)``: 0 converged, 1 failed,
+    2 the condensed step did not solve the full system to ``limit_rel`` (the caller goes on
+    with the full solve from here)."""
+    m, n = X.shape
+    N = h.size
+    res = np.empty(m * (n + 1))
+    E = np.empty((m, n, n))
+    a, b = np.empty((m, n)), np.empty((m, n))
+    alpha, beta = np.empty(m), np.empty(m)
+    zms = np.empty((m, N))
+    A = np.empty((m, n, n))
+    c = np.empty((m, n))
+    delta = np.empty(res.size)
+    gaps = np.empty(m)
+    previous = np.inf
+    step = np.inf
+    for it in range(1, max_iter + 1):
+        _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
+                       res, E, a, b, alpha, beta, zms)
+        for i in range(m):
+            for q in range(n):
+                acc = 0.0
+                for k in range(n):
+                    acc += h[k] * E[i, k, q]
+                c[i, q] = acc
+            for k in range(n):
+                for q in range(n):
+                    A[i, k, q] = r[k] * E[i, k, q]
+        rel = _condensed_kernel(res, A, a, b, c, alpha, beta, flip, delta)
+        finite = np.isfinite(rel)
+        for k in range(delta.size):
+            if not np.isfinite(delta[k]):
+                finite = False
+        if not finite or rel > limit_rel:
+            return it - 1, step, 2
+        # keep the instants ordered: move none by more than a third of its smallest gap
+        for i in range(m):
+            gaps[i] = (times[i + 1] if i + 1 < m else times[0] + P) - times[i]
+        scale = 1.0
+        for i in range(m):
+            lim = min(gaps[i], gaps[i - 1 if i > 0 else m - 1]) / 3
+            scale = min(scale, lim / max(abs(delta[m * n + i]), 1e-300))
+        big_dt = 0.0
+        big_dx = 0.0
+        big_x = 0.0
+        for i in range(m):
+            dt = delta[m * n + i]
+            times[i] += scale * dt
+            big_dt = max(big_dt, abs(dt))
+            for k in range(n):
+                dx = delta[i * n + k]
+                X[i, k] += scale * dx
+                big_dx = max(big_dx, abs(dx))
+        for i in range(m):
+            for k in range(n):
+                big_x = max(big_x, abs(X[i, k]))
+        step = max(big_dt * omega, big_dx / max(big_x, 1e-300))
+        if scale == 1.0 and (step < tol or (step < stall and step > 0.5 * previous)):
+            return it, step, 0
+        previous = step
+        history[it - 1] = step
+        if it >= start:
+            recent = np.inf
+            for k in range(it - window, it):
+                recent = min(recent, history[k])
+            before = np.inf
+            for k in range(it - window):
+                before = min(before, history[k])
+            if recent >= ratio * before:
+                return it, step, 1
+    return max_iter, step, 1

@@ -221,6 +221,11 @@ def _quiet(func):
     return wrapper
 
 
+#: the forward run's repeats (relative tolerance, once is enough) Newton is tried from, in turn
+FORWARD_CANDIDATES = ((1e-1, True), (1e-2, True), (1e-4, True), (1e-8, False), (1e-10, False),
+                      (1e-12, False))
+
+
 @_quiet
 def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="reference",
                    amplitude: float = 1.0, guess_times=None, max_period_multiple: int = 8,
@@ -364,10 +369,11 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
                 return result("converged", found[0], found[1], 1, found[2], flip, mu)
             unstable = unstable or (found, 1, flip)
             break
-    # run the loop forward from rest until it repeats; Newton on that orbit: first a loose
-    # repeat (transients often die within a period at low frequency), then strict ones
+    # run the loop forward from rest until it repeats; Newton on that orbit: first loose
+    # repeats (transients often die within a period at low frequency; Newton's iterations are
+    # cheaper than the run's periods), then strict ones
     run = _ForwardRun(F, points_per_period, max_period_multiple, symmetric)
-    for tol_run, early in ((1e-4, True), (1e-8, False), (1e-10, False), (1e-12, False)):
+    for tol_run, early in FORWARD_CANDIDATES:
         sim = run.candidate(max_simulated_periods, tol_run, early)
         if sim is None:
             break

@@ -80,6 +80,8 @@ def _modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, sp):  # pragma: no c
 #: on the uniform grid of a segment the exponentials are powers of one step's, recomputed
 #: directly every this many steps (the rounding of the products stays below ~16 ulp)
 _REFRESH = 16
+#: geometric intervals (after a reset) up to this index take squared exponentials
+_SQUARED = 9
 #: powers below this are flushed to zero (spares the slow subnormal path; ``e^-700`` is the
 #: floor of the direct evaluation, both far below every other term)
 _TINY = 1e-280
@@ -116,8 +118,9 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
     :func:`_numbers_numpy`), and for ``e`` (row 0) and ``u`` (row 1) the largest ``|.|`` on
     the grid ``j span / count`` and on the probes ``step near``, with the bracket of the
     bounded search around it (as :func:`_numbers_numpy`); ``bad[0]``: some grid or probe value
-    is not finite. The geometric intervals and the probes are evaluated directly, the uniform
-    grid and its quadrature nodes from powers of one step's exponentials (:data:`_REFRESH`)."""
+    is not finite. The probes are evaluated directly, the uniform
+    grid and its quadrature nodes from powers of one step's exponentials (:data:`_REFRESH`),
+    the geometric intervals' nodes partly from squares (:data:`_SQUARED`)."""
     m = spans.size
     nr, nc = lam_r.size, lam_re.size
     n_geo, n_near, n_gl = geometric.size, near.size, gl_x.size
@@ -126,20 +129,36 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
     qr, qc_re, qc_im = np.empty(nr), np.empty(nc), np.empty(nc)  # running powers
     nd_r, nd_re, nd_im = np.empty((n_gl, nr)), np.empty((n_gl, nc)), np.empty((n_gl, nc))
     tr, tc_re, tc_im = np.empty(nr), np.empty(nc), np.empty(nc)
+    gr, gc_re, gc_im = np.empty((n_gl, nr)), np.empty((n_gl, nc)), np.empty((n_gl, nc))
     for i in range(m):
         c = count[i]
         span = spans[i]
         step = span / c
         acc = 0.0
-        # geometric intervals [0, g_0], ..., [g_11, g_12 = 1] (times step): direct
+        # geometric intervals [0, g_0], ..., [g_11, g_12 = 1] (times step): the nodes of
+        # [g_{q-1}, g_q] are twice those of the interval before, so their exponentials are
+        # the squares of those (up to :data:`_SQUARED`, where the relative rounding has grown
+        # to ~2^8 ulp on intervals that carry ~1/256 of a segment's energy); direct otherwise
         prev = 0.0
         for q in range(n_geo):
             a, b = step * prev, step * geometric[q]
             part = 0.0
             for k in range(n_gl):
-                _powers(lam_r, lam_re, lam_im, a + (b - a) * (gl_x[k] + 1) / 2, pr, pc_re,
-                        pc_im)
-                v = _dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im)
+                if 2 <= q <= _SQUARED:
+                    for r in range(nr):
+                        gr[k, r] *= gr[k, r]
+                        if gr[k, r] < _TINY:
+                            gr[k, r] = 0.0
+                    for r in range(nc):
+                        re = gc_re[k, r] * gc_re[k, r] - gc_im[k, r] * gc_im[k, r]
+                        im = 2.0 * gc_re[k, r] * gc_im[k, r]
+                        if abs(re) + abs(im) < _TINY:
+                            re = im = 0.0
+                        gc_re[k, r], gc_im[k, r] = re, im
+                else:
+                    _powers(lam_r, lam_re, lam_im, a + (b - a) * (gl_x[k] + 1) / 2, gr[k],
+                            gc_re[k], gc_im[k])
+                v = _dot_modes(er, ed_re, ed_im, i, gr[k], gc_re[k], gc_im[k])
                 part += v * v * gl_w[k]
             acc += part * (b - a)
             prev = geometric[q]
@@ -452,3 +471,103 @@ def _segment_argmax(vals: np.ndarray, first: np.ndarray, lengths: np.ndarray) ->
     pos = np.arange(vals.size) - first[seg]
     hit = np.where(vals == top[seg], pos, np.iinfo(np.int64).max)
     return np.minimum.reduceat(hit, first)
+
+
+@numba.njit(cache=True)
+def _suspects_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, dr, dd_re, dd_im, spans,
+                     count, noise, probes, near, bad):  # pragma: no cover - compiled
+    """:func:`cloc_cli.steady.events._suspects` per segment (``bad[i]``): no leaving offset
+    among ``probes`` (below one grid step) clear of ``noise[i]``, or on the grid (the offset,
+    the ``near`` probes past it, the uniform grid) a non-finite value, a zero at its start, a
+    sign change or a dip of ``|e|`` (``e e'`` changes sign). ``e`` and ``e'`` (rows ``d``)
+    share the exponentials; the uniform grid uses powers of one step's (:data:`_REFRESH`)."""
+    m = spans.size
+    nr, nc = lam_r.size, lam_re.size
+    pr, pc_re, pc_im = np.empty(nr), np.empty(nc), np.empty(nc)
+    sr, sc_re, sc_im = np.empty(nr), np.empty(nc), np.empty(nc)
+    for i in range(m):
+        c = count[i]
+        step = spans[i] / c
+        lead = -1.0
+        for q in range(probes.size):
+            u = probes[q]
+            if not u < step:
+                continue
+            _powers(lam_r, lam_re, lam_im, u, pr, pc_re, pc_im)
+            if abs(_dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im)) > noise[i]:
+                lead = u
+                break
+        if lead < 0:
+            bad[i] = True
+            continue
+        flag = False
+        first = True
+        prev_e = prev_de = 0.0
+        n_total = 1 + near.size + c - 1
+        for p in range(n_total):
+            if p == 0:
+                s = lead
+            elif p <= near.size:
+                s = step * near[p - 1]
+                if not s > lead:
+                    continue
+            else:
+                s = step * (p - near.size)
+            j = p - near.size  # uniform index (1 .. c - 1)
+            if p > near.size and (j - 1) % _REFRESH != 0:
+                for k in range(nr):
+                    pr[k] *= sr[k]
+                    if pr[k] < _TINY:
+                        pr[k] = 0.0
+                for k in range(nc):
+                    re = pc_re[k] * sc_re[k] - pc_im[k] * sc_im[k]
+                    im = pc_re[k] * sc_im[k] + pc_im[k] * sc_re[k]
+                    if abs(re) + abs(im) < _TINY:
+                        re = im = 0.0
+                    pc_re[k], pc_im[k] = re, im
+            else:
+                _powers(lam_r, lam_re, lam_im, s, pr, pc_re, pc_im)
+            if p == near.size + 1:
+                _powers(lam_r, lam_re, lam_im, step, sr, sc_re, sc_im)
+            e = _dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im)
+            de = _dot_modes(dr, dd_re, dd_im, i, pr, pc_re, pc_im)
+            if not (np.isfinite(e) and np.isfinite(de)):
+                flag = True
+                break
+            if first:
+                if e == 0:
+                    flag = True
+                    break
+                first = False
+            else:
+                sg = np.sign(prev_e)
+                if sg * np.sign(e) <= 0:
+                    flag = True
+                    break
+                if sg * prev_de < 0 and sg * de > 0:
+                    flag = True
+                    break
+            prev_e, prev_de = e, de
+        bad[i] = flag
+
+
+def suspects(F: Flow, Z0, spans, count, noise, probes) -> np.ndarray:
+    """:func:`_suspects_kernel` on the segments starting at ``Z0`` (balanced, shape (m, N)):
+    which may hold a zero of ``e`` (bool, shape (m,)). Requires :func:`_pairs`."""
+    real, upper, partner = _pairs(F)
+    lam = F.lam
+    C = Z0 @ F.Vinv.T
+    rows = []
+    for key in ("e", "de"):
+        coef = C * F.rowsV[key]
+        d = coef[:, upper] + np.conj(coef[:, partner])
+        rows += [np.ascontiguousarray(coef[:, real].real), np.ascontiguousarray(d.real),
+                 np.ascontiguousarray(d.imag)]
+    bad = np.zeros(spans.size, dtype=np.bool_)
+    _suspects_kernel(np.ascontiguousarray(lam[real].real), np.ascontiguousarray(lam[upper].real),
+                     np.ascontiguousarray(lam[upper].imag), *rows,
+                     np.ascontiguousarray(spans, dtype=float),
+                     np.ascontiguousarray(count, dtype=np.int64),
+                     np.ascontiguousarray(noise, dtype=float),
+                     np.ascontiguousarray(probes, dtype=float), _NEAR, bad)
+    return bad
