@@ -11,23 +11,32 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from .flow import Flow
+from ..simulation.exact import MERGE_BITS
+from .flow import NEAR_RESET, Flow
 from .newton import _ends
 from .segments import _pairs, _ragged, signals_at, suspects
 
-#: a zero of e within T 2^-33 (~1e-10 T) after a reset is the same event (a grazing touch
-#: after a reset that left the state unchanged would otherwise repeat without end)
-MERGE_BITS = 33
+
+def probe_offsets(period: float) -> np.ndarray:
+    """Offsets after a reset at which ``e`` is probed for the side it leaves zero to (s):
+    ``T 2^-q`` growing from ``T 2^-33`` (:data:`~cloc_cli.simulation.exact.MERGE_BITS`: zeros
+    before it are that reset) in steps of ``2^3``, up to ``T 2^-9``."""
+    return period * 2.0 ** -np.arange(MERGE_BITS, 8, -3, dtype=float)
+
+
+def noise_floor(h: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """The level ``e = h z`` must stand clear of at a probe after a reset at ``z`` (rows of
+    ``Z``): its rounding (``64 eps sum |h_i z_i|``) and ten times the solver's residual
+    ``|e(0)|`` (a reset is a zero only to ~1e-14)."""
+    return np.maximum(64 * np.finfo(float).eps * (np.abs(Z) @ np.abs(h)), 10 * np.abs(Z @ h))
 
 
 def _leaving_offset(F: Flow, z0, limit):
     """Smallest probe offset after a reset at which ``e`` stands clear of its rounding level
-    (offsets ``T 2^-q`` from ``T 2^-33``, growing), or None if none below ``limit``. Zeros of
+    (:func:`probe_offsets`, :func:`noise_floor`), or None if none below ``limit``. Zeros of
     ``e`` before that offset are not new events (:data:`MERGE_BITS`)."""
-    # clear of rounding and of the solver's residual e(0) (a reset is a zero only to ~1e-14)
-    noise = max(64 * np.finfo(float).eps * float(np.abs(F.h) @ np.abs(z0)),
-                10 * abs(float(F.h @ z0)))
-    u = F.period * 2.0 ** -np.arange(MERGE_BITS, 8, -3, dtype=float)
+    noise = float(noise_floor(F.h, z0))
+    u = probe_offsets(F.period)
     u = u[u < limit]
     clear = np.flatnonzero(np.abs(F.signal(z0, u)) > noise) if u.size else []
     return float(u[clear[0]]) if len(clear) else None
@@ -75,7 +84,7 @@ def _zeros_along(F: Flow, z0, span, points_per_period, from_reset: bool = True,
         lead = _leaving_offset(F, z0, step)
         if lead is None:
             return [], False
-        near = step * 2.0 ** -np.arange(12, 0, -1)
+        near = step * NEAR_RESET
         s = np.concatenate([[lead], near[near > lead], s])
     else:  # a stretch continuing the flow: e is clear of zero at its start
         s = np.concatenate([[0.0], s])
@@ -125,9 +134,8 @@ def _suspects(F: Flow, times, X, spans, points_per_period, kernel: bool = True) 
     T = F.period
     Z0 = np.concatenate([X[:m], F.gen_batch(times)], axis=1)
     count = F.points_many(spans, points_per_period)
-    u = T * 2.0 ** -np.arange(MERGE_BITS, 8, -3, dtype=float)
-    noise = np.maximum(64 * np.finfo(float).eps * (np.abs(Z0) @ np.abs(F.h)),
-                       10 * np.abs(Z0 @ F.h))
+    u = probe_offsets(T)
+    noise = noise_floor(F.h, Z0)
     if kernel and _pairs(F) is not None:
         return np.flatnonzero(suspects(F, Z0, spans, count, noise, u))
     C = Z0 @ F.Vinv.T
@@ -139,7 +147,7 @@ def _suspects(F: Flow, times, X, spans, points_per_period, kernel: bool = True) 
     has_lead = np.any(clear, axis=1)
     lead = u[np.argmax(clear, axis=1)]
     # the grid of :func:`_zeros_along`: the lead, the geometric probes past it, the uniform grid
-    near = 2.0 ** -np.arange(12, 0, -1)
+    near = NEAR_RESET
     n_pts = 1 + near.size + count - 1
     seg, pos = _ragged(n_pts)
     k = pos - 1 - near.size  # uniform index - 1 (j = k + 1 = 1 .. count - 1)

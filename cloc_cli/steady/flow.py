@@ -30,7 +30,12 @@ CHUNK = 2**15
 #: at least ``points_per_period``): beyond, the work per orbit (about 1 us per point and state)
 #: is refused up front (:func:`orbit_work`)
 MAX_POINTS_PER_PERIOD = 2_000_000
-#: a zero of e within T 2^-33 (~1e-10 T) after a reset is the same event (a grazing touch
+#: the ladder after a reset, in grid steps (the one home of both): a reset's jump excites fast
+#: real modes that decay within the first grid step, so ``e`` and ``u`` are probed at
+#: ``2^-12 .. 2^-1`` steps (``NEAR_RESET``, peaks and zero scans) and ``e^2`` is integrated on
+#: intervals with edges ``0, 2^-12, ..., 1`` step (``GEOMETRIC_EDGES``, then the uniform grid)
+NEAR_RESET = 2.0 ** -np.arange(12, 0, -1)
+GEOMETRIC_EDGES = 2.0 ** -np.arange(12, -1, -1)
 
 
 def _exp(x: np.ndarray) -> np.ndarray:

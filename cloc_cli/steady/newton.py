@@ -137,40 +137,29 @@ def _fixed_time_states(F: Flow, times: np.ndarray, P: float, flip: bool = False
     return _solve(J[: m * n, : m * n], -res[: m * n]).reshape(m, n)
 
 
-#: Newton gives up when the smallest step of the last :data:`STAGNATION_WINDOW` iterations is
-#: not below this fraction of the smallest before them (from iteration
-#: :data:`STAGNATION_START` on): no progress in that many iterations (a failing run wanders at
-#: steps of order 1 for all its 40 iterations; the slowest converging runs measured on the
-#: paper loops shrink their step by 2 to 8 times over any 8 iterations)
-STAGNATION_START, STAGNATION_WINDOW, STAGNATION_RATIO = 12, 8, 0.7
-
-
 def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
     """Newton on the orbit equations. Returns ``(times, X, iterations, step, ok)``.
 
     With the closed-form flow the residuals, blocks and (condensed) step come from the
-    kernels (:func:`_kernel_step`), otherwise from :func:`_residual` and :func:`_solve`. A run
-    that stagnates (:data:`STAGNATION_RATIO`) stops early as failed."""
+    kernels (:func:`_newton_kernel`, :func:`_kernel_step`), otherwise from :func:`_residual`
+    and :func:`_solve`."""
     n, m = F.n, times.size
     times = np.array(times, dtype=float)
     X = np.array(X, dtype=float)
     step = previous = np.inf
     done = 0
-    kept: list = []
     if _kernel_ready(F):
         history = np.empty(max_iter)
         with np.errstate(all="ignore"):
             done, step, status = _newton_kernel(
                 F.M, F.h, F.r, F.lam, F.V, F.Vinv, F.lamA, F.VA, F.VAinv,
                 np.ascontiguousarray(F.k * F.omega), bool(F.const), times, X, float(P),
-                bool(flip), F.omega, float(tol), int(max_iter), STALL_STEP, STAGNATION_START,
-                STAGNATION_WINDOW, STAGNATION_RATIO, CONDENSED_RESIDUAL, history)
+                bool(flip), F.omega, float(tol), int(max_iter), STALL_STEP, CONDENSED_RESIDUAL,
+                history)
         if status != 2:
             return times, X, done, step, status == 0
         previous = history[done - 1] if done else np.inf  # on with the full solve
-        kept = history[:done].tolist()
     fast = _kernel_ready(F)
-    history = kept
     for it in range(done + 1, max_iter + 1):
         if fast:
             res, delta = _kernel_step(F, times, X, P, flip)
@@ -199,10 +188,6 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
         if scale == 1.0 and (step < tol or (step < STALL_STEP and step > 0.5 * previous)):
             return times, X, it, step, True  # converged, or stalled at the rounding level
         previous = step
-        history.append(step)
-        if it >= STAGNATION_START and min(history[-STAGNATION_WINDOW:]) >= \
-                STAGNATION_RATIO * min(history[:-STAGNATION_WINDOW]):
-            return times, X, it, step, False
     return times, X, max_iter, step, False
 
 
@@ -509,8 +494,7 @@ def _gauss_solve(A, rhs):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
-                   omega, tol, max_iter, stall, start, window, ratio, limit_rel,
-                   history):  # pragma: no cover - compiled
+                   omega, tol, max_iter, stall, limit_rel, history):  # pragma: no cover
     """:func:`_newton`'s loop with the condensed step (:func:`_condensed_kernel`), ``times``
     and ``X`` updated in place. Returns ``(iterations, step, status)``: 0 converged, 1 failed,
     2 the condensed step did not solve the full system to ``limit_rel`` (the caller goes on
@@ -573,13 +557,4 @@ def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
             return it, step, 0
         previous = step
         history[it - 1] = step
-        if it >= start:
-            recent = np.inf
-            for k in range(it - window, it):
-                recent = min(recent, history[k])
-            before = np.inf
-            for k in range(it - window):
-                before = min(before, history[k])
-            if recent >= ratio * before:
-                return it, step, 1
     return max_iter, step, 1

@@ -23,7 +23,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import ParameterError
 from ..model.closedloop import ClosedLoop
 from .events import _zeros_inside
-from .flow import INPUTS, Flow, FourierInput
+from .flow import GEOMETRIC_EDGES, INPUTS, NEAR_RESET, Flow, FourierInput
 from .forward import _ForwardRun
 from .newton import _ends, _fixed_time_states, _multipliers, _newton
 from .segments import orbit_quantities
@@ -129,7 +129,7 @@ def _energy(F: Flow, z0, span: float, count: int) -> float:
     step = span / count
     # intervals: [0, step 2^-12], then doubling to step (a reset's jump excites fast real modes
     # that decay within the first grid interval), then the uniform grid
-    edges = np.concatenate([[0.0], step * 2.0 ** -np.arange(12, -1, -1),
+    edges = np.concatenate([[0.0], step * GEOMETRIC_EDGES,
                             step * np.arange(2, count + 1)])
     a, b = edges[:-1], edges[1:]
     s = a[:, None] + (b - a)[:, None] * (_GL_NODES[None, :] + 1) / 2
@@ -164,7 +164,7 @@ def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period,
         fe, fu = fe + a, fu + b
         energy += _energy(F, z0, span, count) if F.eig else c
         step = span / count
-        near = step * 2.0 ** -np.arange(12, 0, -1)  # a reset's jump excites the fast real
+        near = step * NEAR_RESET  # a reset's jump excites the fast real
         for which in ("e", "u"):                    # modes: a spike right after it
             vals = np.abs(F.grid(z0, span, count, which))
             j = int(np.argmax(vals))
@@ -222,7 +222,7 @@ def _quiet(func):
 
 
 #: the forward run's repeats (relative tolerance, once is enough) Newton is tried from, in turn
-FORWARD_CANDIDATES = ((1e-1, True), (1e-2, True), (1e-4, True), (1e-8, False), (1e-10, False),
+FORWARD_CANDIDATES = ((1e-4, True), (1e-8, False), (1e-10, False),
                       (1e-12, False))
 
 

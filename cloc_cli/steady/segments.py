@@ -15,14 +15,14 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .flow import CHUNK, Flow, _exp, _phi1
+from .flow import CHUNK, GEOMETRIC_EDGES, NEAR_RESET, Flow, _exp, _phi1
 
 #: Gauss-Legendre nodes per interval of the RMS quadrature (as :func:`.orbit._energy`)
 GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
-#: geometric refinement after a reset: intervals ``step 2^-12 .. step`` (as :func:`._energy`)
-_GEOMETRIC = 2.0 ** -np.arange(12, -1, -1)
-#: probes right after a reset for the peaks: ``step 2^-12 .. step 2^-1``
-_NEAR = 2.0 ** -np.arange(12, 0, -1)
+#: geometric refinement after a reset, intervals ``step 2^-12 .. step``, and probes right after
+#: it for the peaks, ``step 2^-12 .. step 2^-1`` (:data:`.flow.GEOMETRIC_EDGES`,
+#: :data:`.flow.NEAR_RESET`)
+_GEOMETRIC, _NEAR = GEOMETRIC_EDGES, NEAR_RESET
 _GOLD = (np.sqrt(5.0) - 1) / 2
 
 

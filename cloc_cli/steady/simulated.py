@@ -23,6 +23,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import AnalysisError, ParameterError
 from ..model.closedloop import ClosedLoop
 from ..simulation.exact import MERGE_BITS, NOT_FINITE, TOO_MANY_RESETS, ExactFlow
+from .flow import NEAR_RESET
 
 INPUTS = ("reference", "disturbance")
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(12)
@@ -207,7 +208,7 @@ def _window(L, c_u, strobes, resets, k, diff, T, spp, omega, harmonics, amplitud
     cuts = np.unique(np.concatenate([grid, window_resets]))
     reset_set = set(window_resets.tolist())
     nodes_full = np.array([scipy.linalg.expm(L.M * (h * (c + 1) / 2)) for c in _GL_NODES])
-    near = 2.0 ** -np.arange(12, 0, -1)  # a reset excites fast real modes: a spike after it
+    near = NEAR_RESET  # a reset excites fast real modes: a spike after it
     after_reset = True  # the window starts at a strobe; probing there too costs little
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         frac = (b - a) / h
