@@ -75,9 +75,12 @@ def frequencies_per_block(n_states: int, max_harmonic: int) -> int:
 #: Most estimated seconds of HOSISF work one call (or one ``cloc predict`` run, all loops
 #: together) may take: larger runs are refused before anything is computed (issue 22 item 7).
 MAX_SECONDS = 60.0
-#: Measured time per (frequency x odd harmonic) cell on one core with one BLAS thread, quiet
-#: machine (s): about 3 us plus 0.5 us per controller state (the paper's loops, 3 to 8
-#: states, 99 to 10001 harmonics: 3.5 to 7 us; a loaded machine is slower).
+#: Time per (frequency x odd harmonic) cell on one core with one BLAS thread (s): 3 us plus
+#: 0.5 us per controller state. Measured by ``python -m bench.hosisf_cost`` (the five paper
+#: controllers, 3 to 8 states, 40 frequencies, harmonics up to 999 and 4999, CPU time, best
+#: of 3) on the project's 2-core machine on 2026-12-18 at load average 9.2: 2.7 to 6.9 us per
+#: cell, least-squares fit 1.95 us + 0.38 us per state; these constants lie above every
+#: measured cell (by 1.0x to 1.7x), so the refusal errs towards the slow side.
 _SECONDS_PER_CELL, _SECONDS_PER_CELL_STATE = 3e-6, 0.5e-6
 #: Kept per (frequency x odd harmonic) cell of a result: ``error`` and ``command`` (complex).
 _KEPT_BYTES_PER_CELL = 32

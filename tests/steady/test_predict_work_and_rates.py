@@ -38,11 +38,20 @@ def test_issue_case_is_refused_before_any_work_with_the_estimate(monkeypatch):
     assert "expected HOSISF work of at most 60 s and 4 GiB" in msg
     assert "5 loop(s) x 2,000 frequencies x 5,001 odd harmonics up to 10001" in msg
     assert "lower --max-harmonic" in msg and "\n" not in msg
-    # the estimate itself: 2000 x 5001 cells per loop, the paper's 3+5+6+8+8 states
-    work = estimate_work([3, 5, 6, 8, 8], 2000, 10001)
-    assert work.cells == 5 * 2000 * 5001
-    assert work.seconds == pytest.approx(2000 * 5001 * (5 * 3e-6 + 30 * 0.5e-6))
+    # the refusal is the estimate's: 2000 x 5001 cells per loop (the paper's 3+5+6+8+8
+    # states), the figure printed is the one compared with the bound, and the bound falls
+    # between the largest grid admitted and the next one (refused); whether the estimate
+    # tracks a measured run is the next test but one
+    states = [3, 5, 6, 8, 8]
+    work = estimate_work(states, 2000, 10001)
+    assert work.cells == 5 * 2000 * 5001 and work.seconds > MAX_SECONDS
     assert f"{work.seconds:.3g} s" in msg
+    largest = max(k for k in range(1, 2001) if estimate_work(states, k, 10001).seconds
+                  <= MAX_SECONDS)
+    assert 1 < largest < 2000
+    assert check_work(states, largest, 10001).frequencies == largest  # admitted
+    with pytest.raises(ParameterError, match="max_harmonic: expected HOSISF work"):
+        check_work(states, largest + 1, 10001)
 
 
 def test_a_high_harmonic_request_is_named_by_its_own_option():
