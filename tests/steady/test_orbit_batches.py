@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from cloc_cli.io.specs import load_controller, load_plant
 from cloc_cli.model.closedloop import close_loop
@@ -164,3 +165,148 @@ def test_modal_sum_kernel_equals_numpy_and_the_complex_sum(cloc_pi_2):
     scale = np.einsum("pl,pl->p", np.abs(_exp(np.multiply.outer(s, F.lam))), np.abs(coef))
     assert np.all(np.abs(kernel - twin) <= 1e-13 * scale)
     assert np.all(np.abs(kernel - plain) <= 1e-13 * scale)
+
+
+# ------------------------------------------------ the kernels of issue 23 goal 2, second pass
+
+@pytest.mark.parametrize("f_hz", [5.0, 150.0])
+@pytest.mark.parametrize("flip", [False, True])
+def test_condensed_newton_step_solves_the_full_system(cloc_pi_2, orbit_5hz, f_hz, flip):
+    """The kernels' residuals equal :func:`_residual`'s (to rounding) and their (condensed)
+    Newton step solves :func:`_residual`'s full system to 1e-8 of the residual. Where that
+    system is well conditioned (150 Hz, and the 242-reset orbit perturbed) the step equals
+    LAPACK's / SuperLU's solve to 1e-6 of its size (6e-8 measured on the 2662 unknowns of
+    the whole orbit); random guesses at 5 Hz have segments over which the unstable base loop
+    grows 1e16 times, and there only the residual is meaningful."""
+    w = TWO_PI * f_hz
+    F = Flow(cloc_pi_2, w, "reference", 1.0)
+    P = F.period / 2 if flip else F.period
+    rng = np.random.default_rng(7)
+    cases = []
+    for m in (1, 2, 5):
+        cases.append((np.sort(rng.random(m)) * 0.9 * P, rng.standard_normal((m, F.n))))
+    if f_hz == 5.0:
+        t = orbit_5hz.reset_times
+        t = t[t < t[0] + P]
+        cases.append((t, orbit_5hz.states[: t.size] / F.d[None, :] *
+                      (1 + 1e-4 * rng.standard_normal((t.size, F.n)))))
+    for j, (times, X) in enumerate(cases):
+        res, J = _residual(F, times, X, P, flip=flip)
+        res_k, step = newton._kernel_step(F, times, X, P, flip)
+        # rounding of the terms (states of the size of X) that cancel in the residuals
+        assert np.max(np.abs(res_k - res)) <= 1e-12 * max(np.max(np.abs(res)),
+                                                          np.max(np.abs(X)))
+        assert np.max(np.abs(J @ step + res)) <= 1e-8 * np.max(np.abs(res))
+        if f_hz == 150.0 or j == 3:
+            full = newton._solve(J, -res)
+            assert np.max(np.abs(step - full)) <= 1e-6 * np.max(np.abs(full))
+
+
+def test_newton_kernel_converges_where_the_python_loop_does(cloc_pi_2, orbit_5hz,
+                                                              monkeypatch):
+    """Newton in one kernel and the plain loop (:func:`_residual` and LAPACK, the path of an
+    ill-conditioned eigenbasis) from the same perturbed guess: both converge, to the same
+    instants (1e-12 of the period) and states (1e-9 of their size)."""
+    F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
+    P = F.period / 2
+    t = orbit_5hz.reset_times
+    t = t[t < t[0] + P]
+    X = orbit_5hz.states[: t.size] / F.d[None, :]
+    rng = np.random.default_rng(1)
+    t0 = t + 1e-6 * F.period * rng.standard_normal(t.size)
+    X0 = X * (1 + 1e-3 * rng.standard_normal(X.shape))
+    fast = newton._newton(F, t0, X0, P, flip=True)
+    monkeypatch.setattr(newton, "_kernel_ready", lambda F: False)
+    plain = newton._newton(F, t0, X0, P, flip=True)
+    assert fast[4] and plain[4]
+    assert np.max(np.abs(fast[0] - plain[0])) <= 1e-12 * F.period
+    assert np.max(np.abs(fast[1] - plain[1])) <= 1e-9 * np.max(np.abs(plain[1]))
+
+
+def test_orbit_number_kernels_equal_their_numpy_twin(cloc_pi_2, orbit_5hz):
+    """:func:`segments._numbers_kernel` (quadrature, grid and probe maxima, bounded search;
+    powers and squares of exponentials) against :func:`segments._numbers_numpy` (direct
+    exponentials): energy and both peaks to 1e-13, on the chattering orbit and on a
+    two-reset one (long segments, 16 grid points per mode period)."""
+    from cloc_cli.steady import segments
+
+    for omega, times, X in ((orbit_5hz.omega, orbit_5hz.reset_times, orbit_5hz.states),
+                            (TWO_PI * 500.0, None, None)):
+        F = Flow(cloc_pi_2, omega, "reference", 1.0)
+        if times is None:
+            orbit = periodic_orbit(cloc_pi_2, omega, (1,))
+            times, X = orbit.reset_times, orbit.states
+        X = X / F.d[None, :]
+        spans = _ends(times, F.period) - times
+        Z0 = np.concatenate([X, F.gen_batch(times)], axis=1) @ F.Vinv.T
+        ce, cu = Z0 * F.rowsV["e"], Z0 * F.rowsV["u"]
+        count = F.points_many(spans, 1024)
+        kernel = segments._numbers_kernel(F, ce, cu, spans, count, 0.95)
+        twin = segments._numbers_numpy(F, ce, cu, spans, count, 0.95)
+        assert kernel == pytest.approx(twin, rel=1e-13)
+
+
+@pytest.mark.parametrize("f_hz", [1.0, 5.0, 150.0])
+def test_suspects_kernel_names_the_segments_numpy_names(cloc_pi_2, f_hz):
+    """The zero scan's kernel and its numpy twin name the same segments: on the converged
+    orbit (a chattering one at 1 and 5 Hz) and on two- and four-reset guesses (at 5 and
+    150 Hz; at 1 Hz their fixed-instant states are singular)."""
+    w = TWO_PI * f_hz
+    F = Flow(cloc_pi_2, w, "reference", 1.0)
+    T = F.period
+    orbit = periodic_orbit(cloc_pi_2, w, (1,))
+    cases = [(orbit.reset_times, orbit.states / F.d[None, :])]
+    for g in ([0.1, 0.6], [0.05, 0.2, 0.55, 0.7]) if f_hz > 1 else ():
+        guess = np.array(g) * T
+        cases.append((guess, newton._fixed_time_states(F, guess, T)))
+    for times, X in cases:
+        spans = _ends(times, T) - times
+        assert np.array_equal(_suspects(F, times, X, spans, 1024),
+                              _suspects(F, times, X, spans, 1024, kernel=False))
+
+
+def test_monodromy_kernel_equals_the_product_of_saltation_matrices(cloc_pi_2):
+    """The multipliers from the kernels' flows and product against the plain product
+    ``S_i expm(A s_i) ...`` in Python on a 10-reset orbit, with the flow's own closed forms
+    (``Flow.expm_x_batch``, ``Flow.propagate``: the old code's) and with scipy's ``expm``
+    throughout: the largest (``max_multiplier``) to 1e-5 relative, all to 1e-4 of it. The
+    product's norm is 1.6e5 and the eigenbases' condition 4e5: the smaller multipliers move by
+    up to 1 % with the summation order alone, which is why ``max_multiplier`` has few digits
+    on long orbits."""
+    F = Flow(cloc_pi_2, TWO_PI * 150.0, "reference", 1.0)
+    orbit = periodic_orbit(cloc_pi_2, F.omega, (1,))
+    assert orbit.reset_times.size == 10
+    times, X = orbit.reset_times, orbit.states / F.d[None, :]
+    n, M, h, r = F.n, F.M, F.h, F.r
+    spans = _ends(times, F.period) - times
+    kernel = np.abs(newton._multipliers(F, times, X, F.period))
+    closed = (F.expm_x_batch(spans), F.propagate(np.concatenate([X, F.gen_batch(times)], 1),
+                                                 spans))
+    exact = [scipy.linalg.expm(M * s) for s in spans]
+    scipy_flows = (np.array([E[:n, :n] for E in exact]),
+                   np.array([E @ F.z(x, t) for E, x, t in zip(exact, X, times, strict=True)]))
+    for Exx, Z in (closed, scipy_flows):
+        Psi = np.eye(n)
+        for E, z in zip(Exx, Z, strict=True):
+            f_minus, f_plus = M @ z, M @ (r * z)
+            S = np.diag(r[:n]) + np.outer((f_plus - r * f_minus)[:n] / (h @ f_minus), h[:n])
+            Psi = S @ E @ Psi
+        plain = np.sort(np.abs(np.linalg.eigvals(Psi)))[::-1]
+        assert kernel[0] == pytest.approx(plain[0], rel=1e-5)
+        assert np.max(np.abs(kernel - plain)) <= 1e-4 * plain[0]
+
+
+def test_a_symmetric_guess_that_fails_is_not_retried_as_a_whole_orbit(cloc_pi_2):
+    """At 5 Hz CLOC-PI 2 resets 242 times per period; Newton from the HOSISF's two-reset guess
+    fails (40 iterations on the half orbit). The whole-orbit attempt from the same mirrored
+    guess repeated those iterations exactly (the equations are equivariant; issue 23: 4/5 of
+    the Newton time was such runs): now the forward run follows at once."""
+    w = TWO_PI * 5.0
+    plant = load_plant(CONFIGS / "plant" / "spyder.yaml")
+    system = load_controller(CONFIGS / "controllers" / "cloc_pi_2.yaml",
+                             plant=plant).compile(plant)
+    hs = hosisf(system, plant, np.array([w]), "reference", 99)
+    t0 = np.radians(hs.reset_phase_deg[0]) / w
+    orbit = periodic_orbit(cloc_pi_2, w, (1,), guess_times=np.array([t0, t0 + np.pi / w]))
+    assert orbit.converged and orbit.reset_times.size == 242
+    assert orbit.iterations <= 50  # 40 (half, failed) + the forward run's; 83 before
