@@ -287,9 +287,10 @@ class ExactFlow:
         period ``T``).
     n_state : int, optional
         Leading components whose largest grid values are tracked (default all).
-    ladder : ndarray, shape (53, N, N), optional
-        ``expm(M h 2^-q)``, ``q = 0..52``, computed by the caller (default: scipy's ``expm``
-        of each).
+    ladder : ndarray, shape (L, N, N), optional
+        ``expm(M h 2^-q)``, ``q = 0..L-1``, computed by the caller (default: scipy's ``expm``
+        of each, ``L = 53``). A shorter ladder locates resets to ``2^-(L-1) h`` only (a
+        cheaper march for a first guess); it must reach the merge offset.
     """
 
     def __init__(self, M, c_e, a_r, h: float, merge_time: float, n_state: int | None = None,
@@ -305,8 +306,10 @@ class ExactFlow:
         self.ladder = np.ascontiguousarray(
             [scipy.linalg.expm(self.M * (self.h * 2.0**-q)) for q in range(_LADDER)]
             if ladder is None else ladder, dtype=float)
-        if self.ladder.shape != (_LADDER,) + self.M.shape:
-            raise ValueError(f"expected a ladder of shape {(_LADDER,) + self.M.shape}; found "
+        L = self.ladder.shape[0]
+        if self.ladder.shape[1:] != self.M.shape or not self.q_first < L <= _LADDER:
+            raise ValueError(f"expected a ladder of shape (L, {self.M.shape[0]}, "
+                             f"{self.M.shape[1]}) with {self.q_first} < L <= {_LADDER}; found "
                              f"{self.ladder.shape}")
 
     def flow(self, z, frac):

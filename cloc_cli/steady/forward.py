@@ -29,8 +29,11 @@ class _ForwardRun:
     of that stretch.
     """
 
-    def __init__(self, F: Flow, points_per_period: int, max_k: int, symmetric: bool):
+    def __init__(self, F: Flow, points_per_period: int, max_k: int, symmetric: bool,
+                 bits: int | None = None):
         self.F = F
+        self.args = (points_per_period, max_k, symmetric)
+        self.bits = bits
         n = F.n
         T = F.period
         steps = max(MIN_STEPS_PER_PERIOD, int(np.ceil(4 * T / F.max_step)))
@@ -40,7 +43,8 @@ class _ForwardRun:
         # instead of 53 scaling-and-squaring runs; the forward run only guesses an orbit)
         ladder = None
         if F.eig:
-            ex = _exp(np.multiply.outer(self.h * 2.0 ** -np.arange(_LADDER), F.lam))
+            levels = _LADDER if bits is None else int(bits) + 1
+            ex = _exp(np.multiply.outer(self.h * 2.0 ** -np.arange(levels), F.lam))
             ladder = ((F.V[None, :, :] * ex[:, None, :]) @ F.Vinv).real
         self.flow = ExactFlow(F.M, F.h, F.r, self.h, T * 2.0**-MERGE_BITS, n_state=n,
                               ladder=ladder)
@@ -75,6 +79,39 @@ class _ForwardRun:
         return bool(np.all(np.abs(self.strobes[a][0] - sign * self.strobes[b][0])
                            <= tol * np.maximum(self.scale, 1e-300)))
 
+    def _step(self) -> bool:
+        """Advance half a period and record the strobe; False when the run ends (more resets
+        than allowed, not finite, or a billion times its size after the first half period:
+        diverging)."""
+        n = self.F.n
+        if not self._half():
+            return False
+        x = self.z[:n].copy()
+        size = float(np.max(np.abs(x)))
+        if not np.isfinite(size):
+            return False
+        if not self.strobes:
+            self.first_size = max(size, 1e-300)
+        elif size > 1e9 * self.first_size:
+            return False
+        # per state, the largest value seen at samples and after resets (a state can be
+        # near zero at a sample and large in between)
+        recent = self.states[self.strobes[-1][1]:] if self.strobes else self.states
+        self.scale = np.maximum(self.scale, np.max(np.abs(np.array(recent + [x])), axis=0))
+        self.strobes.append((x, len(self.resets)))
+        return True
+
+    def precise(self) -> _ForwardRun | None:
+        """The same run on the full ladder (resets to ``2^-52 h``), advanced as far as this one
+        (the same strobes); self if this one is already. None if it ends before."""
+        if self.bits is None:
+            return self
+        run = _ForwardRun(self.F, *self.args)
+        for _ in range(self.half):
+            if not run._step():
+                return None
+        return run
+
     def candidate(self, max_periods: int, tol: float, early: bool = False):
         """Continue until the sampled state repeats within ``tol`` (relative) at two
         consecutive samples (``early``: once is enough for a first guess Newton will test).
@@ -85,25 +122,10 @@ class _ForwardRun:
             ``flip``: the stretch is the last half period of a symmetric orbit; otherwise the
             last ``k`` periods.
         """
-        F = self.F
-        n = F.n
         hits, last = 0, None
         for _ in range(2 * max_periods):
-            if not self._half():
+            if not self._step():
                 return None
-            x = self.z[:n].copy()
-            size = float(np.max(np.abs(x)))
-            if not np.isfinite(size):
-                return None
-            if not self.strobes:
-                self.first_size = max(size, 1e-300)
-            elif size > 1e9 * self.first_size:
-                return None  # a billion times its size after the first half period: diverging
-            # per state, the largest value seen at samples and after resets (a state can be
-            # near zero at a sample and large in between)
-            recent = self.states[self.strobes[-1][1]:] if self.strobes else self.states
-            self.scale = np.maximum(self.scale, np.max(np.abs(np.array(recent + [x])), axis=0))
-            self.strobes.append((x, len(self.resets)))
             j = len(self.strobes) - 1
             now = None
             if self.symmetric and j >= 1 and self._close(j, j - 1, -1.0, tol):
@@ -127,4 +149,3 @@ class _ForwardRun:
                 X = np.array(self.states[first:end])
                 return (1, True, times, X) if now == "half" else (now, False, times, X)
         return None
-

@@ -159,10 +159,10 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
         if status != 2:
             return times, X, done, step, status == 0
         previous = history[done - 1] if done else np.inf  # on with the full solve
-    fast = _kernel_ready(F)
+    fast = _kernel_ready(F)  # the blocks from the kernel, the full system solved
     for it in range(done + 1, max_iter + 1):
         if fast:
-            res, delta = _kernel_step(F, times, X, P, flip)
+            res, delta = _kernel_step(F, times, X, P, flip, condensed=False)
             if delta is None:
                 return times, X, it, np.inf, False
         else:
@@ -430,18 +430,20 @@ def _blocks(F: Flow, times, X, P, flip: bool = False):
     return res, E, a, b, alpha, beta, zm
 
 
-def _kernel_step(F: Flow, times, X, P, flip: bool = False):
+def _kernel_step(F: Flow, times, X, P, flip: bool = False, condensed: bool = True):
     """Residuals and Newton step of the orbit equations by the kernels: condensed
     (:func:`_condensed_kernel`) when that solves the full system to
-    :data:`CONDENSED_RESIDUAL`, else the full system assembled from the same blocks
-    (:func:`_solve`). Returns ``(res, delta)`` (``delta`` None if singular)."""
+    :data:`CONDENSED_RESIDUAL`, else (or without ``condensed``) the full system assembled from
+    the same blocks (:func:`_solve`). Returns ``(res, delta)`` (``delta`` None if singular)."""
     m, n = X.shape
     res, E, a, b, alpha, beta, _ = _blocks(F, times, X, P, flip)
     A = F.r[None, :n, None] * E
     c = np.ascontiguousarray(np.einsum("i,mij->mj", F.h[:n], E))
     delta = np.empty(res.size)
-    with np.errstate(all="ignore"):
-        rel = _condensed_kernel(res, A, a, b, c, alpha, beta, bool(flip), delta)
+    rel = np.inf
+    if condensed:
+        with np.errstate(all="ignore"):
+            rel = _condensed_kernel(res, A, a, b, c, alpha, beta, bool(flip), delta)
     if np.isfinite(rel) and rel <= CONDENSED_RESIDUAL and np.all(np.isfinite(delta)):
         return res, delta
     close = np.ones(m)

@@ -80,8 +80,11 @@ def _modal_point(lam_r, c_r, lam_re, lam_im, d_re, d_im, p, sp):  # pragma: no c
 #: on the uniform grid of a segment the exponentials are powers of one step's, recomputed
 #: directly every this many steps (the rounding of the products stays below ~16 ulp)
 _REFRESH = 16
-#: geometric intervals (after a reset) up to this index take squared exponentials
-_SQUARED = 9
+#: geometric intervals (after a reset) up to this index take squared exponentials, and the
+#: probes after a reset up to ``2^-_SQUARED_NEAR`` steps (the relative rounding doubles with
+#: each square: at most ~2^10 ulp on ``[step/4, step/2]``, which carries ~1/64 of a segment's
+#: energy of 16 steps; probe values only choose the bracket of the bounded search)
+_SQUARED, _SQUARED_NEAR = 11, 4
 #: powers below this are flushed to zero (spares the slow subnormal path; ``e^-700`` is the
 #: floor of the direct evaluation, both far below every other term)
 _TINY = 1e-280
@@ -137,8 +140,7 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
         acc = 0.0
         # geometric intervals [0, g_0], ..., [g_11, g_12 = 1] (times step): the nodes of
         # [g_{q-1}, g_q] are twice those of the interval before, so their exponentials are
-        # the squares of those (up to :data:`_SQUARED`, where the relative rounding has grown
-        # to ~2^8 ulp on intervals that carry ~1/256 of a segment's energy); direct otherwise
+        # the squares of those (up to :data:`_SQUARED`); direct otherwise
         prev = 0.0
         for q in range(n_geo):
             a, b = step * prev, step * geometric[q]
@@ -162,11 +164,24 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
                 part += v * v * gl_w[k]
             acc += part * (b - a)
             prev = geometric[q]
-        # probes right after the reset: direct
+        # probes right after the reset, step 2^-12 .. 2^-1: each the square of the one before
+        # up to 2^-_SQUARED_NEAR, then direct
         fmax_e = fmax_u = -1.0
         k_e = k_u = 0
         for k in range(n_near):
-            _powers(lam_r, lam_re, lam_im, step * near[k], pr, pc_re, pc_im)
+            if 0 < k and near[k] <= 2.0 ** -_SQUARED_NEAR:
+                for r in range(nr):
+                    pr[r] *= pr[r]
+                    if pr[r] < _TINY:
+                        pr[r] = 0.0
+                for r in range(nc):
+                    re = pc_re[r] * pc_re[r] - pc_im[r] * pc_im[r]
+                    im = 2.0 * pc_re[r] * pc_im[r]
+                    if abs(re) + abs(im) < _TINY:
+                        re = im = 0.0
+                    pc_re[r], pc_im[r] = re, im
+            else:
+                _powers(lam_r, lam_re, lam_im, step * near[k], pr, pc_re, pc_im)
             ve = abs(_dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im))
             vu = abs(_dot_modes(ur, ud_re, ud_im, i, pr, pc_re, pc_im))
             if not (np.isfinite(ve) and np.isfinite(vu)):

@@ -53,6 +53,30 @@ def test_several_resets_per_step_at_their_closed_form_instants():
         1, times.size + 1), rtol=1e-8)
 
 
+def test_a_given_ladder_replaces_the_default_and_a_short_one_locates_resets_coarser():
+    """``ExactFlow(ladder=...)``: scipy's own ladder passed in gives the default march bit for
+    bit (existing callers unchanged); a ladder of 31 levels (the forward run's first guess)
+    finds the same impacts to 2^-30 of a step; one that does not reach the merge offset, or of
+    the wrong size, is refused."""
+    import scipy.linalg
+
+    M, c_e, a_r = _ball()
+    h = 0.5
+    default = ExactFlow(M, c_e, a_r, h, merge_time=1e-12)
+    given = ExactFlow(M, c_e, a_r, h, merge_time=1e-12, ladder=np.array(
+        [scipy.linalg.expm(M * (h * 2.0**-q)) for q in range(53)]))
+    short = ExactFlow(M, c_e, a_r, h, merge_time=1e-6, ladder=default.ladder[:31])
+    runs = [flow.march(np.array([1.0, 0.0, 1.0]), 1.0, 25, 10_000, store_states=True)
+            for flow in (default, given, short)]
+    assert np.array_equal(runs[0][1], runs[1][1]) and np.array_equal(runs[0][2], runs[1][2])
+    assert runs[2][1].size == runs[0][1].size
+    assert np.max(np.abs(runs[2][1] - runs[0][1])) < 1e-8  # steps: 2^-30 plus the drift
+    with pytest.raises(ValueError, match="ladder"):
+        ExactFlow(M, c_e, a_r, h, merge_time=1e-12, ladder=default.ladder[:31])  # q_first 38
+    with pytest.raises(ValueError, match="ladder"):
+        ExactFlow(M, c_e, a_r, h, merge_time=1e-6, ladder=default.ladder[:, :2, :2])
+
+
 def test_decay_runs_count_every_reset_and_the_shortest_interval():
     """The evidence path (renormalised runs): the same count and intervals as the closed
     form, recorded every 4 steps (the old evidence kernel found one reset per step at most)."""
