@@ -155,7 +155,7 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
                 F.M, F.h, F.r, F.lam, F.V, F.Vinv, F.lamA, F.VA, F.VAinv,
                 np.ascontiguousarray(F.k * F.omega), bool(F.const), times, X, float(P),
                 bool(flip), F.omega, float(tol), int(max_iter), STALL_STEP, CONDENSED_RESIDUAL,
-                history)
+                DENSE_SIZE, history)
         if status != 2:
             return times, X, done, step, status == 0
         previous = history[done - 1] if done else np.inf  # on with the full solve
@@ -496,11 +496,13 @@ def _gauss_solve(A, rhs):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
-                   omega, tol, max_iter, stall, limit_rel, history):  # pragma: no cover
+                   omega, tol, max_iter, stall, limit_rel, dense_size,
+                   history):  # pragma: no cover - compiled
     """:func:`_newton`'s loop with the condensed step (:func:`_condensed_kernel`), ``times``
-    and ``X`` updated in place. Returns ``(iterations, step, status)``: 0 converged, 1 failed,
-    2 the condensed step did not solve the full system to ``limit_rel`` (the caller goes on
-    with the full solve from here)."""
+    and ``X`` updated in place; where the condensed step does not solve the full system to
+    ``limit_rel``, the full system (up to ``dense_size`` unknowns) by Gaussian elimination
+    with partial pivoting. Returns ``(iterations, step, status)``: 0 converged, 1 failed, 2 a
+    larger system needs the full (sparse) solve (the caller goes on from here)."""
     m, n = X.shape
     N = h.size
     res = np.empty(m * (n + 1))
@@ -532,7 +534,32 @@ def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
             if not np.isfinite(delta[k]):
                 finite = False
         if not finite or rel > limit_rel:
-            return it - 1, step, 2
+            if res.size > dense_size:
+                return it - 1, step, 2  # the caller solves the sparse system
+            # the full system, dense (as :func:`_residual` assembles it), by elimination
+            J = np.zeros((res.size, res.size))
+            for i in range(m):
+                nxt = i + 1 if i + 1 < m else 0
+                close = -1.0 if (flip and i == m - 1) else 1.0
+                for k in range(n):
+                    row = i * n + k
+                    for l in range(n):
+                        J[row, i * n + l] += A[i, k, l]
+                    J[row, nxt * n + k] += -close
+                    J[row, m * n + i] += a[i, k]
+                    J[row, m * n + nxt] += b[i, k]
+                row = m * n + i
+                for l in range(n):
+                    J[row, i * n + l] += c[i, l]
+                J[row, m * n + i] += alpha[i]
+                J[row, m * n + nxt] += beta[i]
+            sol, ok = _gauss_solve(J, -res)
+            if not ok:
+                return it, np.inf, 1
+            for k in range(delta.size):
+                delta[k] = sol[k]
+                if not np.isfinite(sol[k]):
+                    return it, np.inf, 1
         # keep the instants ordered: move none by more than a third of its smallest gap
         for i in range(m):
             gaps[i] = (times[i + 1] if i + 1 < m else times[0] + P) - times[i]
