@@ -260,6 +260,8 @@ def _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
     wd = np.empty(N, dtype=np.complex128)
     ex = np.empty(N, dtype=np.complex128)
     exA = np.empty(n, dtype=np.complex128)
+    WAr, WAi = np.empty(n), np.empty(n)
+    VAr, VAi = np.ascontiguousarray(VAinv.real), np.ascontiguousarray(VAinv.imag)
     for i in range(m):
         t = times[i]
         s = (times[i + 1] if i + 1 < m else times[0] + P) - t
@@ -321,12 +323,15 @@ def _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
             exA[l] = np.exp(complex(max(e.real, -700.0), e.imag))
         for k in range(N):
             zms[i, k] = zm[k]
-        for k in range(n):
+        for k in range(n):  # E = Re(VA diag(exA) VAinv): only the real part is summed
+            for l in range(n):
+                wA = VA[k, l] * exA[l]
+                WAr[l], WAi[l] = wA.real, wA.imag
             for q in range(n):
-                acc = 0j
+                acc = 0.0
                 for l in range(n):
-                    acc += VA[k, l] * exA[l] * VAinv[l, q]
-                E[i, k, q] = acc.real
+                    acc += WAr[l] * VAr[l, q] - WAi[l] * VAi[l, q]
+                E[i, k, q] = acc
 
 
 @numba.njit(cache=True)
