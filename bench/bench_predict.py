@@ -1,7 +1,8 @@
 """Benchmark of ``cloc predict``'s exact path (issues #12 and 23 goal 2).
 
 The exact periodic orbit (:func:`cloc_cli.steady.prediction.predict_steady_state`,
-``method="exact"``: HOSISF, then multiple shooting per frequency) against simulating the loop
+``method="exact"``: HOSISF, then multiple shooting per frequency, its Newton loop, zero scan,
+orbit numbers and monodromy product in numba kernels) against simulating the loop
 to its steady state (:func:`cloc_cli.steady.simulated.simulate_steady_state` on the one exact
 simulator, a numba kernel since the steady-state refactor: exact flow from rest until the
 strobed state repeats to 1e-10), on the same frequencies, three paper loops (one with a stable
@@ -20,6 +21,7 @@ makes) in under a minute.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -76,7 +78,8 @@ def main() -> list[str]:
     ratio = t_sim_all / t_exact_all
     lines.append(f"predict: all {len(LOOPS)} loops x {len(FREQS_HZ)} frequencies: exact "
                  f"{t_exact_all:.2f} s vs {t_sim_all:.2f} s CPU: {ratio:.1f}x (target >= 50x "
-                 f"per loop, agreement <= 1e-6)")
+                 f"per loop, agreement <= 1e-6); load average {os.getloadavg()[0]:.1f} on "
+                 f"{os.cpu_count()} cores")
     target(lines, worst <= 1e-6, f"exact path and simulation differ by {worst:.1e} > 1e-6")
     lines += _voicecoil()
     return lines
