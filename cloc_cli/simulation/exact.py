@@ -307,7 +307,8 @@ class ExactFlow:
             [scipy.linalg.expm(self.M * (self.h * 2.0**-q)) for q in range(_LADDER)]
             if ladder is None else ladder, dtype=float)
         L = self.ladder.shape[0]
-        if self.ladder.shape[1:] != self.M.shape or not self.q_first < L <= _LADDER:
+        if ladder is not None and (self.ladder.shape[1:] != self.M.shape or
+                                   not self.q_first < L <= _LADDER):
             raise ValueError(f"expected a ladder of shape (L, {self.M.shape[0]}, "
                              f"{self.M.shape[1]}) with {self.q_first} < L <= {_LADDER}; found "
                              f"{self.ladder.shape}")
