@@ -13,9 +13,9 @@ count. The baseline is :func:`simulate_steady_state` as ``cloc predict --validat
 state repeating to 1e-10 at two consecutive periods, then harmonics, RMS and peaks by quadrature
 over the last period), the exact path ``predict_steady_state(method="exact")`` with the HOSISF
 included; both compute the same numbers (harmonics, RMS, peaks), both are timed in CPU seconds
-of this process after one untimed call each. Targets: the issue's 50x per loop (the earlier
-10x was set against the plain-Python simulator, 3-7x slower than the kernel), and the
-voice-coil stage's 3 loops x 4 frequencies (12 orbits, the library call ``cloc predict``
+of this process after one untimed call each, the best of two runs each. Targets: the issue's
+50x per loop (the earlier 10x was set against the plain-Python simulator, 3-7x slower than the
+kernel), and the voice-coil stage's 3 loops x 4 frequencies (12 orbits, the library call ``cloc predict``
 makes) in under a minute.
 """
 
@@ -33,6 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 LOOPS = ("cglp_pid", "cglp_pi", "cloc_pi_2")
 FREQS_HZ = (1.0, 5.0, 20.0, 50.0, 150.0, 500.0, 1000.0)
 VC_FREQS_HZ = (1.0, 10.0, 80.0, 400.0)
+#: runs of each path per loop, the best (CPU) counted: the same for both
+REPEATS = 2
 
 
 def main() -> list[str]:
@@ -55,13 +57,16 @@ def main() -> list[str]:
         predict_steady_state(system, plant, omega[:1], (1,), method="exact")
         simulate_steady_state(loop, omega[-1], (1,))
         # CPU time of this process (both paths run in it, one frequency after the other):
-        # the other work on a shared machine moves wall times by factors of 2-3
-        t0 = time.process_time()
-        pred = predict_steady_state(system, plant, omega, (1,), method="exact")
-        t_exact = time.process_time() - t0
-        t0 = time.process_time()
-        sims = [simulate_steady_state(loop, w, (1,)) for w in omega]
-        t_sim = time.process_time() - t0
+        # the other work on a shared machine moves wall times by factors of 2-3; each path
+        # the best of REPEATS runs (the same for both)
+        t_exact = t_sim = np.inf
+        for _ in range(REPEATS):
+            t0 = time.process_time()
+            pred = predict_steady_state(system, plant, omega, (1,), method="exact")
+            t_exact = min(t_exact, time.process_time() - t0)
+            t0 = time.process_time()
+            sims = [simulate_steady_state(loop, w, (1,)) for w in omega]
+            t_sim = min(t_sim, time.process_time() - t0)
         rel = np.abs(np.abs(pred.harmonic(1)) / np.array([abs(s.harmonic(1)) for s in sims])
                      - 1)
         worst = max(worst, float(np.nanmax(rel)))
