@@ -15,8 +15,8 @@ over the last period), the exact path ``predict_steady_state(method="exact")`` w
 included; both compute the same numbers (harmonics, RMS, peaks), both are timed in CPU seconds
 of this process after one untimed call each, the best of two runs each. Targets: the issue's
 50x per loop (the earlier 10x was set against the plain-Python simulator, 3-7x slower than the
-kernel), and the voice-coil stage's 3 loops x 4 frequencies (12 orbits, the library call ``cloc predict``
-makes) in under a minute.
+kernel), and the voice-coil stage's 3 loops x 4 frequencies (12 orbits, the library call
+``cloc predict`` makes) in under a minute.
 """
 
 from __future__ import annotations
