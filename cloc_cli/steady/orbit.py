@@ -371,11 +371,10 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
                 return result("converged", found[0], found[1], 1, found[2], flip, mu)
             unstable = unstable or (found, 1, flip)
             break
-    # run the loop forward from rest until it repeats; Newton on that orbit: first loose
-    # repeats (transients often die within a period at low frequency; Newton's iterations are
-    # cheaper than the run's periods), then strict ones
-    # the loose repeat on a ladder of GUESS_BITS (35 % less time per reset), the strict ones
-    # on the full ladder from the same point
+    # run the loop forward from rest until it repeats; Newton on that orbit: first a loose
+    # repeat (transients often die within a period at low frequency), then strict ones; the
+    # loose one on a ladder of GUESS_BITS (35 % less time per reset), the strict ones on the
+    # full ladder from the same point
     run = _ForwardRun(F, points_per_period, max_period_multiple, symmetric, GUESS_BITS)
     for i, (tol_run, early) in enumerate(FORWARD_CANDIDATES):
         if i == 1:
