@@ -1,7 +1,8 @@
 """Benchmark of ``cloc predict``'s exact path (issues #12 and 23 goal 2).
 
 The exact periodic orbit (:func:`cloc_cli.steady.prediction.predict_steady_state`,
-``method="exact"``: HOSISF, then multiple shooting per frequency) against simulating the loop
+``method="exact"``: HOSISF, then multiple shooting per frequency, its Newton loop, zero scan,
+orbit numbers and monodromy product in numba kernels) against simulating the loop
 to its steady state (:func:`cloc_cli.steady.simulated.simulate_steady_state` on the one exact
 simulator, a numba kernel since the steady-state refactor: exact flow from rest until the
 strobed state repeats to 1e-10), on the same frequencies, three paper loops (one with a stable
@@ -12,14 +13,15 @@ count. The baseline is :func:`simulate_steady_state` as ``cloc predict --validat
 state repeating to 1e-10 at two consecutive periods, then harmonics, RMS and peaks by quadrature
 over the last period), the exact path ``predict_steady_state(method="exact")`` with the HOSISF
 included; both compute the same numbers (harmonics, RMS, peaks), both are timed in CPU seconds
-of this process after one untimed call each. Targets: the issue's 50x per loop (the earlier
-10x was set against the plain-Python simulator, 3-7x slower than the kernel), and the
-voice-coil stage's 3 loops x 4 frequencies (12 orbits, the library call ``cloc predict``
-makes) in under a minute.
+of this process after one untimed call each, the best of two runs each. Targets: the issue's
+50x per loop (the earlier 10x was set against the plain-Python simulator, 3-7x slower than the
+kernel), and the voice-coil stage's 3 loops x 4 frequencies (12 orbits, the library call
+``cloc predict`` makes) in under a minute.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -31,6 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 LOOPS = ("cglp_pid", "cglp_pi", "cloc_pi_2")
 FREQS_HZ = (1.0, 5.0, 20.0, 50.0, 150.0, 500.0, 1000.0)
 VC_FREQS_HZ = (1.0, 10.0, 80.0, 400.0)
+#: runs of each path per loop, the best (CPU) counted: the same for both
+REPEATS = 2
 
 
 def main() -> list[str]:
@@ -53,13 +57,16 @@ def main() -> list[str]:
         predict_steady_state(system, plant, omega[:1], (1,), method="exact")
         simulate_steady_state(loop, omega[-1], (1,))
         # CPU time of this process (both paths run in it, one frequency after the other):
-        # the other work on a shared machine moves wall times by factors of 2-3
-        t0 = time.process_time()
-        pred = predict_steady_state(system, plant, omega, (1,), method="exact")
-        t_exact = time.process_time() - t0
-        t0 = time.process_time()
-        sims = [simulate_steady_state(loop, w, (1,)) for w in omega]
-        t_sim = time.process_time() - t0
+        # the other work on a shared machine moves wall times by factors of 2-3; each path
+        # the best of REPEATS runs (the same for both)
+        t_exact = t_sim = np.inf
+        for _ in range(REPEATS):
+            t0 = time.process_time()
+            pred = predict_steady_state(system, plant, omega, (1,), method="exact")
+            t_exact = min(t_exact, time.process_time() - t0)
+            t0 = time.process_time()
+            sims = [simulate_steady_state(loop, w, (1,)) for w in omega]
+            t_sim = min(t_sim, time.process_time() - t0)
         rel = np.abs(np.abs(pred.harmonic(1)) / np.array([abs(s.harmonic(1)) for s in sims])
                      - 1)
         worst = max(worst, float(np.nanmax(rel)))
@@ -76,7 +83,8 @@ def main() -> list[str]:
     ratio = t_sim_all / t_exact_all
     lines.append(f"predict: all {len(LOOPS)} loops x {len(FREQS_HZ)} frequencies: exact "
                  f"{t_exact_all:.2f} s vs {t_sim_all:.2f} s CPU: {ratio:.1f}x (target >= 50x "
-                 f"per loop, agreement <= 1e-6)")
+                 f"per loop, agreement <= 1e-6); load average {os.getloadavg()[0]:.1f} on "
+                 f"{os.cpu_count()} cores")
     target(lines, worst <= 1e-6, f"exact path and simulation differ by {worst:.1e} > 1e-6")
     lines += _voicecoil()
     return lines

@@ -287,9 +287,14 @@ class ExactFlow:
         period ``T``).
     n_state : int, optional
         Leading components whose largest grid values are tracked (default all).
+    ladder : ndarray, shape (L, N, N), optional
+        ``expm(M h 2^-q)``, ``q = 0..L-1``, computed by the caller (default: scipy's ``expm``
+        of each, ``L = 53``). A shorter ladder locates resets to ``2^-(L-1) h`` only (a
+        cheaper march for a first guess); it must reach the merge offset.
     """
 
-    def __init__(self, M, c_e, a_r, h: float, merge_time: float, n_state: int | None = None):
+    def __init__(self, M, c_e, a_r, h: float, merge_time: float, n_state: int | None = None,
+                 ladder=None):
         self.M = np.ascontiguousarray(M, dtype=float)
         self.c_e = np.ascontiguousarray(c_e, dtype=float)
         self.a_r = np.ascontiguousarray(a_r, dtype=float)
@@ -299,7 +304,14 @@ class ExactFlow:
         self.q_first = int(np.floor(np.log2(self.h / merge_time)))
         self.n_state = self.M.shape[0] if n_state is None else int(n_state)
         self.ladder = np.ascontiguousarray(
-            [scipy.linalg.expm(self.M * (self.h * 2.0**-q)) for q in range(_LADDER)])
+            [scipy.linalg.expm(self.M * (self.h * 2.0**-q)) for q in range(_LADDER)]
+            if ladder is None else ladder, dtype=float)
+        L = self.ladder.shape[0]
+        if ladder is not None and (self.ladder.shape[1:] != self.M.shape or
+                                   not self.q_first < L <= _LADDER):
+            raise ValueError(f"expected a ladder of shape (L, {self.M.shape[0]}, "
+                             f"{self.M.shape[1]}) with {self.q_first} < L <= {_LADDER}; found "
+                             f"{self.ladder.shape}")
 
     def flow(self, z, frac):
         """``z`` flown over ``frac h`` (``0 <= frac <= 1``) by the binary digits of ``frac``."""

@@ -23,7 +23,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import ParameterError
 from ..model.closedloop import ClosedLoop
 from .events import _zeros_inside
-from .flow import INPUTS, Flow, FourierInput
+from .flow import GEOMETRIC_EDGES, INPUTS, NEAR_RESET, Flow, FourierInput
 from .forward import _ForwardRun
 from .newton import _ends, _fixed_time_states, _multipliers, _newton
 from .segments import orbit_quantities
@@ -129,7 +129,7 @@ def _energy(F: Flow, z0, span: float, count: int) -> float:
     step = span / count
     # intervals: [0, step 2^-12], then doubling to step (a reset's jump excites fast real modes
     # that decay within the first grid interval), then the uniform grid
-    edges = np.concatenate([[0.0], step * 2.0 ** -np.arange(12, -1, -1),
+    edges = np.concatenate([[0.0], step * GEOMETRIC_EDGES,
                             step * np.arange(2, count + 1)])
     a, b = edges[:-1], edges[1:]
     s = a[:, None] + (b - a)[:, None] * (_GL_NODES[None, :] + 1) / 2
@@ -164,7 +164,7 @@ def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period,
         fe, fu = fe + a, fu + b
         energy += _energy(F, z0, span, count) if F.eig else c
         step = span / count
-        near = step * 2.0 ** -np.arange(12, 0, -1)  # a reset's jump excites the fast real
+        near = step * NEAR_RESET  # a reset's jump excites the fast real
         for which in ("e", "u"):                    # modes: a spike right after it
             vals = np.abs(F.grid(z0, span, count, which))
             j = int(np.argmax(vals))
@@ -219,6 +219,13 @@ def _quiet(func):
             return func(*args, **kwargs)
 
     return wrapper
+
+
+#: the forward run's repeats (relative tolerance, once is enough) Newton is tried from, in turn
+FORWARD_CANDIDATES = ((1e-4, True), (1e-8, False), (1e-10, False), (1e-12, False))
+#: the first (loose) forward run locates resets to ``2^-GUESS_BITS`` grid steps (1e-9 of a
+#: step: far below what a 1e-4 repeat resolves; Newton makes the instants exact)
+GUESS_BITS = 30
 
 
 @_quiet
@@ -276,10 +283,11 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
     T, n = F.period, F.n
     iterations = 0
 
-    def result(status, times, X, k, step, flip=False):
+    def result(status, times, X, k, step, flip=False, mu=None):
         P = k * T
         if times.size:
-            mu = _multipliers(F, times, X, T / 2 if flip else P, flip)
+            if mu is None:
+                mu = _multipliers(F, times, X, T / 2 if flip else P, flip)
             if flip:  # the whole orbit: the half and its mirror image
                 times, X = np.concatenate([times, times + T / 2]), np.concatenate([X, -X])
             starts, ends, Xs = times, _ends(times, P), X
@@ -336,9 +344,8 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
             times, X = np.sort(np.concatenate([times, extra])), None
         return None
 
-    def attracting(found, k, flip):
-        mu = _multipliers(F, found[0], found[1], T / 2 if flip else k * T, flip)
-        return bool(np.max(np.abs(mu)) < 1)
+    def multipliers(found, k, flip):
+        return _multipliers(F, found[0], found[1], T / 2 if flip else k * T, flip)
 
     # a sine (or any odd-harmonic series without mean) makes the loop odd-symmetric: its
     # period-1 orbits are usually half-wave symmetric, and half an orbit is half the work
@@ -347,29 +354,42 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
                                dtype=float))
     unstable = None
     attempts = []
+    half = guess[guess < guess[0] + T / 2]
     if symmetric:
-        half = guess[guess < guess[0] + T / 2]
         attempts.append((half, True))
-    attempts.append((guess, False))
+    # a half-wave symmetric guess: Newton on the whole orbit repeats the half's iterations
+    # (the equations are equivariant), so it is tried only when the half was not
+    mirrored = half.size * 2 == guess.size and \
+        np.allclose(guess[half.size:], half + T / 2, rtol=0.0, atol=1e-12 * T)
+    if not (symmetric and mirrored):
+        attempts.append((guess, False))
     for times0, flip in attempts:
         found = solve(times0, 1, flip=flip)
         if found is not None:
-            if attracting(found, 1, flip):
-                return result("converged", found[0], found[1], 1, found[2], flip)
+            mu = multipliers(found, 1, flip)
+            if np.max(np.abs(mu)) < 1:
+                return result("converged", found[0], found[1], 1, found[2], flip, mu)
             unstable = unstable or (found, 1, flip)
             break
     # run the loop forward from rest until it repeats; Newton on that orbit: first a loose
-    # repeat (transients often die within a period at low frequency), then strict ones
-    run = _ForwardRun(F, points_per_period, max_period_multiple, symmetric)
-    for tol_run, early in ((1e-4, True), (1e-8, False), (1e-10, False), (1e-12, False)):
+    # repeat (transients often die within a period at low frequency), then strict ones; the
+    # loose one on a ladder of GUESS_BITS (35 % less time per reset), the strict ones on the
+    # full ladder from the same point
+    run = _ForwardRun(F, points_per_period, max_period_multiple, symmetric, GUESS_BITS)
+    for i, (tol_run, early) in enumerate(FORWARD_CANDIDATES):
+        if i == 1:
+            run = run.precise()
+            if run is None:
+                break
         sim = run.candidate(max_simulated_periods, tol_run, early)
         if sim is None:
             break
         k, flip, times, X = sim
         found = solve(times, k, X, flip)
         if found is not None:
-            if attracting(found, k, flip):
-                return result("converged", found[0], found[1], k, found[2], flip)
+            mu = multipliers(found, k, flip)
+            if np.max(np.abs(mu)) < 1:
+                return result("converged", found[0], found[1], k, found[2], flip, mu)
             unstable = unstable or (found, k, flip)
     if unstable is not None:
         (times, X, step), k, flip = unstable
