@@ -176,9 +176,8 @@ def _load_loops(controllers, plant, resolve_kp: bool = False) -> list[PredictedL
                         argument="controllers")
     out = []
     for name, c, p in loaded:
-        shape = c.shape()
-        choice = c.kp_choice(p, shape)
-        out.append(PredictedLoop(name, c, shape.scaled(choice.value), p, kp_cells(choice, p)))
+        system, choice = c.compile_with_kp(p)
+        out.append(PredictedLoop(name, c, system, p, kp_cells(choice, p)))
     return out
 
 
