@@ -3,6 +3,7 @@ subprocess, check the one-line error contract, and small specs that run in well 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import resource
 import subprocess
@@ -112,6 +113,44 @@ def run_cloc(*args, timeout: float = 120, memory_gb: float | None = None, cwd=No
         out, err = proc.communicate()
         code = None
     return Run(code, out, err, time.perf_counter() - t0)
+
+
+@contextlib.contextmanager
+def address_space_limit(extra_gb: float):
+    """This process may map at most ``extra_gb`` GiB more while the block runs (the soft
+    ``RLIMIT_AS`` above the current size, restored after): the in-process twin of
+    :func:`run_cloc`'s ``memory_gb``, so that a runaway allocation fails fast with a
+    MemoryError instead of filling the machine."""
+    size_kb = next(int(line.split()[1]) for line in
+                   Path("/proc/self/status").read_text().splitlines()
+                   if line.startswith("VmSize:"))
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = size_kb * 1024 + int(extra_gb * 2**30)
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
+def invoke_cloc(*args, memory_gb: float | None = None) -> Run:
+    """``cloc ARGS`` in this process (typer's CliRunner: no interpreter start-up and imports to
+    pay), with an optional limit on what it may map more; stdout and stderr apart, as
+    :func:`run_cloc` gives them. An exception the command let out is raised here."""
+    from typer.testing import CliRunner
+
+    from cloc_cli.cli import app
+
+    limit = (contextlib.nullcontext() if memory_gb is None
+             else address_space_limit(memory_gb))
+    t0 = time.perf_counter()
+    with limit:
+        res = CliRunner().invoke(app, [str(a) for a in args])
+    if res.exception is not None and not isinstance(res.exception, SystemExit):
+        raise res.exception
+    return Run(res.exit_code, res.stdout, res.stderr, time.perf_counter() - t0)
 
 
 def assert_one_error_line(output: str, *fragments: str, only: bool = False) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -24,3 +25,14 @@ def cli_app():
     from cloc_cli.cli import app
 
     return app
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Close the figures a test left open (pyplot keeps every figure it made alive: more than 20
+    gave matplotlib's "More than 20 figures have been opened" warning and held their memory).
+    Only where the test or the code it ran imported pyplot; nothing is imported here."""
+    yield
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:
+        plt.close("all")

@@ -22,6 +22,7 @@ from ._reliability import (
     children_of,
     cloc_argv,
     cloc_env,
+    invoke_cloc,
     run_cloc,
     write,
 )
@@ -46,10 +47,12 @@ def http_server():
 
 
 def test_scheduler_that_is_not_dask_is_bounded(http_server, tmp_path):
-    """An HTTP server at the address used to hang ``cloc tune`` for ever (400 s and more)."""
+    """An HTTP server at the address used to hang ``cloc tune`` for ever (400 s and more).
+    In this process (the wait is under test, not the interpreter: the exit noise of a bad
+    address is checked in a subprocess below)."""
     spec = write(tmp_path, "t.yaml", TUNE_SMALL.format(name="t"))
-    res = run_cloc("tune", spec, "--scheduler", http_server, "--scheduler-timeout", "3",
-                   "--out", tmp_path / "out", timeout=90)
+    res = invoke_cloc("tune", spec, "--scheduler", http_server, "--scheduler-timeout", "3",
+                      "--out", tmp_path / "out")
     assert res.code == 2, (res.code, res.seconds, res.stderr[-2000:])
     assert res.seconds < 30, res.seconds  # bound 3 s, plus start-up on a loaded machine
     assert_one_error_line(res.stderr, "--scheduler", http_server, only=True)
@@ -200,7 +203,9 @@ def test_losing_every_dask_worker_stops_with_one_line(dask_cluster, tmp_path):
     assert_one_error_line(err, "worker")
     kept = _chunks(out)
     assert kept, "checkpoints were not kept"
-    res = run_cloc("tune", spec, "--step", "0.02", "--workers", "2", "--out", out, timeout=300)
+    # the rerun in this process with one worker (resuming is under test, not the pool: the
+    # pool tests above start one); before, a second interpreter and two pool workers
+    res = invoke_cloc("tune", spec, "--step", "0.02", "--workers", "1", "--out", out)
     assert res.code == 0, res.stderr[-3000:]
     assert "resumed" in res.stderr
 

@@ -18,6 +18,7 @@ from .._reliability import (
     TUNE_BIG,
     TUNE_SMALL,
     assert_one_error_line,
+    invoke_cloc,
     run_cloc,
     write,
 )
@@ -131,11 +132,13 @@ def test_raw_reset_integrator_with_a_rho_minus_one(tmp_path, runner, cli_app):
 
 def test_tiny_step_is_refused_before_allocating(tmp_path):
     """``--step 1e-9`` allocated 14.9 GiB before the "very large run" check."""
-    # (2e9)^3 combinations without --yes; one axis of 2e9 values (16 GB) even with --yes
+    # (2e9)^3 combinations without --yes; one axis of 2e9 values (16 GB) even with --yes.
+    # In this process (the refusal, not the interpreter, is under test), allowed 2 GiB more
+    # than it maps now: an allocation before the check fails as a MemoryError
     for text, extra in ((TUNE_BIG, ()), (TUNE_SMALL, ("--yes",))):
         spec = write(tmp_path, "t.yaml", text.format(name="t"))
-        res = run_cloc("tune", spec, "--step", "1e-9", *extra, "--out", tmp_path / "out",
-                       timeout=90, memory_gb=2.0)
+        res = invoke_cloc("tune", spec, "--step", "1e-9", *extra, "--out", tmp_path / "out",
+                          memory_gb=2.0)
         assert res.code == 2, (res.code, res.stderr[-2000:])
         assert_one_error_line(res.stderr, "--step", only=True)
     assert _no_artifacts(tmp_path)
@@ -175,7 +178,7 @@ def test_read_only_tune_folder(tmp_path):
     if undo is None:
         pytest.skip("cannot make a folder unwritable here")
     try:
-        res = run_cloc("tune", spec, "--workers", "1", "--out", tmp_path / "out", timeout=90)
+        res = invoke_cloc("tune", spec, "--workers", "1", "--out", tmp_path / "out")
     finally:
         undo()
     assert res.code == 2, (res.code, res.stderr[-2000:])
