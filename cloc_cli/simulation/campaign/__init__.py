@@ -18,45 +18,44 @@ The CSV rows are built in :mod:`cloc_cli.io.formats.campaign`, the figures in
 :mod:`cloc_cli.plotting.campaign`; :func:`cloc_cli.api.campaign.campaign` does the whole job.
 """
 
-from .build import (
-    CHECKPOINT_VERSION,
-    DESIGN_FIELDS,
-    RESOLVE_KP_KEY_LINE,
-    RUN_FIELDS,
-    STATUS_CODES,
-    Campaign,
-    CampaignController,
-    build_campaign,
-    checkpoint_key,
-    with_resolve_kp_line,
-)
-from .evaluate import (
-    SERIAL_COMPILE_LIMIT,
-    CampaignRuns,
-    campaign_chunk,
-    clear_caches,
-    compile_one,
-    evaluate_task,
-    run_campaign,
-    warm_up,
-)
-from .ranks import RankStatistics, rank_statistics
-from .samples import SAMPLE_COLUMNS, PlantSample, check_sample_plants, draw_samples, sample_plant
-from .schemas import (
-    FACTORS,
-    PERTURBATION_ORDER,
-    PHYSICAL,
-    CampaignFile,
-    Distribution,
-    ExtraResonanceSpec,
-    PerturbationsSpec,
-    VariantGridSpec,
-)
-from .variants import controller_variants, variant_count, variant_text
+import importlib
 
+#: Where each public name lives. Imported on first use (PEP 562), so that importing one
+#: submodule (``tuning.schemas`` needs only :class:`.schemas.PerturbationsSpec`) does not pull
+#: in the runner, the experiment and python-control (1.2 s of every `cloc tune` and every
+#: pool worker, issue 23).
+_HOME = {
+    "build": ("CHECKPOINT_VERSION", "DESIGN_FIELDS", "RESOLVE_KP_KEY_LINE", "RUN_FIELDS",
+              "STATUS_CODES", "Campaign", "CampaignController", "build_campaign",
+              "checkpoint_key", "with_resolve_kp_line"),
+    "evaluate": ("SERIAL_COMPILE_LIMIT", "CampaignRuns", "campaign_chunk", "clear_caches",
+                 "compile_one", "evaluate_task", "run_campaign", "warm_up"),
+    "ranks": ("RankStatistics", "rank_statistics"),
+    "samples": ("SAMPLE_COLUMNS", "PlantSample", "check_sample_plants", "draw_samples",
+                "sample_plant"),
+    "schemas": ("FACTORS", "PERTURBATION_ORDER", "PHYSICAL", "CampaignFile", "Distribution",
+                "ExtraResonanceSpec", "PerturbationsSpec", "VariantGridSpec"),
+    "variants": ("controller_variants", "variant_count", "variant_text"),
+}
+_MODULE_OF = {name: module for module, names in _HOME.items() for name in names}
 #: the old name of :class:`CampaignRuns` (the api's result is
 #: :class:`cloc_cli.api.campaign.CampaignResult`)
-CampaignResult = CampaignRuns
+_ALIASES = {"CampaignResult": "CampaignRuns"}
+
+
+def __getattr__(name: str):
+    target = _ALIASES.get(name, name)
+    module = _MODULE_OF.get(target)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), target)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
 
 __all__ = ["CHECKPOINT_VERSION", "DESIGN_FIELDS", "FACTORS", "PERTURBATION_ORDER", "PHYSICAL",
            "RESOLVE_KP_KEY_LINE", "RUN_FIELDS", "SAMPLE_COLUMNS", "SERIAL_COMPILE_LIMIT",
