@@ -96,11 +96,25 @@ def test_sampled_loop_matrices_match_the_discrete_loop():
 
 @pytest.fixture(scope="module")
 def certificates():
+    # gamma 0: the full search (feasibility solve, then the margin raised); gamma 0.3: the
+    # feasible point only (improve=False, 4.9 instead of 11.4 CPU-s): what the tests of it check
+    # (certified, verified, a decay consistent with the runs) holds for any certificate
     out = {}
-    for gamma in (0.0, 0.3):
+    for gamma, improve in ((0.0, True), (0.3, False)):
         out[gamma] = ss.sampled_certificate(ss.sampled_loop(PLANT, clegg(gamma), SAMPLE_TIME),
-                                            seed=0, n_runs=24)
+                                            seed=0, n_runs=24, improve=improve)
     return out
+
+
+def test_the_margin_is_raised_after_the_feasible_point(certificates):
+    """Issue 21: after a feasible point the margin is improved. Measured on this loop
+    (2026-12-18): the feasible point (improve=False, same N = 344) verifies at margin 3.1e-4 with
+    lambda 0.99969; the improved certificate at 1.35e-2 with lambda 0.98651. The bounds below
+    sit between the two, so the test fails if the improvement step stops improving."""
+    improved = certificates[0.0]
+    assert improved.check.margin >= 100 * ss.VERIFY_MARGIN
+    assert improved.check.margin >= 3e-3
+    assert improved.lambda_factor <= 0.995
 
 
 @pytest.mark.parametrize("gamma", [0.0, 0.3])
