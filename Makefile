@@ -105,11 +105,14 @@ paper-predict: $(STAMP)
 paper-api: $(STAMP)
 	$(BIN)/python docs/api_flow.py $(OUT)/api
 
-# pytest-xdist, one worker per core and one BLAS thread per worker (not workers x N threads).
-# make test: --dist loadfile, each test file on one worker (its module fixtures computed once);
-# make test-slow: --dist worksteal, a few long independent tests spread over the workers
+# pytest-xdist with one BLAS thread per worker (not workers x N threads).
+# make test: one worker more than cores (tests that wait on a dask scheduler, pool workers or a
+# subprocess leave a core idle; measured on 2 cores: 2 workers 128.8 s, 3 workers 120.5 s),
+# --dist loadfile, each test file on one worker (its module fixtures computed once);
+# make test-slow: one worker per core, --dist worksteal, a few long independent tests spread
+TEST_WORKERS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 1) + 1 )))
 test: $(STAMP)
-	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow" -n auto --dist loadfile
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow" -n $(TEST_WORKERS) --dist loadfile
 
 test-slow: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow -n auto --dist worksteal
