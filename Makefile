@@ -110,9 +110,13 @@ paper-api: $(STAMP)
 # subprocess leave a core idle; measured on 2 cores: 2 workers 128.8 s, 3 workers 120.5 s),
 # --dist loadfile, each test file on one worker (its module fixtures computed once);
 # make test-slow: one worker per core, --dist worksteal, a few long independent tests spread
+# PYTHONDONTWRITEBYTECODE is cleared for the tests: with it set (as some CI images do) every
+# xdist worker and every subprocess recompiles cloc_cli and pytest re-rewrites every test module
+# (collection 7.2 s instead of 4.2 s per worker)
 TEST_WORKERS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 1) + 1 )))
 test: $(STAMP)
-	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow" -n $(TEST_WORKERS) --dist loadfile
+	PYTHONDONTWRITEBYTECODE= OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow" \
+	    -n $(TEST_WORKERS) --dist loadfile
 
 test-slow: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow -n auto --dist worksteal
