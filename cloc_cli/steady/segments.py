@@ -104,6 +104,37 @@ def _powers(lam_r, lam_re, lam_im, s, pr, pc_re, pc_im):  # pragma: no cover - c
 
 
 @numba.njit(cache=True)
+def _square_modes(pr, pc_re, pc_im):  # pragma: no cover - compiled
+    """``e^{lam s} -> e^{lam 2s}`` in place (the powers squared), flushed below :data:`_TINY`."""
+    for r in range(pr.size):
+        pr[r] *= pr[r]
+        if pr[r] < _TINY:
+            pr[r] = 0.0
+    for r in range(pc_re.size):
+        re = pc_re[r] * pc_re[r] - pc_im[r] * pc_im[r]
+        im = 2.0 * pc_re[r] * pc_im[r]
+        if abs(re) + abs(im) < _TINY:
+            re = im = 0.0
+        pc_re[r], pc_im[r] = re, im
+
+
+@numba.njit(cache=True)
+def _step_modes(pr, pc_re, pc_im, sr, sc_re, sc_im):  # pragma: no cover - compiled
+    """``e^{lam s} -> e^{lam (s + h)}`` in place, times one step's powers ``sr, sc`` (``e^{lam
+    h}``), flushed below :data:`_TINY`."""
+    for k in range(pr.size):
+        pr[k] *= sr[k]
+        if pr[k] < _TINY:
+            pr[k] = 0.0
+    for k in range(pc_re.size):
+        re = pc_re[k] * sc_re[k] - pc_im[k] * sc_im[k]
+        im = pc_re[k] * sc_im[k] + pc_im[k] * sc_re[k]
+        if abs(re) + abs(im) < _TINY:
+            re = im = 0.0
+        pc_re[k], pc_im[k] = re, im
+
+
+@numba.njit(cache=True)
 def _dot_modes(c_r, d_re, d_im, i, pr, pc_re, pc_im):  # pragma: no cover - compiled
     """``sum c_r e^{lam_r s} + Re sum d e^{lam s}`` of row ``i`` from the powers."""
     acc = 0.0
@@ -147,16 +178,7 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
             part = 0.0
             for k in range(n_gl):
                 if 2 <= q <= _SQUARED:
-                    for r in range(nr):
-                        gr[k, r] *= gr[k, r]
-                        if gr[k, r] < _TINY:
-                            gr[k, r] = 0.0
-                    for r in range(nc):
-                        re = gc_re[k, r] * gc_re[k, r] - gc_im[k, r] * gc_im[k, r]
-                        im = 2.0 * gc_re[k, r] * gc_im[k, r]
-                        if abs(re) + abs(im) < _TINY:
-                            re = im = 0.0
-                        gc_re[k, r], gc_im[k, r] = re, im
+                    _square_modes(gr[k], gc_re[k], gc_im[k])
                 else:
                     _powers(lam_r, lam_re, lam_im, a + (b - a) * (gl_x[k] + 1) / 2, gr[k],
                             gc_re[k], gc_im[k])
@@ -170,16 +192,7 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
         k_e = k_u = 0
         for k in range(n_near):
             if 0 < k and near[k] <= 2.0 ** -_SQUARED_NEAR:
-                for r in range(nr):
-                    pr[r] *= pr[r]
-                    if pr[r] < _TINY:
-                        pr[r] = 0.0
-                for r in range(nc):
-                    re = pc_re[r] * pc_re[r] - pc_im[r] * pc_im[r]
-                    im = 2.0 * pc_re[r] * pc_im[r]
-                    if abs(re) + abs(im) < _TINY:
-                        re = im = 0.0
-                    pc_re[r], pc_im[r] = re, im
+                _square_modes(pr, pc_re, pc_im)
             else:
                 _powers(lam_r, lam_re, lam_im, step * near[k], pr, pc_re, pc_im)
             ve = abs(_dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im))
@@ -201,16 +214,7 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
             if j % _REFRESH == 0:
                 _powers(lam_r, lam_re, lam_im, span * j / c, qr, qc_re, qc_im)
             else:
-                for k in range(nr):
-                    qr[k] *= sr[k]
-                    if qr[k] < _TINY:
-                        qr[k] = 0.0
-                for k in range(nc):
-                    re = qc_re[k] * sc_re[k] - qc_im[k] * sc_im[k]
-                    im = qc_re[k] * sc_im[k] + qc_im[k] * sc_re[k]
-                    if abs(re) + abs(im) < _TINY:
-                        re = im = 0.0
-                    qc_re[k], qc_im[k] = re, im
+                _step_modes(qr, qc_re, qc_im, sr, sc_re, sc_im)
             ve = abs(_dot_modes(er, ed_re, ed_im, i, qr, qc_re, qc_im))
             vu = abs(_dot_modes(ur, ud_re, ud_im, i, qr, qc_re, qc_im))
             if not (np.isfinite(ve) and np.isfinite(vu)):
@@ -530,16 +534,7 @@ def _suspects_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, dr, dd_re, dd_im, 
                 s = step * (p - near.size)
             j = p - near.size  # uniform index (1 .. c - 1)
             if p > near.size and (j - 1) % _REFRESH != 0:
-                for k in range(nr):
-                    pr[k] *= sr[k]
-                    if pr[k] < _TINY:
-                        pr[k] = 0.0
-                for k in range(nc):
-                    re = pc_re[k] * sc_re[k] - pc_im[k] * sc_im[k]
-                    im = pc_re[k] * sc_im[k] + pc_im[k] * sc_re[k]
-                    if abs(re) + abs(im) < _TINY:
-                        re = im = 0.0
-                    pc_re[k], pc_im[k] = re, im
+                _step_modes(pr, pc_re, pc_im, sr, sc_re, sc_im)
             else:
                 _powers(lam_r, lam_re, lam_im, s, pr, pc_re, pc_im)
             if p == near.size + 1:
