@@ -135,10 +135,16 @@ def address_space_limit(extra_gb: float):
         resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
 
 
-def invoke_cloc(*args, memory_gb: float | None = None) -> Run:
+def invoke_cloc(*args, memory_gb: float | None = None, timeout: float = 120.0) -> Run:
     """``cloc ARGS`` in this process (typer's CliRunner: no interpreter start-up and imports to
     pay), with an optional limit on what it may map more; stdout and stderr apart, as
-    :func:`run_cloc` gives them. An exception the command let out is raised here."""
+    :func:`run_cloc` gives them. An exception the command let out is raised here.
+
+    ``timeout`` (s) is :func:`run_cloc`'s in-process twin: a command that hangs past it makes
+    faulthandler dump every thread's stack and end this process (the test run fails, with
+    where it hung), instead of hanging the suite."""
+    import faulthandler
+
     from typer.testing import CliRunner
 
     from cloc_cli.cli import app
@@ -146,8 +152,12 @@ def invoke_cloc(*args, memory_gb: float | None = None) -> Run:
     limit = (contextlib.nullcontext() if memory_gb is None
              else address_space_limit(memory_gb))
     t0 = time.perf_counter()
-    with limit:
-        res = CliRunner().invoke(app, [str(a) for a in args])
+    faulthandler.dump_traceback_later(timeout, exit=True)
+    try:
+        with limit:
+            res = CliRunner().invoke(app, [str(a) for a in args])
+    finally:
+        faulthandler.cancel_dump_traceback_later()
     if res.exception is not None and not isinstance(res.exception, SystemExit):
         raise res.exception
     return Run(res.exit_code, res.stdout, res.stderr, time.perf_counter() - t0)

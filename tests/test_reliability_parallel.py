@@ -52,7 +52,7 @@ def test_scheduler_that_is_not_dask_is_bounded(http_server, tmp_path):
     address is checked in a subprocess below)."""
     spec = write(tmp_path, "t.yaml", TUNE_SMALL.format(name="t"))
     res = invoke_cloc("tune", spec, "--scheduler", http_server, "--scheduler-timeout", "3",
-                      "--out", tmp_path / "out")
+                      "--out", tmp_path / "out", timeout=90)  # a hang ends the run, as before
     assert res.code == 2, (res.code, res.seconds, res.stderr[-2000:])
     assert res.seconds < 30, res.seconds  # bound 3 s, plus start-up on a loaded machine
     assert_one_error_line(res.stderr, "--scheduler", http_server, only=True)

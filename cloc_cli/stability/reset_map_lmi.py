@@ -123,7 +123,7 @@ def _svec(S: np.ndarray) -> np.ndarray:
 def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
                rho_map: np.ndarray | None = None, t_min: float | None = None,
                time_limit_s: float | None = None, max_iter: int = 400,
-               accept_unfinished: bool = False, settings: dict | None = None) -> _Solution:
+               accept_unfinished: bool = False) -> _Solution:
     """The LMI of the module docstring, assembled as sparse conic data for Clarabel directly
     (cvxpy's compilation of a few hundred small LMIs takes several times the solve;
     :func:`_solve_lmi_cvxpy` is the same problem through cvxpy, for tests).
@@ -142,7 +142,6 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
     import clarabel
     import scipy.sparse as sp
 
-    extra = settings
     n_sym = n * (n + 1) // 2
     kinds = sorted({tr.kind_in for tr in trs} | {tr.kind_out for tr in trs})
     off = {k: i * n_sym for i, k in enumerate(kinds)}
@@ -223,8 +222,6 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
     settings.max_iter = int(max_iter)
     if time_limit_s is not None:
         settings.time_limit = float(max(time_limit_s, 1e-3))
-    for key, value in (extra or {}).items():
-        setattr(settings, key, value)
     t0 = time.perf_counter()
     solver = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), q, A, b, cones, settings)
     sol = solver.solve()

@@ -112,9 +112,10 @@ IMPROVE_P_MAX = 1e3
 #: it (issue 21)
 UNTIMED_MAX_ESTIMATE_S = 150.0
 #: without a time limit, the budget (s) of all solves of one loop (a Clarabel time limit on each
-#: solve and the "not attempted" rule on the refinements): about 8 times the largest estimate
-#: admitted, 5-20 times what the certified paper loops take
-UNTIMED_LOOP_LIMIT_S = 900.0
+#: solve and the "not attempted" rule on the refinements): 6 times the largest estimate admitted
+#: (8 times the largest certified one, VC CgLp-PID's 107 s), 5-20 times what the certified paper
+#: loops take
+UNTIMED_LOOP_LIMIT_S = 6 * UNTIMED_MAX_ESTIMATE_S
 #: iterations of the improvement solve: its iterate is verified independently, so it need not
 #: converge (Clarabel takes about 54 iterations to "AlmostSolved" on CgLp-PI)
 IMPROVE_ITERATIONS = 400
@@ -395,7 +396,9 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
             note = (f"LMI infeasible after {n_solves} solves (blocking: "
                     f"{', '.join(blocking) or '-'})")
         elif "Time" in sol.status or remaining() <= 0:
-            note = f"time limit of {budget:g} s reached in solve {n_solves}"
+            note = (f"the {budget:g} s budget of a loop without a time limit reached in solve "
+                    f"{n_solves} (time_limit_s, --time-limit, sets another)" if untimed else
+                    f"time limit of {budget:g} s reached in solve {n_solves}")
         else:
             note = f"solver: {sol.status}"
             if blocking:

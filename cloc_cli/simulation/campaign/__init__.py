@@ -57,13 +57,4 @@ def __dir__() -> list[str]:
     return sorted(__all__)
 
 
-__all__ = ["CHECKPOINT_VERSION", "DESIGN_FIELDS", "FACTORS", "PERTURBATION_ORDER", "PHYSICAL",
-           "RESOLVE_KP_KEY_LINE", "RUN_FIELDS", "SAMPLE_COLUMNS", "SERIAL_COMPILE_LIMIT",
-           "STATUS_CODES", "Campaign",
-           "CampaignController", "CampaignFile", "CampaignResult", "CampaignRuns",
-           "Distribution", "ExtraResonanceSpec", "PerturbationsSpec", "PlantSample",
-           "RankStatistics", "VariantGridSpec", "build_campaign", "campaign_chunk",
-           "check_sample_plants", "checkpoint_key", "clear_caches", "compile_one",
-           "controller_variants", "draw_samples", "evaluate_task", "rank_statistics",
-           "run_campaign", "sample_plant", "variant_count", "variant_text", "warm_up",
-           "with_resolve_kp_line"]
+__all__ = sorted([*_MODULE_OF, *_ALIASES])
