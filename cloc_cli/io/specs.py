@@ -157,6 +157,10 @@ SPEC_KINDS = {
 }
 
 
+#: the ``kind:`` values of tuning specs (tuning/schemas: ``ClocTuneSpec``, ``CglpTuneSpec``)
+TUNING_KINDS = ("cloc", "cglp")
+
+
 def spec_kind(data: Any) -> str | None:
     """Which kind of spec ``data`` (a loaded YAML mapping) looks like: ``"controller"``,
     ``"plant"``, ``"tuning"``, ``"experiment"``, ``"campaign"``, ``"references"`` or None.
@@ -165,8 +169,8 @@ def spec_kind(data: Any) -> str | None:
     a ``plant:`` file name)."""
     if not isinstance(data, dict):
         return None
-    if "kind" in data:
-        return "tuning"
+    if "kind" in data:  # a tuning spec names its kind; any other `kind:` is a key no spec has
+        return "tuning" if data["kind"] in TUNING_KINDS else None
     if "controller" in data:
         return "controller"
     if "perturbations" in data or "variants" in data or (

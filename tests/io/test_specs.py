@@ -135,3 +135,21 @@ def test_yaml_1_1_float_gotcha_is_read_as_a_number(tmp_path):
 
     w = np.array([2 * np.pi * 150])
     assert load_plant(p).frequency_response(w) == pytest.approx(ref.frequency_response(w))
+
+
+def test_a_kind_key_that_is_not_a_tuning_kind_is_an_unknown_key_not_a_tuning_spec(tmp_path):
+    """A user writing ``kind: plant`` was told the file is "a tuning spec (kind: cloc or cglp);
+    run it with cloc tune". Only ``kind: cloc`` / ``kind: cglp`` make a tuning spec; any other
+    ``kind:`` is refused as the unknown key it is, with the file and the key."""
+    from cloc_cli.errors import SpecError
+    from cloc_cli.io.specs import load_plant, spec_kind
+
+    assert spec_kind({"kind": "cloc"}) == spec_kind({"kind": "cglp"}) == "tuning"
+    assert spec_kind({"kind": "plant", "plant": {"type": "transfer_function"}}) is None
+    path = tmp_path / "mass.yaml"
+    path.write_text("kind: plant\nname: mass\nplant:\n  type: transfer_function\n"
+                    "  num: [1.0]\n  den: [2.0, 0.0, 0.0]\n")
+    with pytest.raises(SpecError) as err:
+        load_plant(path)
+    text = str(err.value)
+    assert "mass.yaml" in text and "unknown key 'kind'" in text and "cloc tune" not in text
