@@ -81,6 +81,11 @@ class ContinuousCertificate:
     trajectory_max_ratio : float
         Largest ``V_next / V_prev`` along the simulated runs (NaN if not run).
     note : str
+    P : dict of ndarray, optional
+        The forms ``P["R"]``, ``P["T"]`` in the scaled coordinates ``_scaling(cl.A)``.
+    U : list, optional
+        The multipliers of each cell's transitions, as :func:`verify_continuous` takes them
+        (so the certificate can be re-verified or perturbed without solving again).
     """
 
     certified: bool
@@ -97,6 +102,7 @@ class ContinuousCertificate:
     trajectory_max_ratio: float
     note: str = ""
     P: dict | None = field(repr=False, default=None)
+    U: list | None = field(repr=False, default=None)
 
     def describe(self, timing: bool = True) -> str:
         """One sentence; ``timing=False`` leaves out the wall time (for byte-stable CSVs)."""
@@ -334,7 +340,7 @@ def continuous_certificate(cl: ClosedLoop, reset_interval_max: float, seed: int 
     margin, worst, lam = verify_continuous(A, J, c, tau_max, K, cells, sol.P, sol.U)
     if not margin >= VERIFY_MARGIN:
         return ContinuousCertificate(False, True, tau_max, K, delta, lam, margin, worst, seconds,
-                                     sol.status, blocking, np.nan, P=sol.P,
+                                     sol.status, blocking, np.nan, P=sol.P, U=sol.U,
                                      note=f"numpy check failed at {worst} (margin {margin:.3g} "
                                           f"after the between-grid bound)")
     rng = np.random.default_rng(seed)
@@ -348,5 +354,5 @@ def continuous_certificate(cl: ClosedLoop, reset_interval_max: float, seed: int 
             ratio = max(ratio, float(np.exp(np.max(np.diff(V)))))
     ok = ratio <= lam * (1 + 1e-9)
     return ContinuousCertificate(bool(ok), True, tau_max, K, delta, lam, margin, worst, seconds,
-                                 sol.status, blocking, ratio, P=sol.P,
+                                 sol.status, blocking, ratio, P=sol.P, U=sol.U,
                                  note="" if ok else f"V grew along a run (ratio {ratio:.6g})")

@@ -50,10 +50,11 @@ def test_verification_rejects_perturbed_certificate(full_reset):
     Ti = np.linalg.inv(T)
     A, J, c = T @ cl.A @ Ti, T @ np.diag(cl.a_r) @ Ti, cl.C_e @ Ti
     cells = cm._cells(A, J, c, cert.tau_max, cert.n_cells, {})
-    trs = [x.tr for x in cells]
-    sol = cm._solve_lmi(trs, A.shape[0], rho_map=J)
+    # the certificate's own forms and multipliers (before, the LMI was solved a second time):
+    # re-verified they give the certificate's margin exactly
+    sol = cert
     assert cm.verify_continuous(A, J, c, cert.tau_max, cert.n_cells, cells, sol.P,
-                                sol.U)[0] >= cm.VERIFY_MARGIN
+                                sol.U)[0] == cert.margin
     # no multipliers: the sign and crossing conditions are what makes V shrink
     bare = [None if u is None else ((None if u[0] is None else 0 * u[0], 0 * u[1])
                                     if isinstance(u, tuple) else 0 * u) for u in sol.U]

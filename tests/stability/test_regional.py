@@ -21,6 +21,11 @@ from cloc_cli.stability import regional as rg
 from cloc_cli.stability import sampled as ss
 from cloc_cli.stability import sampled_verdict as sv
 
+from .test_sampled import (
+    assert_certified_clegg,
+    assert_trajectory_check_rejects_a_smaller_lambda,
+)
+
 PLANT = plant_from_tf([1.0, 1.0], [1.0, 0.2, 0.0])
 SAMPLE_TIME = 0.01
 LIMITS = (-1.0, 1.0)
@@ -86,6 +91,14 @@ def test_sampled_verdict_reports_the_verified_region(analysed, certified):
     text = res.describe(timing=False)
     assert "with the command limit +-1 V: every state with V_T <=" in text
     assert f"{region.error_extent * 1e6:.4g} um" in text
+
+
+def test_clegg_03_is_certified_as_the_unsaturated_loop(analysed):
+    # the reference loop with gamma 0.3 (tests/stability/test_sampled.py checks gamma 0): the
+    # command limit does not enter the certificate, only the region computed from it
+    _, res = analysed
+    assert_certified_clegg(res.certificate)
+    assert_trajectory_check_rejects_a_smaller_lambda(res.certificate, 0.3)
 
 
 def test_diverging_loop_gets_no_region():

@@ -96,14 +96,36 @@ def test_sampled_loop_matrices_match_the_discrete_loop():
 
 @pytest.fixture(scope="module")
 def certificates():
-    # gamma 0: the full search (feasibility solve, then the margin raised); gamma 0.3: the
-    # feasible point only (improve=False, 4.9 instead of 11.4 CPU-s): what the tests of it check
-    # (certified, verified, a decay consistent with the runs) holds for any certificate
-    out = {}
-    for gamma, improve in ((0.0, True), (0.3, False)):
-        out[gamma] = ss.sampled_certificate(ss.sampled_loop(PLANT, clegg(gamma), SAMPLE_TIME),
-                                            seed=0, n_runs=24, improve=improve)
-    return out
+    # gamma 0: the full search (feasibility solve, then the margin raised). gamma 0.3 is
+    # certified in tests/stability/test_regional.py (the same loop with a command limit: the
+    # certificate is of the unsaturated loop) and checked there with the helpers below
+    return {0.0: ss.sampled_certificate(ss.sampled_loop(PLANT, clegg(0.0), SAMPLE_TIME),
+                                        seed=0, n_runs=24)}
+
+
+def assert_certified_clegg(cert) -> None:
+    """What a certificate of the reference loop must show (used here and in test_regional)."""
+    assert cert.certified, cert.note
+    assert cert.check.passed and cert.trajectories.passed
+    assert cert.check.margin >= ss.VERIFY_MARGIN
+    assert 0 < cert.lambda_factor < 1
+    assert cert.N > cert.simulated_intervals[1]
+    # the certified decrease is consistent with the simulations: V shrinks at least by lambda
+    # every N + 1 samples, so ||x|| decays at least at -ln(lambda) / (2 (N + 1) T)
+    bound = -np.log(cert.lambda_factor) / (2 * (cert.N + 1) * SAMPLE_TIME)
+    assert cert.simulated_decay_rate >= bound
+    # rho(J Phi^j) > 1 on the observed intervals: no condition without sign rows could hold
+    assert cert.spectral_radius[cert.simulated_intervals[1] - 1] > 1
+
+
+def assert_trajectory_check_rejects_a_smaller_lambda(cert, gamma: float) -> None:
+    """The trajectory check passes the certificate's lambda and refuses half the ratio seen."""
+    zl = ss.sampled_loop(PLANT, clegg(gamma), SAMPLE_TIME).transformed(cert.T)
+    x0 = ss.initial_states(zl, np.eye(zl.n), 6, 1)
+    runs = ss.simulate_sampled(zl, x0, 4000, n_tail=cert.N)
+    good = ss.check_trajectories(runs, cert.P, cert.lambda_factor)
+    assert good.passed and good.n_checkpoints > 20
+    assert not ss.check_trajectories(runs, cert.P, 0.5 * good.max_ratio).passed
 
 
 def test_the_margin_is_raised_after_the_feasible_point(certificates):
@@ -117,20 +139,8 @@ def test_the_margin_is_raised_after_the_feasible_point(certificates):
     assert improved.lambda_factor <= 0.995
 
 
-@pytest.mark.parametrize("gamma", [0.0, 0.3])
-def test_clegg_on_unstable_base_loop_is_certified(certificates, gamma):
-    cert = certificates[gamma]
-    assert cert.certified, cert.note
-    assert cert.check.passed and cert.trajectories.passed
-    assert cert.check.margin >= ss.VERIFY_MARGIN
-    assert 0 < cert.lambda_factor < 1
-    assert cert.N > cert.simulated_intervals[1]
-    # the certified decrease is consistent with the simulations: V shrinks at least by lambda
-    # every N + 1 samples, so ||x|| decays at least at -ln(lambda) / (2 (N + 1) T)
-    bound = -np.log(cert.lambda_factor) / (2 * (cert.N + 1) * SAMPLE_TIME)
-    assert cert.simulated_decay_rate >= bound
-    # rho(J Phi^j) > 1 on the observed intervals: no condition without sign rows could hold
-    assert cert.spectral_radius[cert.simulated_intervals[1] - 1] > 1
+def test_clegg_on_unstable_base_loop_is_certified(certificates):
+    assert_certified_clegg(certificates[0.0])
 
 
 def test_diverging_loop_is_never_certified():
@@ -173,13 +183,7 @@ def test_verification_rejects_perturbed_certificates(certificates):
 
 
 def test_trajectory_check_rejects_a_smaller_lambda(certificates):
-    cert = certificates[0.3]
-    zl = ss.sampled_loop(PLANT, clegg(0.3), SAMPLE_TIME).transformed(cert.T)
-    x0 = ss.initial_states(zl, np.eye(zl.n), 6, 1)
-    runs = ss.simulate_sampled(zl, x0, 4000, n_tail=cert.N)
-    good = ss.check_trajectories(runs, cert.P, cert.lambda_factor)
-    assert good.passed and good.n_checkpoints > 20
-    assert not ss.check_trajectories(runs, cert.P, 0.5 * good.max_ratio).passed
+    assert_trajectory_check_rejects_a_smaller_lambda(certificates[0.0], 0.0)
 
 
 def test_stable_base_loop_certified_by_hbeta_and_sampled():
