@@ -465,21 +465,27 @@ def _slp_vectorised():
 
 @functools.cache
 def specialised_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True):
-    """The numba dispatcher of :func:`specialised_source` (compiled on first call, cached on
-    disk like :func:`run_loop`: the source is attributed to this file, whose stamp numba checks,
-    and each variant has its own name)."""
+    """The kernel of :func:`specialised_source` (compiled on first call, cached on disk like
+    :func:`run_loop`: the source is attributed to this file, whose stamp numba checks, and each
+    variant has its own name): a function taking :func:`run_loop`'s arguments. Its first call
+    in a process compiles (or loads from the disk cache) the signature of its arguments with
+    LLVM's SLP vectoriser on, through numba's public ``Dispatcher.compile``."""
+    import numba
+
     name, src = specialised_source(n_c, n_p, delay, fractional, extras)
     namespace = {"np": np, "__name__": __name__}
     exec(compile(src, __file__, "exec"), namespace)  # noqa: S102 - our own generated source
     disp = njit(cache=True)(namespace[name])
-    compile_for_args = disp._compile_for_args  # what numba calls for a new signature
 
-    def compile_vectorised(*args, **kws):
-        with _slp_vectorised():  # load from the disk cache or compile, with SLP on
-            return compile_for_args(*args, **kws)
+    def kernel(*args):
+        if not disp.signatures:
+            with _slp_vectorised():  # load from the disk cache or compile, with SLP on
+                disp.compile(tuple(numba.typeof(a) for a in args))
+        return disp(*args)
 
-    disp._compile_for_args = compile_vectorised
-    return disp
+    kernel.__name__ = kernel.__qualname__ = name
+    kernel.dispatcher = disp
+    return kernel
 
 
 def select_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True,
