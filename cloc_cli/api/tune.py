@@ -203,7 +203,9 @@ def _load(spec):
 def load_stage(problem, experiment=None):
     """The experiment the tuned controller will run on: ``experiment`` (an Experiment or a
     spec path), else the spec's ``experiment:``, else the default testbed. Returns
-    ``(experiment, path or None, named)`` (``named``: False for the default)."""
+    ``(experiment, shown path or None, named)``: the path as the CSVs show it (str; relative
+    to the working folder, the default relative to the project), ``named`` False for the
+    default."""
     from ..io.specs import load_experiment
 
     if experiment is not None and not isinstance(experiment, str | os.PathLike):
@@ -217,7 +219,7 @@ def load_stage(problem, experiment=None):
     # shown relative to the project (configs/experiments/...): the CSVs do not depend on where
     # the checkout is
     return (load_experiment(DEFAULT_EXPERIMENT),
-            DEFAULT_EXPERIMENT.relative_to(DEFAULT_EXPERIMENT.parents[2]), False)
+            DEFAULT_EXPERIMENT.relative_to(DEFAULT_EXPERIMENT.parents[2]).as_posix(), False)
 
 
 def tune(spec, *, step: float | None = None, points: int | None = None, top: int | None = None,

@@ -17,13 +17,6 @@ from ...tuning.problem import TWO_PI, ClocProblem, TuneLoop
 from ...tuning.run import LOOP_COLUMNS, MEASURE_COLUMNS, TuneResult
 from ..specs import load_yaml
 
-
-def _shown(path):
-    from ..artifacts import shown_path
-
-    return path if path is None or path == "" else shown_path(path)
-
-
 # ----------------------------------------------------------------------------- outputs
 
 BEST_COLUMNS_TAIL = ("gain_slope_db_per_dec", "phase_slope_deg_per_dec", "objective", "source")
@@ -293,7 +286,7 @@ def design_summary_rows(design, warnings=()) -> list[tuple[str, object]]:
     d = p.design
     rows: list[tuple[str, object]] = [
         ("alpha", p.alpha), ("beta", p.beta), ("n", p.n),
-        ("crossover_hz", p.loop.crossover_hz), ("experiment", _shown(design.experiment)),
+        ("crossover_hz", p.loop.crossover_hz), ("experiment", design.experiment),
         ("command_limit", design.limit), ("plants", design.plants),
         ("objective", design.objective), ("low_frequency_hz", d.low_frequency_hz),
         ("target_phase_slope_deg_per_dec", design.target_slope),
