@@ -183,6 +183,9 @@ def format_value(value) -> str:
 
 
 #: Rows formatted per batch by :func:`csv_text` (bounds the memory of a long generator).
+#: Measured (2026-12-18, 60,000 rows x 10 floats, 11.8 MB of text): 256 to 8192 rows per
+#: batch take the same time within noise (0.44-0.49 s CPU) at a peak of 23.7 MB; 32768 rows
+#: 40 MB, the whole table in one batch 73 MB.
 _CSV_BATCH = 8192
 
 
