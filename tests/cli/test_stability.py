@@ -151,17 +151,18 @@ def test_cli_sampled_certificate_of_unstable_base_loop(tmp_path):
 
 def test_cli_time_limit_says_what_was_not_attempted(tmp_path):
     # issue 19 item 7: a sampled certificate that does not fit the time limit is not attempted,
-    # the table says "not attempted" (no cells like "no (nan / 85)") and a sentence says why
-    (tmp_path / "p.yaml").write_text(PLANT_UNSTABLE_BASE)
-    (tmp_path / "c.yaml").write_text(CLEGG_UNSTABLE_BASE)
-    res = CliRunner().invoke(app, ["stability", str(tmp_path / "c.yaml"), "--plant",
-                                   str(tmp_path / "p.yaml"), "--samples", "4", "--sample-rate",
-                                   "100", "--time-limit", "1e-6", "--out", str(tmp_path / "o")])
+    # the table says "not attempted" (no cells like "no (nan / 85)") and a sentence says why.
+    # The small loop at 20 Hz: what is printed does not depend on the loop (the library test
+    # tests/stability/test_api.py checks the same on the unstable-base Clegg loop)
+    plant, spec = _write(tmp_path)
+    res = CliRunner().invoke(app, ["stability", str(spec), "--plant", str(plant), "--samples",
+                                   "4", "--sample-rate", "20", "--time-limit", "1e-6", "--out",
+                                   str(tmp_path / "o")])
     assert res.exit_code == 0, res.output
     assert "nan" not in res.output and "not attempted" in res.output
-    assert "warning: clegg-0.3: sampled certificate not attempted: solve 1 estimated" in \
-        res.output
-    res = CliRunner().invoke(app, ["stability", str(tmp_path / "c.yaml"), "--time-limit", "0",
+    assert "warning: clegg on 1/(s+1): sampled certificate not attempted: solve 1 estimated" \
+        in res.output
+    res = CliRunner().invoke(app, ["stability", str(spec), "--time-limit", "0",
                                    "--out", str(tmp_path / "o2")])
     assert res.exit_code == 2 and "--time-limit: expected a positive number" in res.output
 
