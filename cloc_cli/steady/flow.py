@@ -94,6 +94,34 @@ class FourierInput:
             self.amplitude
 
 
+#: the loop's own parts of :class:`Flow` (balancing, the loop block's eigendecomposition, the
+#: fastest mode), by loop: they do not depend on the frequency (a grid's orbits share them)
+_LOOP_PARTS: dict = {}
+_LOOP_PARTS_SIZE = 8
+
+
+def _loop_parts(loop: ClosedLoop):
+    """``(d, fastest, lamA, VA, VAinv, eig_a)`` of ``loop``: the balancing scales of ``A``, the
+    largest oscillation rate of its modes (rad/s) and the eigendecomposition of the balanced
+    ``A`` (``eig_a``: finite and better conditioned than :data:`EIG_CONDITION_LIMIT`), computed
+    once per loop (the same numbers as computed each time). The cache holds the loop's
+    matrices and is checked against them (a new loop with equal matrices shares the entry)."""
+    key = id(loop)
+    hit = _LOOP_PARTS.get(key)
+    if hit is not None and hit[0] is loop.A and hit[1] is loop.a_r and \
+            np.array_equal(hit[2], loop.A):
+        return hit[3]
+    _, (d, _) = scipy.linalg.matrix_balance(loop.A, permute=False, separate=True)
+    fastest = float(np.max(np.abs(np.linalg.eigvals(loop.A).imag), initial=0.0))
+    lamA, VA = np.linalg.eig(loop.A * d[None, :] / d[:, None])
+    eig_a = bool(np.all(np.isfinite(lamA))) and np.linalg.cond(VA) < EIG_CONDITION_LIMIT
+    parts = (d, fastest, lamA, VA, np.linalg.inv(VA) if eig_a else None, eig_a)
+    if len(_LOOP_PARTS) >= _LOOP_PARTS_SIZE:
+        _LOOP_PARTS.pop(next(iter(_LOOP_PARTS)))
+    _LOOP_PARTS[key] = (loop.A, loop.a_r, loop.A.copy(), parts)
+    return parts
+
+
 class Flow:
     """The loop with the input's generator in the state, in balanced coordinates
     ``x = d * x_b``: ``z = [x_b; g]``, ``g = [sin(k_j w t); cos(k_j w t); (1)]``."""
@@ -101,7 +129,7 @@ class Flow:
     def __init__(self, loop: ClosedLoop, omega: float, input: str, amplitude: float,
                  series: FourierInput | None = None):
         n = loop.n_states
-        _, (d, _) = scipy.linalg.matrix_balance(loop.A, permute=False, separate=True)
+        d, fastest_loop, lamA, VA, VAinv, eig_a = _loop_parts(loop)
         self.d = d
         self.n = n
         self.omega = float(omega)
@@ -130,8 +158,7 @@ class Flow:
         self.r = np.concatenate([loop.a_r, np.ones(G)])  # reset: z+ = r * z-
         self.reset_any = bool(np.any(loop.a_r != 1.0))
         self.period = 2 * np.pi / omega
-        fastest = max(float(np.max(self.k)) * omega,
-                      float(np.max(np.abs(np.linalg.eigvals(loop.A).imag), initial=0.0)))
+        fastest = max(float(np.max(self.k)) * omega, fastest_loop)
         self.max_step = 2 * np.pi / (16 * fastest)
         self.rows = {"e": self.h, "u": self.hu, "de": self.h @ M}  # e, u and e' = h M z
         lam, V = np.linalg.eig(M)
@@ -139,11 +166,9 @@ class Flow:
         if self.eig:
             self.lam, self.V, self.Vinv = lam, V, np.linalg.inv(V)
             self.rowsV = {key: row @ V for key, row in self.rows.items()}
-        lamA, VA = np.linalg.eig(M[:n, :n])
-        self.eig_a = bool(np.all(np.isfinite(lamA))) and \
-            np.linalg.cond(VA) < EIG_CONDITION_LIMIT
+        self.eig_a = eig_a
         if self.eig_a:
-            self.lamA, self.VA, self.VAinv = lamA, VA, np.linalg.inv(VA)
+            self.lamA, self.VA, self.VAinv = lamA, VA, VAinv
 
     def gen_batch(self, t) -> np.ndarray:
         """Generator state at times ``t``: shape ``t.shape + (G,)``."""

@@ -53,9 +53,11 @@ class _ForwardRun:
         self.half = 0
         self.max_k = max_k
         self.symmetric = symmetric
-        self.strobes: list = []  # (state, resets so far), every half period
-        self.resets: list = []
-        self.states: list = []
+        # every half period: the state and the resets so far (growing buffers, numpy)
+        self.strobe_x = np.empty((16, n))
+        self.strobe_count: list[int] = []
+        self.reset_parts: list = []  # per half period: (instants, post-reset states)
+        self.n_resets = 0
         self.scale = np.zeros(n)
         self.first_size = 0.0
         # at rest at t = 0; for r = sin, e(0) = 0 and e leaves zero as after a reset
@@ -63,43 +65,56 @@ class _ForwardRun:
         self.sign = float(np.sign(e0)) if e0 != 0 else self.flow.leaving_sign(self.z, 1.0)
 
     def _half(self):
-        """Advance half an input period (to the next strobe ``t = j T / 2``)."""
+        """Advance half an input period (to the next strobe ``t = j T / 2``); returns the
+        post-reset states of that half (shape (r, n)) or None when the run ends."""
         n = self.F.n
-        room = MAX_FORWARD_RESETS - len(self.resets) + 1
+        room = MAX_FORWARD_RESETS - self.n_resets + 1
         t0 = self.half * self.half_steps * self.h
         self.sign, offsets, states, status, _ = self.flow.march(
             self.z, self.sign, self.half_steps, room, store_states=True)
         self.half += 1
         self.t = self.half * self.half_steps * self.h
-        self.resets.extend((t0 + offsets * self.h).tolist())
-        self.states.extend(list(states[:, :n]))
-        return status == OK and len(self.resets) <= MAX_FORWARD_RESETS
-
-    def _close(self, a, b, sign, tol) -> bool:
-        return bool(np.all(np.abs(self.strobes[a][0] - sign * self.strobes[b][0])
-                           <= tol * np.maximum(self.scale, 1e-300)))
+        states = states[:, :n]
+        self.reset_parts.append((t0 + offsets * self.h, states))
+        self.n_resets += offsets.size
+        if status == OK and self.n_resets <= MAX_FORWARD_RESETS:
+            return states
+        return None
 
     def _step(self) -> bool:
         """Advance half a period and record the strobe; False when the run ends (more resets
         than allowed, not finite, or a billion times its size after the first half period:
         diverging)."""
         n = self.F.n
-        if not self._half():
+        states = self._half()
+        if states is None:
             return False
         x = self.z[:n].copy()
         size = float(np.max(np.abs(x)))
         if not np.isfinite(size):
             return False
-        if not self.strobes:
+        j = len(self.strobe_count)
+        if not j:
             self.first_size = max(size, 1e-300)
         elif size > 1e9 * self.first_size:
             return False
         # per state, the largest value seen at samples and after resets (a state can be
-        # near zero at a sample and large in between)
-        recent = self.states[self.strobes[-1][1]:] if self.strobes else self.states
-        self.scale = np.maximum(self.scale, np.max(np.abs(np.array(recent + [x])), axis=0))
-        self.strobes.append((x, len(self.resets)))
+        # near zero at a sample and large in between): the resets since the last strobe are
+        # those of this half period
+        self.scale = np.maximum(self.scale, np.abs(x))
+        if states.shape[0]:
+            self.scale = np.maximum(self.scale, np.max(np.abs(states), axis=0))
+        if j == self.strobe_x.shape[0]:
+            self.strobe_x = np.concatenate([self.strobe_x, np.empty_like(self.strobe_x)])
+        self.strobe_x[j] = x
+        self.strobe_count.append(self.n_resets)
         return True
+
+    def _resets(self, first: int, end: int):
+        """Reset instants and post-reset states ``first .. end - 1`` of the run."""
+        times = np.concatenate([p[0] for p in self.reset_parts])
+        X = np.concatenate([p[1] for p in self.reset_parts])
+        return times[first:end].copy(), X[first:end].copy()
 
     def precise(self) -> _ForwardRun | None:
         """The same run on the full ladder (resets to ``2^-52 h``), advanced as far as this one
@@ -126,14 +141,22 @@ class _ForwardRun:
         for _ in range(2 * max_periods):
             if not self._step():
                 return None
-            j = len(self.strobes) - 1
+            j = len(self.strobe_count) - 1
+            S = self.strobe_x
+            thr = tol * np.maximum(self.scale, 1e-300)
             now = None
-            if self.symmetric and j >= 1 and self._close(j, j - 1, -1.0, tol):
+            if self.symmetric and j >= 1 and bool((np.abs(S[j] + S[j - 1]) <= thr).all()):
                 now = "half"
             else:
+                # the last 2k strobes equal the 2k before them (strobe j - q against
+                # j - q - 2k, q < 2k; a negative index counts from the last strobe, as a
+                # list's does)
                 for k in range(1, self.max_k + 1):
-                    if j >= 2 * k and all(self._close(j - q, j - q - 2 * k, 1.0, tol)
-                                          for q in range(2 * k)):
+                    if j < 2 * k:
+                        continue
+                    a = j - np.arange(2 * k)
+                    b = (a - 2 * k) % (j + 1)
+                    if bool((np.abs(S[a] - S[b]) <= thr).all()):
                         now = k
                         break
             hits = hits + 1 if now is not None and now == last else 0
@@ -142,10 +165,9 @@ class _ForwardRun:
                 hits = 1
             if hits >= 1:
                 back = 1 if now == "half" else 2 * now
-                first, end = self.strobes[-1 - back][1], self.strobes[-1][1]
+                first, end = self.strobe_count[-1 - back], self.strobe_count[-1]
                 if end - first < 1:
                     return None  # no reset in the repeating stretch
-                times = np.array(self.resets[first:end])
-                X = np.array(self.states[first:end])
+                times, X = self._resets(first, end)
                 return (1, True, times, X) if now == "half" else (now, False, times, X)
         return None

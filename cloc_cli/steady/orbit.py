@@ -138,15 +138,34 @@ def _energy(F: Flow, z0, span: float, count: int) -> float:
 
 
 def _orbit_quantities(F: Flow, starts, X, ends, harmonics, points_per_period,
-                      batch: bool = True):
+                      batch: bool = True, mirrored: bool = False):
     """Harmonics (closed form), RMS (quadrature, :func:`_energy`), peaks (grid, then bounded
     refinement of the segments whose grid maximum is within 5 % of the largest).
 
     With the closed-form flow and ``batch``, all segments at once
     (:func:`.segments.orbit_quantities`); otherwise one segment at a time (the reference the
-    batch is tested against, and the path of ill-conditioned eigenvectors)."""
+    batch is tested against, and the path of ill-conditioned eigenvectors).
+
+    ``mirrored``: the segments are the first half of a half-wave symmetric orbit (``x(t + P/2)
+    = -x(t)``, ``P = 2 (ends[-1] - starts[0])``), whose second half is their mirror image: ``e``
+    and ``u`` change sign, so the second half's ``int e^2`` and peaks equal the first's and its
+    Fourier integral at order ``n`` is the first's times ``-(-1)^n`` (twice the first at odd
+    orders, zero at even ones). Half the segments are evaluated (a chattering orbit's numbers
+    were the largest share of the exact path)."""
     T = F.period
     P = ends[-1] - starts[0]
+    if mirrored:
+        P = 2 * P
+        odd = np.where(np.asarray(harmonics) % 2 == 1, 2.0, 0.0)
+    if F.eig and batch and mirrored:
+        fe, fu, energy, pe, pu = orbit_quantities(F, starts, X, ends, harmonics,
+                                                  points_per_period, PEAK_REFINE)
+        factor = 2j / P
+        return fe * odd * factor, fu * odd * factor, np.sqrt(max(2 * energy, 0.0) / P), pe, pu
+    if mirrored:  # the loop below on the whole orbit
+        starts = np.concatenate([starts, starts + P / 2])
+        ends = np.concatenate([ends, ends + P / 2])
+        X = np.concatenate([X, -X])
     factor = 2j / P  # sine convention: coefficient of sin(n w t + phi) is j c_n
     if F.eig and batch:  # all segments at once (a chattering orbit has a thousand per period)
         fe, fu, energy, pe, pu = orbit_quantities(F, starts, X, ends, harmonics,
@@ -288,16 +307,18 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
         if times.size:
             if mu is None:
                 mu = _multipliers(F, times, X, T / 2 if flip else P, flip)
+            # the numbers on the half of a symmetric orbit (its mirror image is the rest)
+            starts, ends, Xs = times, _ends(times, T / 2 if flip else P), X
             if flip:  # the whole orbit: the half and its mirror image
                 times, X = np.concatenate([times, times + T / 2]), np.concatenate([X, -X])
-            starts, ends, Xs = times, _ends(times, P), X
         else:  # no reset: one segment over the period
             starts, ends, Xs = np.zeros(1), np.array([P]), X
             mu = np.linalg.eigvals(F.expm(P)[:n, :n])
             mu = mu[np.argsort(-np.abs(mu))]
         with np.errstate(all="ignore"):
             E_n, U_n, rms, pe, pu = _orbit_quantities(F, starts, Xs, ends, harmonics,
-                                                      points_per_period)
+                                                      points_per_period,
+                                                      mirrored=bool(flip and times.size))
         if not F.reset_any:  # a linear loop answers at the input's orders only, exactly
             E_n = np.where(np.isin(harmonics, F.series.orders), E_n, 0.0)
             U_n = np.where(np.isin(harmonics, F.series.orders), U_n, 0.0)

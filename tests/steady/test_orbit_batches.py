@@ -53,6 +53,36 @@ def test_batched_orbit_numbers_equal_the_per_segment_loop(cloc_pi_2, orbit_5hz):
         assert np.all(np.abs(a - b) <= rel * np.max(np.abs(a)))
 
 
+@pytest.mark.parametrize("batch", [True, False])
+def test_half_orbit_numbers_equal_the_whole_orbit(cloc_pi_2, orbit_5hz, batch):
+    """The numbers of a half-wave symmetric orbit from its first half (``mirrored``: the
+    second half is the mirror image) equal those of both halves evaluated: harmonics to 1e-12
+    of the largest (the even order is zero), RMS and peaks to 1e-12; on the 242-reset orbit
+    (121 segments evaluated instead of 242)."""
+    F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
+    T = F.period
+    times = orbit_5hz.reset_times
+    X = orbit_5hz.states / F.d[None, :]
+    m = times.size // 2
+    assert np.allclose(times[m:], times[:m] + T / 2, rtol=0, atol=1e-12 * T)
+    assert np.allclose(X[m:], -X[:m], rtol=1e-12, atol=1e-12 * np.max(np.abs(X)))
+    harmonics = np.array([1, 2, 3, 5])
+    whole = _orbit_quantities(F, times, X, _ends(times, T), harmonics, 1024, batch=batch)
+    half = _orbit_quantities(F, times[:m], X[:m], _ends(times[:m], T / 2), harmonics, 1024,
+                             batch=batch, mirrored=True)
+    # no even harmonic in a mirrored orbit (exactly zero from the half, rounding otherwise)
+    assert abs(half[0][1]) <= 1e-12 * np.max(np.abs(half[0]))
+    assert abs(half[1][1]) <= 1e-10 * np.max(np.abs(half[1]))  # u: 1e-10 (above)
+    for a, b, rel in zip(whole, half, (1e-12, 1e-10, 1e-12, 1e-12, 1e-12), strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        assert np.all(np.abs(a - b) <= rel * np.max(np.abs(a)))
+    # the half's numbers alone are not the orbit's (the test can fail)
+    plain = _orbit_quantities(F, times[:m], X[:m], _ends(times[:m], T / 2), harmonics, 1024,
+                              batch=batch)
+    assert abs(plain[2] - whole[2]) > 1e-6 * whole[2] or \
+        np.max(np.abs(plain[0] - whole[0])) > 1e-6 * np.max(np.abs(whole[0]))
+
+
 def test_batched_peaks_find_a_maximum_between_grid_points(cloc_pi_2, orbit_5hz):
     """The refined peak is at least the largest grid value and within 1e-12 of the per-segment
     bounded search (the grid alone may be up to 1.9 % low)."""
@@ -310,3 +340,23 @@ def test_a_symmetric_guess_that_fails_is_not_retried_as_a_whole_orbit(cloc_pi_2)
     orbit = periodic_orbit(cloc_pi_2, w, (1,), guess_times=np.array([t0, t0 + np.pi / w]))
     assert orbit.converged and orbit.reset_times.size == 242
     assert orbit.iterations <= 50  # 40 (half, failed) + the forward run's; 83 before
+
+
+def test_flow_loop_parts_cached_per_loop_and_not_stale(cloc_pi_2):
+    """The loop's own parts of a Flow (balancing, the loop block's eigendecomposition, the
+    fastest mode) are computed once per loop and equal a fresh computation; a different loop
+    (another object with other matrices) gets its own."""
+    import dataclasses
+
+    from cloc_cli.steady import flow
+
+    flow._LOOP_PARTS.clear()
+    a = Flow(cloc_pi_2, TWO_PI * 5.0, "reference", 1.0)
+    b = Flow(cloc_pi_2, TWO_PI * 50.0, "reference", 1.0)
+    assert a.VA is b.VA and a.d is b.d  # shared
+    _, (d, _) = scipy.linalg.matrix_balance(cloc_pi_2.A, permute=False, separate=True)
+    lamA, VA = np.linalg.eig(cloc_pi_2.A * d[None, :] / d[:, None])
+    assert np.array_equal(a.d, d) and np.array_equal(a.lamA, lamA) and np.array_equal(a.VA, VA)
+    other = dataclasses.replace(cloc_pi_2, A=cloc_pi_2.A * 2.0)
+    c = Flow(other, TWO_PI * 5.0, "reference", 1.0)
+    assert np.allclose(np.sort_complex(c.lamA), np.sort_complex(2.0 * a.lamA), rtol=1e-9)
