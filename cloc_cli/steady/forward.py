@@ -9,15 +9,69 @@ half period), every zero of the error a reset, any number per step.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from ..simulation.exact import _LADDER, MERGE_BITS, OK, ExactFlow
 from .flow import Flow, _exp
+from .modal import ModalMarch, available
 
 #: bound on the forward run (resets), so that a chattering loop ends in bounded time
 MAX_FORWARD_RESETS = 200_000
 #: grid steps per input period at least (the exact simulation's default)
 MIN_STEPS_PER_PERIOD = 400
+
+
+@numba.njit(cache=True)
+def _repeat(S, j, thr, symmetric, max_k):  # pragma: no cover - compiled
+    """Whether strobe ``j`` of ``S`` (shape (>j, n)) ends a repeat within ``thr`` (per state):
+    -1 when ``symmetric`` and ``S[j] = -S[j - 1]``, else the smallest ``k <= max_k`` whose last
+    ``2k`` strobes equal the ``2k`` before them (strobe ``j - q`` against ``j - q - 2k``,
+    ``q < 2k``, for ``j >= 2k``; a negative index counts from strobe ``j`` back, as a list's
+    does), else 0 (:func:`_repeat_plain` is its plain twin)."""
+    n = S.shape[1]
+    if symmetric and j >= 1:
+        ok = True
+        for i in range(n):
+            if not abs(S[j, i] + S[j - 1, i]) <= thr[i]:
+                ok = False
+                break
+        if ok:
+            return -1
+    for k in range(1, max_k + 1):
+        if j < 2 * k:
+            continue
+        ok = True
+        for q in range(2 * k):
+            a = j - q
+            b = a - 2 * k
+            if b < 0:
+                b += j + 1
+            for i in range(n):
+                if not abs(S[a, i] - S[b, i]) <= thr[i]:
+                    ok = False
+                    break
+            if not ok:
+                break
+        if ok:
+            return k
+    return 0
+
+
+def _repeat_plain(strobes, thr, symmetric: bool, max_k: int) -> int:
+    """:func:`_repeat` on a list of strobes (the last is ``j``), as the forward run decided it
+    before the kernel (numpy per pair; its reference in the tests)."""
+    j = len(strobes) - 1
+
+    def close(a, b, sign):
+        return bool(np.all(np.abs(strobes[a] - sign * strobes[b]) <= thr))
+
+    if symmetric and j >= 1 and close(j, j - 1, -1.0):
+        return -1
+    for k in range(1, max_k + 1):
+        if j >= 2 * k and all(close(j - q, j - q - 2 * k, 1.0) for q in range(2 * k)):
+            return k
+    return 0
 
 
 class _ForwardRun:
@@ -43,11 +97,16 @@ class _ForwardRun:
         # instead of 53 scaling-and-squaring runs; the forward run only guesses an orbit)
         ladder = None
         if F.eig:
-            levels = _LADDER if bits is None else int(bits) + 1
+            # a short ladder must reach past the merge offset (the simulator's q_first)
+            q_first = int(np.floor(np.log2(self.h / (T * 2.0**-MERGE_BITS))))
+            levels = _LADDER if bits is None else min(max(int(bits), q_first + 1) + 1, _LADDER)
             ex = _exp(np.multiply.outer(self.h * 2.0 ** -np.arange(levels), F.lam))
             ladder = ((F.V[None, :, :] * ex[:, None, :]) @ F.Vinv).real
         self.flow = ExactFlow(F.M, F.h, F.r, self.h, T * 2.0**-MERGE_BITS, n_state=n,
                               ladder=ladder)
+        # the same march on the modal coordinates (a fifth of the operations per step)
+        self.modal = ModalMarch(F, self.h, self.flow.ladder.shape[0], self.flow.q_first) \
+            if available(F) else None
         self.z = F.z(np.zeros(n), 0.0)
         self.t = 0.0
         self.half = 0
@@ -70,8 +129,12 @@ class _ForwardRun:
         n = self.F.n
         room = MAX_FORWARD_RESETS - self.n_resets + 1
         t0 = self.half * self.half_steps * self.h
-        self.sign, offsets, states, status, _ = self.flow.march(
-            self.z, self.sign, self.half_steps, room, store_states=True)
+        if self.modal is not None:
+            self.sign, offsets, states, status, _ = self.modal.march(
+                self.z, self.sign, self.half_steps, room)
+        else:
+            self.sign, offsets, states, status, _ = self.flow.march(
+                self.z, self.sign, self.half_steps, room, store_states=True)
         self.half += 1
         self.t = self.half * self.half_steps * self.h
         states = states[:, :n]
@@ -142,23 +205,9 @@ class _ForwardRun:
             if not self._step():
                 return None
             j = len(self.strobe_count) - 1
-            S = self.strobe_x
-            thr = tol * np.maximum(self.scale, 1e-300)
-            now = None
-            if self.symmetric and j >= 1 and bool((np.abs(S[j] + S[j - 1]) <= thr).all()):
-                now = "half"
-            else:
-                # the last 2k strobes equal the 2k before them (strobe j - q against
-                # j - q - 2k, q < 2k; a negative index counts from the last strobe, as a
-                # list's does)
-                for k in range(1, self.max_k + 1):
-                    if j < 2 * k:
-                        continue
-                    a = j - np.arange(2 * k)
-                    b = (a - 2 * k) % (j + 1)
-                    if bool((np.abs(S[a] - S[b]) <= thr).all()):
-                        now = k
-                        break
+            found = _repeat(self.strobe_x, j, tol * np.maximum(self.scale, 1e-300),
+                            self.symmetric, self.max_k)
+            now = None if found == 0 else ("half" if found < 0 else int(found))
             hits = hits + 1 if now is not None and now == last else 0
             last = now
             if early and now is not None:

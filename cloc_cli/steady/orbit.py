@@ -244,7 +244,7 @@ def _quiet(func):
 FORWARD_CANDIDATES = ((1e-4, True), (1e-8, False), (1e-10, False), (1e-12, False))
 #: the first (loose) forward run locates resets to ``2^-GUESS_BITS`` grid steps (1e-9 of a
 #: step: far below what a 1e-4 repeat resolves; Newton makes the instants exact)
-GUESS_BITS = 30
+GUESS_BITS = 20
 
 
 @_quiet

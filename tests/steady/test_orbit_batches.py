@@ -217,7 +217,9 @@ def test_condensed_newton_step_solves_the_full_system(cloc_pi_2, orbit_5hz, f_hz
         cases.append((np.sort(rng.random(m)) * 0.9 * P, rng.standard_normal((m, F.n))))
     if f_hz == 5.0:
         t = orbit_5hz.reset_times
-        t = t[t < t[0] + P]
+        # the half of the symmetric orbit: its first m / 2 instants (a comparison with
+        # t[0] + P decides the mirror of t[0] by the rounding of T / 2)
+        t = t[: t.size // 2] if flip else t
         cases.append((t, orbit_5hz.states[: t.size] / F.d[None, :] *
                       (1 + 1e-4 * rng.standard_normal((t.size, F.n)))))
     for j, (times, X) in enumerate(cases):
@@ -240,7 +242,7 @@ def test_newton_kernel_converges_where_the_python_loop_does(cloc_pi_2, orbit_5hz
     F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
     P = F.period / 2
     t = orbit_5hz.reset_times
-    t = t[t < t[0] + P]
+    t = t[: t.size // 2]  # the half of the symmetric orbit (not t < t[0] + P: rounding)
     X = orbit_5hz.states[: t.size] / F.d[None, :]
     rng = np.random.default_rng(1)
     t0 = t + 1e-6 * F.period * rng.standard_normal(t.size)
@@ -360,3 +362,62 @@ def test_flow_loop_parts_cached_per_loop_and_not_stale(cloc_pi_2):
     other = dataclasses.replace(cloc_pi_2, A=cloc_pi_2.A * 2.0)
     c = Flow(other, TWO_PI * 5.0, "reference", 1.0)
     assert np.allclose(np.sort_complex(c.lamA), np.sort_complex(2.0 * a.lamA), rtol=1e-9)
+
+
+@pytest.mark.parametrize("f_hz", [1.0, 20.0, 1000.0])
+def test_modal_march_equals_the_exact_simulators_march(cloc_pi_2, f_hz):
+    """The forward run's march on the modal coordinates (:mod:`cloc_cli.steady.modal`) against
+    the exact simulator's (:meth:`ExactFlow.march`, the plain twin) on the same short ladder,
+    two periods from rest (2,392 resets at 1 Hz): the same number of resets, the same final
+    side, instants within 1e-5 of a step (the ladder locates them to 2^-20 of a step; the two
+    differ by rounding, which the unstable base loop amplifies over two thousand resets),
+    post-reset states and the final state within 1e-6 of their size."""
+    from cloc_cli.steady.forward import _ForwardRun
+    from cloc_cli.steady.modal import ModalMarch, available
+
+    F = Flow(cloc_pi_2, TWO_PI * f_hz, "reference", 1.0)
+    assert available(F)
+    run = _ForwardRun(F, 1024, 8, True, 20)
+    flow = run.flow
+    modal = ModalMarch(F, run.h, flow.ladder.shape[0], flow.q_first)
+    z1, z2 = run.z.copy(), run.z.copy()
+    steps = 4 * run.half_steps
+    s1 = flow.march(z1, run.sign, steps, 100_000, store_states=True)
+    s2 = modal.march(z2, run.sign, steps, 100_000)
+    assert s1[1].size == s2[1].size > 3 and s1[0] == s2[0] and s1[3] == s2[3] == 0
+    assert np.max(np.abs(s1[1] - s2[1])) <= 1e-5
+    assert np.max(np.abs(s1[2] - s2[2])) <= 1e-6 * np.max(np.abs(s1[2]))
+    assert np.max(np.abs(z1 - z2)) <= 1e-6 * np.max(np.abs(z1))
+    # a capacity below the resets ends the march (status 1), as the simulator's does
+    z3, z4 = run.z.copy(), run.z.copy()
+    c1 = flow.march(z3, run.sign, steps, 3, store_states=True)
+    c2 = modal.march(z4, run.sign, steps, 3)
+    assert c1[3] == c2[3] == 1 and c1[1].size == c2[1].size == 3
+
+
+def test_repeat_kernel_equals_its_plain_twin():
+    """The forward run's repeat test (:func:`cloc_cli.steady.forward._repeat`) against the
+    per-pair numpy check it replaced, on random strobes with planted half-wave, period-1 and
+    period-3 repeats, near misses and the wrap of negative indices."""
+    from cloc_cli.steady.forward import _repeat, _repeat_plain
+
+    rng = np.random.default_rng(3)
+    seen = set()
+    for trial in range(400):
+        j = int(rng.integers(0, 20))
+        S = rng.normal(size=(j + 1, 4))
+        kind = trial % 4
+        if kind == 0 and j >= 1:
+            S[j] = -S[j - 1] * (1 + rng.normal(scale=1e-6, size=4))
+        elif kind in (1, 2):
+            k = 1 if kind == 1 else 3
+            for q in range(j + 1):
+                if q >= 2 * k:
+                    S[q] = S[q - 2 * k] + rng.normal(scale=1e-6, size=4)
+        thr = np.full(4, 10.0 ** -rng.integers(4, 8))
+        strobes = list(S)
+        a = _repeat(np.ascontiguousarray(S), j, thr, bool(trial % 3), 4)
+        b = _repeat_plain(strobes, thr, bool(trial % 3), 4)
+        assert a == b
+        seen.add(a)
+    assert {-1, 0, 1, 3} <= seen
