@@ -36,6 +36,12 @@ MAX_POINTS_PER_PERIOD = 2_000_000
 #: intervals with edges ``0, 2^-12, ..., 1`` step (``GEOMETRIC_EDGES``, then the uniform grid)
 NEAR_RESET = 2.0 ** -np.arange(12, 0, -1)
 GEOMETRIC_EDGES = 2.0 ** -np.arange(12, -1, -1)
+#: a grid step on which every mode turns by at most this (``max |lam| step``) needs no
+#: refinement after a reset: ``e^2`` is a sum of exponentials of exponents below ``2 x 0.25``
+#: per step there, which the 6 Gauss-Legendre nodes on ``[0, step]`` integrate to ~1e-19
+#: relative (their error term ``0.5^12 (6!)^4 / (13 (12!)^3)``), so the first step is one
+#: interval (a chattering orbit's short segments: 13 intervals fewer each)
+SMOOTH_STEP = 0.25
 
 
 def _exp(x: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import ParameterError
 from ..model.closedloop import ClosedLoop
 from .events import _zeros_inside
-from .flow import GEOMETRIC_EDGES, INPUTS, NEAR_RESET, Flow, FourierInput
+from .flow import GEOMETRIC_EDGES, INPUTS, NEAR_RESET, SMOOTH_STEP, Flow, FourierInput
 from .forward import _ForwardRun
 from .newton import _ends, _fixed_time_states, _multipliers, _newton
 from .segments import orbit_quantities
@@ -128,9 +128,13 @@ def _energy(F: Flow, z0, span: float, count: int) -> float:
     ``eps sum|terms| / |e|``."""
     step = span / count
     # intervals: [0, step 2^-12], then doubling to step (a reset's jump excites fast real modes
-    # that decay within the first grid interval), then the uniform grid
-    edges = np.concatenate([[0.0], step * GEOMETRIC_EDGES,
-                            step * np.arange(2, count + 1)])
+    # that decay within the first grid interval), then the uniform grid; the uniform grid
+    # alone where no mode turns by more than SMOOTH_STEP in a step
+    if np.max(np.abs(F.lam)) * step <= SMOOTH_STEP:
+        edges = step * np.arange(count + 1)
+    else:
+        edges = np.concatenate([[0.0], step * GEOMETRIC_EDGES,
+                                step * np.arange(2, count + 1)])
     a, b = edges[:-1], edges[1:]
     s = a[:, None] + (b - a)[:, None] * (_GL_NODES[None, :] + 1) / 2
     e = F.signal(z0, s.ravel()).reshape(s.shape)

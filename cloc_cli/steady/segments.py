@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .flow import CHUNK, GEOMETRIC_EDGES, NEAR_RESET, Flow, _exp, _phi1
+from .flow import CHUNK, GEOMETRIC_EDGES, NEAR_RESET, SMOOTH_STEP, Flow, _exp, _phi1
 
 #: Gauss-Legendre nodes per interval of the RMS quadrature (as :func:`.orbit._energy`)
 GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
@@ -147,14 +147,17 @@ def _dot_modes(c_r, d_re, d_im, i, pr, pc_re, pc_im):  # pragma: no cover - comp
 
 @numba.njit(cache=True)
 def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, spans, count,
-                    gl_x, gl_w, geometric, near, energy, value, lo, hi, bad):  # pragma: no cover
+                    gl_x, gl_w, geometric, near, rho, smooth_step, energy, value, lo, hi,
+                    bad):  # pragma: no cover
     """Per segment ``i``: ``int e^2`` (:data:`GL_NODES` on the intervals of
     :func:`_numbers_numpy`), and for ``e`` (row 0) and ``u`` (row 1) the largest ``|.|`` on
     the grid ``j span / count`` and on the probes ``step near``, with the bracket of the
     bounded search around it (as :func:`_numbers_numpy`); ``bad[0]``: some grid or probe value
     is not finite. The probes are evaluated directly, the uniform
     grid and its quadrature nodes from powers of one step's exponentials (:data:`_REFRESH`),
-    the geometric intervals' nodes partly from squares (:data:`_SQUARED`)."""
+    the geometric intervals' nodes partly from squares (:data:`_SQUARED`). A segment whose
+    step turns no mode by more than ``smooth_step`` (``rho step``, ``rho = max |lam|``) has no
+    geometric intervals: its first step is one interval (:data:`.flow.SMOOTH_STEP`)."""
     m = spans.size
     nr, nc = lam_r.size, lam_re.size
     n_geo, n_near, n_gl = geometric.size, near.size, gl_x.size
@@ -169,11 +172,12 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
         span = spans[i]
         step = span / c
         acc = 0.0
+        smooth = rho * step <= smooth_step
         # geometric intervals [0, g_0], ..., [g_11, g_12 = 1] (times step): the nodes of
         # [g_{q-1}, g_q] are twice those of the interval before, so their exponentials are
         # the squares of those (up to :data:`_SQUARED`); direct otherwise
         prev = 0.0
-        for q in range(n_geo):
+        for q in range(0 if smooth else n_geo):
             a, b = step * prev, step * geometric[q]
             part = 0.0
             for k in range(n_gl):
@@ -223,7 +227,7 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
                 vmax_e, j_e = ve, j
             if vu > vmax_u:
                 vmax_u, j_u = vu, j
-            if 1 <= j < c:
+            if 1 <= j < c or (smooth and j == 0):  # (the first step's nodes: smooth)
                 part = 0.0
                 for k in range(n_gl):
                     for r in range(nr):
@@ -401,7 +405,8 @@ def _numbers_kernel(F: Flow, ce, cu, spans, count, peak_refine):
     bad = np.zeros(1, dtype=np.bool_)
     _segment_kernel(lam_r, lam_re, lam_im, *parts, np.ascontiguousarray(spans, dtype=float),
                     np.ascontiguousarray(count, dtype=np.int64), GL_NODES, GL_WEIGHTS,
-                    _GEOMETRIC, _NEAR, energy, value, lo, hi, bad)
+                    _GEOMETRIC, _NEAR, float(np.max(np.abs(F.lam))), SMOOTH_STEP, energy,
+                    value, lo, hi, bad)
     total = float(np.sum(energy))
     if bad[0]:
         return total, np.nan, np.nan  # never reported (``_consistent``)
@@ -428,11 +433,14 @@ def _numbers_numpy(F: Flow, ce, cu, spans, count, peak_refine):
     T = F.period
     m = spans.size
     step = spans / count
-    # energy: intervals [0, step 2^-12], doubling to step, then the uniform grid to span
-    n_edges = count + 13
+    # energy: intervals [0, step 2^-12], doubling to step, then the uniform grid to span (the
+    # uniform grid alone on a smooth segment, :data:`.flow.SMOOTH_STEP`)
+    smooth = np.max(np.abs(F.lam)) * step <= SMOOTH_STEP
+    n_edges = np.where(smooth, count + 1, count + 13)
     seg, pos = _ragged(n_edges)
     geo = _GEOMETRIC[np.minimum(np.maximum(pos - 1, 0), 12)]
     unit = np.where(pos == 0, 0.0, np.where(pos <= 13, geo, (pos - 12).astype(float)))
+    unit = np.where(smooth[seg], pos.astype(float), unit)
     edges = step[seg] * unit
     last = np.cumsum(n_edges) - 1
     keep = np.ones(edges.size, dtype=bool)

@@ -421,3 +421,30 @@ def test_repeat_kernel_equals_its_plain_twin():
         assert a == b
         seen.add(a)
     assert {-1, 0, 1, 3} <= seen
+
+
+@pytest.mark.parametrize("kernel", [True, False])
+def test_smooth_segments_integrate_without_refinement(cloc_pi_2, monkeypatch, kernel):
+    """Segments whose grid step turns no mode by more than SMOOTH_STEP (the 11 us segments of
+    the 1 Hz orbit of CLOC-PI 2) take the uniform grid alone for ``int e^2``: the energy
+    equals that with the refinement after every reset to 1e-14 (the quadrature error is
+    ~1e-19), peaks are unchanged; the kernel and its numpy twin both."""
+    from cloc_cli.steady import segments
+
+    w = TWO_PI * 1.0
+    orbit = periodic_orbit(cloc_pi_2, w, (1,))
+    F = Flow(cloc_pi_2, w, "reference", 1.0)
+    m = orbit.reset_times.size // 2
+    times, X = orbit.reset_times[:m], orbit.states[:m] / F.d[None, :]
+    spans = _ends(times, F.period / 2) - times
+    count = F.points_many(spans, 1024)
+    smooth = np.max(np.abs(F.lam)) * spans / count <= segments.SMOOTH_STEP
+    assert 0 < smooth.sum() < m  # both kinds
+    Z0 = np.concatenate([X, F.gen_batch(times)], axis=1)
+    C = Z0 @ F.Vinv.T
+    ce, cu = C * F.rowsV["e"], C * F.rowsV["u"]
+    numbers = segments._numbers_kernel if kernel else segments._numbers_numpy
+    fast = numbers(F, ce, cu, spans, count, 0.95)
+    monkeypatch.setattr(segments, "SMOOTH_STEP", -1.0)  # refine every segment
+    full = numbers(F, ce, cu, spans, count, 0.95)
+    assert fast[0] == pytest.approx(full[0], rel=1e-14) and fast[1:] == full[1:]
