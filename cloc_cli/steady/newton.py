@@ -133,6 +133,17 @@ def _fixed_time_states(F: Flow, times: np.ndarray, P: float, flip: bool = False
     """Post-reset states of the periodic solution for *fixed* reset instants, shape (m, n)."""
     n, m = F.n, times.size
     X = np.zeros((m, n))
+    if _kernel_ready(F) and m * (n + 1) <= DENSE_SIZE:
+        # the continuity rows from the kernel's blocks: A_R E_i x_i - (+-) x_{i+1} = -res_i
+        res, E, *_ = _blocks(F, times, X, P, flip)
+        J = np.zeros((m * n, m * n))
+        eye = np.eye(n)
+        for i in range(m):
+            nxt = (i + 1) % m
+            close = -1.0 if (flip and i == m - 1) else 1.0
+            J[i * n:(i + 1) * n, i * n:(i + 1) * n] += F.r[:n, None] * E[i]
+            J[i * n:(i + 1) * n, nxt * n:(nxt + 1) * n] -= close * eye
+        return np.linalg.solve(J, -res[: m * n]).reshape(m, n)
     res, J = _residual(F, times, X, P, flip=flip)
     return _solve(J[: m * n, : m * n], -res[: m * n]).reshape(m, n)
 

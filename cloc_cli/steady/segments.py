@@ -531,6 +531,7 @@ def _suspects_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, dr, dd_re, dd_im, 
         first = True
         prev_e = prev_de = 0.0
         n_total = 1 + near.size + c - 1
+        chained = False  # the powers in pr are those of the previous near probe
         for p in range(n_total):
             if p == 0:
                 s = lead
@@ -543,8 +544,13 @@ def _suspects_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, dr, dd_re, dd_im, 
             j = p - near.size  # uniform index (1 .. c - 1)
             if p > near.size and (j - 1) % _REFRESH != 0:
                 _step_modes(pr, pc_re, pc_im, sr, sc_re, sc_im)
+            elif chained and p <= near.size and near[p - 1] <= 2.0 ** -_SQUARED_NEAR:
+                # each near probe twice the one before: its powers are their squares (up to
+                # 2^-_SQUARED_NEAR steps, as :func:`_segment_kernel`'s probes)
+                _square_modes(pr, pc_re, pc_im)
             else:
                 _powers(lam_r, lam_re, lam_im, s, pr, pc_re, pc_im)
+            chained = 1 <= p <= near.size
             if p == near.size + 1:
                 _powers(lam_r, lam_re, lam_im, step, sr, sc_re, sc_im)
             e = _dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im)
