@@ -253,6 +253,7 @@ class ModalMarch:
         self.h_row = np.ascontiguousarray(F.h, dtype=float)
         self.a_r = np.ascontiguousarray(F.r, dtype=float)
         self.q_first = int(q_first)
+        self._buffers = None  # the outputs of the march, reused (capacity decreases)
         assert self.Vr.shape == (N, N) and self.Wr.shape == (N, N)
 
     def march(self, z, sign: float, n_steps: int, max_resets: int):
@@ -261,9 +262,9 @@ class ModalMarch:
         steps)``."""
         N = z.size
         cap = int(max_resets)
-        idx = np.empty(cap, dtype=np.int64)
-        frac = np.empty(cap)
-        states = np.empty((cap, N))
+        if self._buffers is None or self._buffers[0].size < cap:  # one set per run
+            self._buffers = (np.empty(cap, dtype=np.int64), np.empty(cap), np.empty((cap, N)))
+        idx, frac, states = self._buffers
         w = self.Wr @ z
         sign, count, steps, status = _modal_advance(
             self.L, self.nr, self.nc, self.ce, self.cde, self.Vr, self.Wr, self.h_row,
