@@ -166,7 +166,7 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
                 F.M, F.h, F.r, F.lam, F.V, F.Vinv, F.lamA, F.VA, F.VAinv,
                 np.ascontiguousarray(F.k * F.omega), bool(F.const), times, X, float(P),
                 bool(flip), F.omega, float(tol), int(max_iter), STALL_STEP, CONDENSED_RESIDUAL,
-                DENSE_SIZE, history)
+                DENSE_SIZE, history, *_kinds(F))
         if status != 2:
             return times, X, done, step, status == 0
         previous = history[done - 1] if done else np.inf  # on with the full solve
@@ -253,12 +253,50 @@ def _monodromy_kernel(E, r, jump, h, Psi):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _exps(lam, kind, s, ex):  # pragma: no cover - compiled
+    """``ex_l = e^{lam_l s}`` (real part of the exponent floored at -700) by ``kind``
+    (:func:`_blocks_kernel`): complex and real ones first, then the conjugates."""
+    for l in range(lam.size):
+        if kind[l] == -1:
+            ex[l] = complex(np.exp(max(lam[l].real * s, -700.0)), 0.0)
+        elif kind[l] == -2:
+            e = lam[l] * s
+            ex[l] = np.exp(complex(max(e.real, -700.0), e.imag))
+    for l in range(lam.size):
+        if kind[l] >= 0:
+            ex[l] = np.conj(ex[kind[l]])
+
+
+def _exp_kinds(lam: np.ndarray) -> np.ndarray:
+    """Per eigenvalue of a real matrix: -1 real, ``p`` where it is the exact conjugate of an
+    upper (positive imaginary part) eigenvalue ``p``, -2 otherwise (:func:`_exps`)."""
+    kind = np.full(lam.size, -2, dtype=np.int64)
+    kind[lam.imag == 0] = -1
+    for i in np.flatnonzero(lam.imag > 0):
+        mates = np.flatnonzero((lam == np.conj(lam[i])) & (kind == -2))
+        if mates.size:
+            kind[mates[0]] = i
+    return kind
+
+
+def _kinds(F: Flow):
+    """:func:`_exp_kinds` of the augmented and the loop spectrum, once per flow."""
+    if not hasattr(F, "_exp_kinds"):
+        F._exp_kinds = (_exp_kinds(F.lam), _exp_kinds(F.lamA))
+    return F._exp_kinds
+
+
+@numba.njit(cache=True)
 def _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
-                   res, E, a, b, alpha, beta, zms):  # pragma: no cover - compiled
+                   res, E, a, b, alpha, beta, zms, kind, kindA):  # pragma: no cover - compiled
     """Residuals of the orbit equations (the layout of :func:`_residual`) and, per segment
     ``i``, the flow's loop block ``E_i = expm(A s_i)``, the state ``zms_i`` before the
     reset at its end and the Jacobian's blocks ``a_i``, ``b_i`` (d continuity / d t_i,
-    d t_{i+1}), ``alpha_i``, ``beta_i`` (d e / d t_i, d t_{i+1}) (:func:`_blocks`)."""
+    d t_{i+1}), ``alpha_i``, ``beta_i`` (d e / d t_i, d t_{i+1}) (:func:`_blocks`).
+
+    ``kind`` (``kindA`` for ``lamA``, :func:`_exp_kinds`) per eigenvalue: -1 real (a real
+    exponential: the complex one's value, without its cosine and sine), -2 complex, ``p >= 0``
+    the conjugate of eigenvalue ``p`` (the conjugate of its exponential: the same value)."""
     m, n = X.shape
     N = h.size
     J = kw.size
@@ -288,9 +326,8 @@ def _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
         if const:
             z[N - 1] = 1.0
             gd[N - 1] = 0.0
+        _exps(lam, kind, s, ex)
         for l in range(N):
-            e = lam[l] * s
-            ex[l] = np.exp(complex(max(e.real, -700.0), e.imag))
             acc = 0j
             accd = 0j
             for k in range(N):
@@ -329,9 +366,7 @@ def _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
         res[m * n + i] = ev
         alpha[i] = al
         beta[i] = be
-        for l in range(n):
-            e = lamA[l] * s
-            exA[l] = np.exp(complex(max(e.real, -700.0), e.imag))
+        _exps(lamA, kindA, s, exA)
         for k in range(N):
             zms[i, k] = zm[k]
         for k in range(n):  # E = Re(VA diag(exA) VAinv): only the real part is summed
@@ -442,7 +477,7 @@ def _blocks(F: Flow, times, X, P, flip: bool = False):
     _blocks_kernel(F.M, F.h, F.r, F.lam, F.V, F.Vinv, F.lamA, F.VA, F.VAinv,
                    np.ascontiguousarray(F.k * F.omega), bool(F.const),
                    np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(X, dtype=float),
-                   float(P), bool(flip), res, E, a, b, alpha, beta, zm)
+                   float(P), bool(flip), res, E, a, b, alpha, beta, zm, *_kinds(F))
     return res, E, a, b, alpha, beta, zm
 
 
@@ -512,8 +547,8 @@ def _gauss_solve(A, rhs):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
-                   omega, tol, max_iter, stall, limit_rel, dense_size,
-                   history):  # pragma: no cover - compiled
+                   omega, tol, max_iter, stall, limit_rel, dense_size, history, kind,
+                   kindA):  # pragma: no cover - compiled
     """:func:`_newton`'s loop with the condensed step (:func:`_condensed_kernel`), ``times``
     and ``X`` updated in place; where the condensed step does not solve the full system to
     ``limit_rel``, the full system (up to ``dense_size`` unknowns) by Gaussian elimination
@@ -534,7 +569,7 @@ def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
     step = np.inf
     for it in range(1, max_iter + 1):
         _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
-                       res, E, a, b, alpha, beta, zms)
+                       res, E, a, b, alpha, beta, zms, kind, kindA)
         for i in range(m):
             for q in range(n):
                 acc = 0.0
