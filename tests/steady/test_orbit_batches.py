@@ -448,3 +448,20 @@ def test_smooth_segments_integrate_without_refinement(cloc_pi_2, monkeypatch, ke
     monkeypatch.setattr(segments, "SMOOTH_STEP", -1.0)  # refine every segment
     full = numbers(F, ce, cu, spans, count, 0.95)
     assert fast[0] == pytest.approx(full[0], rel=1e-14) and fast[1:] == full[1:]
+
+
+def test_block_exponentials_by_kind_equal_the_complex_exponential():
+    """The blocks kernel's exponentials (:func:`newton._exps`): a real eigenvalue's real
+    exponential, a conjugate pair's lower member as the conjugate of the upper's and any other
+    eigenvalue's complex exponential all equal ``exp(lam s)`` (real part floored at -700) bit
+    for bit; an eigenvalue without an exact conjugate is computed, not mirrored."""
+    lam = np.array([-3.0, 2.0 + 5.0j, -1.5, 2.0 - 5.0j, -800.0 + 1.0j, -800.0 - 1.0j,
+                    0.5 + 0.25j, 0.5 - 0.2500001j, 0.0, -7.0e4])
+    kind = newton._exp_kinds(lam)
+    assert kind.tolist() == [-1, -2, -1, 1, -2, 4, -2, -2, -1, -1]
+    for s in (0.0, 1e-3, 0.37, 2.0):
+        ex = np.empty(lam.size, dtype=complex)
+        newton._exps(lam, kind, s, ex)
+        e = lam * s
+        ref = np.exp(np.maximum(e.real, -700.0) + 1j * e.imag)
+        assert np.array_equal(ex, ref)
