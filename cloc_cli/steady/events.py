@@ -14,7 +14,7 @@ from scipy.optimize import brentq, minimize_scalar
 from ..simulation.exact import MERGE_BITS
 from .flow import NEAR_RESET, Flow
 from .newton import _ends
-from .segments import _pairs, _ragged, signals_at, suspects
+from .segments import _pairs, _ragged, along, signals_at, suspects
 
 
 def probe_offsets(period: float) -> np.ndarray:
@@ -93,7 +93,7 @@ def _zeros_along(F: Flow, z0, span, points_per_period, from_reset: bool = True,
     e, de = F.signals(z0, s, ("e", "de"))
     if not np.all(np.isfinite(e)) or e[0] == 0:
         return [], False
-    f = F.along(z0)
+    f = along(F, z0)
     sign = np.sign(e)
     zeros = []
     first_change = np.flatnonzero(sign[:-1] * sign[1:] <= 0)

@@ -317,6 +317,23 @@ def _modal_sum(F: Flow, coef, s):
     return out
 
 
+def along(F: Flow, z0: np.ndarray, which: str = "e"):
+    """:meth:`Flow.along` (the scalar ``s -> e(s)`` from ``z0``) by :func:`_modal_point`:
+    real exponentials and one cosine and sine per pair, compiled (a root finder calls it tens
+    of times per zero: a fifth of the time of the numpy sum); :meth:`Flow.along` itself
+    where the spectrum does not split."""
+    pairs = _pairs(F) if F.eig else None
+    if pairs is None:
+        return F.along(z0, which)
+    real, upper, partner = pairs
+    coef = F.rowsV[which] * (F.Vinv @ z0)
+    d = coef[upper] + np.conj(coef[partner])
+    args = (np.ascontiguousarray(F.lam[real].real), np.ascontiguousarray(coef[None, real].real),
+            np.ascontiguousarray(F.lam[upper].real), np.ascontiguousarray(F.lam[upper].imag),
+            np.ascontiguousarray(d.real[None, :]), np.ascontiguousarray(d.imag[None, :]))
+    return lambda s: _modal_point(*args, 0, float(s))
+
+
 def signals_at(F: Flow, coefs, seg: np.ndarray, s: np.ndarray) -> list:
     """``Re sum_l coef[seg_p, l] exp(lam_l s_p)`` for each coefficient array of ``coefs``
     (shape (m, N) each), in chunks of :data:`.flow.CHUNK` points."""

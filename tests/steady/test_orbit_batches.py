@@ -465,3 +465,18 @@ def test_block_exponentials_by_kind_equal_the_complex_exponential():
         e = lam * s
         ref = np.exp(np.maximum(e.real, -700.0) + 1j * e.imag)
         assert np.array_equal(ex, ref)
+
+
+def test_compiled_along_equals_the_flows(cloc_pi_2, orbit_5hz):
+    """The zero search's scalar ``e(s)`` (:func:`segments.along`, compiled modal sum) equals
+    :meth:`Flow.along` (numpy) to 1e-13 of the signal's scale after a reset of the 5 Hz orbit,
+    for ``e``, ``u`` and ``e'``."""
+    from cloc_cli.steady import segments
+
+    F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
+    z0 = F.z(orbit_5hz.states[3] / F.d, orbit_5hz.reset_times[3])
+    s = np.linspace(0.0, 0.2 * F.period, 41)
+    for which in ("e", "u", "de"):
+        ref = np.array([F.along(z0, which)(u) for u in s])
+        got = np.array([segments.along(F, z0, which)(u) for u in s])
+        assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
