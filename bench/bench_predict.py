@@ -2,9 +2,10 @@
 
 The exact periodic orbit (:func:`cloc_cli.steady.prediction.predict_steady_state`,
 ``method="exact"``: HOSISF, then multiple shooting per frequency, its Newton loop, zero scan,
-orbit numbers and monodromy product in numba kernels) against simulating the loop
-to its steady state (:func:`cloc_cli.steady.simulated.simulate_steady_state` on the one exact
-simulator, a numba kernel since the steady-state refactor: exact flow from rest until the
+orbit numbers and monodromy product in numba kernels, the forward run to a first guess on the
+flow's modal coordinates, a symmetric orbit's numbers from its first half) against simulating
+the loop to its steady state (:func:`cloc_cli.steady.simulated.simulate_steady_state` on the
+one exact simulator, a numba kernel since the steady-state refactor: exact flow from rest until the
 strobed state repeats to 1e-10), on the same frequencies, three paper loops (one with a stable
 base loop, two with unstable base loops that reset hundreds of times per period at low
 frequency). Both must agree on ``|e1|`` to 1e-6 (the validation target) for the ratio to
