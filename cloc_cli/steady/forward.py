@@ -9,15 +9,69 @@ half period), every zero of the error a reset, any number per step.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from ..simulation.exact import _LADDER, MERGE_BITS, OK, ExactFlow
 from .flow import Flow, _exp
+from .modal import ModalMarch, available
 
 #: bound on the forward run (resets), so that a chattering loop ends in bounded time
 MAX_FORWARD_RESETS = 200_000
 #: grid steps per input period at least (the exact simulation's default)
 MIN_STEPS_PER_PERIOD = 400
+
+
+@numba.njit(cache=True)
+def _repeat(S, j, thr, symmetric, max_k):  # pragma: no cover - compiled
+    """Whether strobe ``j`` of ``S`` (shape (>j, n)) ends a repeat within ``thr`` (per state):
+    -1 when ``symmetric`` and ``S[j] = -S[j - 1]``, else the smallest ``k <= max_k`` whose last
+    ``2k`` strobes equal the ``2k`` before them (strobe ``j - q`` against ``j - q - 2k``,
+    ``q < 2k``, for ``j >= 2k``; a negative index counts from strobe ``j`` back, as a list's
+    does), else 0 (:func:`_repeat_plain` is its plain twin)."""
+    n = S.shape[1]
+    if symmetric and j >= 1:
+        ok = True
+        for i in range(n):
+            if not abs(S[j, i] + S[j - 1, i]) <= thr[i]:
+                ok = False
+                break
+        if ok:
+            return -1
+    for k in range(1, max_k + 1):
+        if j < 2 * k:
+            continue
+        ok = True
+        for q in range(2 * k):
+            a = j - q
+            b = a - 2 * k
+            if b < 0:
+                b += j + 1
+            for i in range(n):
+                if not abs(S[a, i] - S[b, i]) <= thr[i]:
+                    ok = False
+                    break
+            if not ok:
+                break
+        if ok:
+            return k
+    return 0
+
+
+def _repeat_plain(strobes, thr, symmetric: bool, max_k: int) -> int:
+    """:func:`_repeat` on a list of strobes (the last is ``j``), as the forward run decided it
+    before the kernel (numpy per pair; its reference in the tests)."""
+    j = len(strobes) - 1
+
+    def close(a, b, sign):
+        return bool(np.all(np.abs(strobes[a] - sign * strobes[b]) <= thr))
+
+    if symmetric and j >= 1 and close(j, j - 1, -1.0):
+        return -1
+    for k in range(1, max_k + 1):
+        if j >= 2 * k and all(close(j - q, j - q - 2 * k, 1.0) for q in range(2 * k)):
+            return k
+    return 0
 
 
 class _ForwardRun:
@@ -43,19 +97,26 @@ class _ForwardRun:
         # instead of 53 scaling-and-squaring runs; the forward run only guesses an orbit)
         ladder = None
         if F.eig:
-            levels = _LADDER if bits is None else int(bits) + 1
+            # a short ladder must reach past the merge offset (the simulator's q_first)
+            q_first = int(np.floor(np.log2(self.h / (T * 2.0**-MERGE_BITS))))
+            levels = _LADDER if bits is None else min(max(int(bits), q_first + 1) + 1, _LADDER)
             ex = _exp(np.multiply.outer(self.h * 2.0 ** -np.arange(levels), F.lam))
             ladder = ((F.V[None, :, :] * ex[:, None, :]) @ F.Vinv).real
         self.flow = ExactFlow(F.M, F.h, F.r, self.h, T * 2.0**-MERGE_BITS, n_state=n,
                               ladder=ladder)
+        # the same march on the modal coordinates (a fifth of the operations per step)
+        self.modal = ModalMarch(F, self.h, self.flow.ladder.shape[0], self.flow.q_first) \
+            if available(F) else None
         self.z = F.z(np.zeros(n), 0.0)
         self.t = 0.0
         self.half = 0
         self.max_k = max_k
         self.symmetric = symmetric
-        self.strobes: list = []  # (state, resets so far), every half period
-        self.resets: list = []
-        self.states: list = []
+        # every half period: the state and the resets so far (growing buffers, numpy)
+        self.strobe_x = np.empty((16, n))
+        self.strobe_count: list[int] = []
+        self.reset_parts: list = []  # per half period: (instants, post-reset states)
+        self.n_resets = 0
         self.scale = np.zeros(n)
         self.first_size = 0.0
         # at rest at t = 0; for r = sin, e(0) = 0 and e leaves zero as after a reset
@@ -63,43 +124,60 @@ class _ForwardRun:
         self.sign = float(np.sign(e0)) if e0 != 0 else self.flow.leaving_sign(self.z, 1.0)
 
     def _half(self):
-        """Advance half an input period (to the next strobe ``t = j T / 2``)."""
+        """Advance half an input period (to the next strobe ``t = j T / 2``); returns the
+        post-reset states of that half (shape (r, n)) or None when the run ends."""
         n = self.F.n
-        room = MAX_FORWARD_RESETS - len(self.resets) + 1
+        room = MAX_FORWARD_RESETS - self.n_resets + 1
         t0 = self.half * self.half_steps * self.h
-        self.sign, offsets, states, status, _ = self.flow.march(
-            self.z, self.sign, self.half_steps, room, store_states=True)
+        if self.modal is not None:
+            self.sign, offsets, states, status, _ = self.modal.march(
+                self.z, self.sign, self.half_steps, room)
+        else:
+            self.sign, offsets, states, status, _ = self.flow.march(
+                self.z, self.sign, self.half_steps, room, store_states=True)
         self.half += 1
         self.t = self.half * self.half_steps * self.h
-        self.resets.extend((t0 + offsets * self.h).tolist())
-        self.states.extend(list(states[:, :n]))
-        return status == OK and len(self.resets) <= MAX_FORWARD_RESETS
-
-    def _close(self, a, b, sign, tol) -> bool:
-        return bool(np.all(np.abs(self.strobes[a][0] - sign * self.strobes[b][0])
-                           <= tol * np.maximum(self.scale, 1e-300)))
+        states = states[:, :n]
+        self.reset_parts.append((t0 + offsets * self.h, states))
+        self.n_resets += offsets.size
+        if status == OK and self.n_resets <= MAX_FORWARD_RESETS:
+            return states
+        return None
 
     def _step(self) -> bool:
         """Advance half a period and record the strobe; False when the run ends (more resets
         than allowed, not finite, or a billion times its size after the first half period:
         diverging)."""
         n = self.F.n
-        if not self._half():
+        states = self._half()
+        if states is None:
             return False
         x = self.z[:n].copy()
         size = float(np.max(np.abs(x)))
         if not np.isfinite(size):
             return False
-        if not self.strobes:
+        j = len(self.strobe_count)
+        if not j:
             self.first_size = max(size, 1e-300)
         elif size > 1e9 * self.first_size:
             return False
         # per state, the largest value seen at samples and after resets (a state can be
-        # near zero at a sample and large in between)
-        recent = self.states[self.strobes[-1][1]:] if self.strobes else self.states
-        self.scale = np.maximum(self.scale, np.max(np.abs(np.array(recent + [x])), axis=0))
-        self.strobes.append((x, len(self.resets)))
+        # near zero at a sample and large in between): the resets since the last strobe are
+        # those of this half period
+        self.scale = np.maximum(self.scale, np.abs(x))
+        if states.shape[0]:
+            self.scale = np.maximum(self.scale, np.max(np.abs(states), axis=0))
+        if j == self.strobe_x.shape[0]:
+            self.strobe_x = np.concatenate([self.strobe_x, np.empty_like(self.strobe_x)])
+        self.strobe_x[j] = x
+        self.strobe_count.append(self.n_resets)
         return True
+
+    def _resets(self, first: int, end: int):
+        """Reset instants and post-reset states ``first .. end - 1`` of the run."""
+        times = np.concatenate([p[0] for p in self.reset_parts])
+        X = np.concatenate([p[1] for p in self.reset_parts])
+        return times[first:end].copy(), X[first:end].copy()
 
     def precise(self) -> _ForwardRun | None:
         """The same run on the full ladder (resets to ``2^-52 h``), advanced as far as this one
@@ -126,26 +204,19 @@ class _ForwardRun:
         for _ in range(2 * max_periods):
             if not self._step():
                 return None
-            j = len(self.strobes) - 1
-            now = None
-            if self.symmetric and j >= 1 and self._close(j, j - 1, -1.0, tol):
-                now = "half"
-            else:
-                for k in range(1, self.max_k + 1):
-                    if j >= 2 * k and all(self._close(j - q, j - q - 2 * k, 1.0, tol)
-                                          for q in range(2 * k)):
-                        now = k
-                        break
+            j = len(self.strobe_count) - 1
+            found = _repeat(self.strobe_x, j, tol * np.maximum(self.scale, 1e-300),
+                            self.symmetric, self.max_k)
+            now = None if found == 0 else ("half" if found < 0 else int(found))
             hits = hits + 1 if now is not None and now == last else 0
             last = now
             if early and now is not None:
                 hits = 1
             if hits >= 1:
                 back = 1 if now == "half" else 2 * now
-                first, end = self.strobes[-1 - back][1], self.strobes[-1][1]
+                first, end = self.strobe_count[-1 - back], self.strobe_count[-1]
                 if end - first < 1:
                     return None  # no reset in the repeating stretch
-                times = np.array(self.resets[first:end])
-                X = np.array(self.states[first:end])
+                times, X = self._resets(first, end)
                 return (1, True, times, X) if now == "half" else (now, False, times, X)
         return None

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .flow import CHUNK, GEOMETRIC_EDGES, NEAR_RESET, Flow, _exp, _phi1
+from .flow import CHUNK, GEOMETRIC_EDGES, NEAR_RESET, SMOOTH_STEP, Flow, _exp, _phi1
 
 #: Gauss-Legendre nodes per interval of the RMS quadrature (as :func:`.orbit._energy`)
 GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
@@ -147,14 +147,17 @@ def _dot_modes(c_r, d_re, d_im, i, pr, pc_re, pc_im):  # pragma: no cover - comp
 
 @numba.njit(cache=True)
 def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, spans, count,
-                    gl_x, gl_w, geometric, near, energy, value, lo, hi, bad):  # pragma: no cover
+                    gl_x, gl_w, geometric, near, rho, smooth_step, energy, value, lo, hi,
+                    bad):  # pragma: no cover
     """Per segment ``i``: ``int e^2`` (:data:`GL_NODES` on the intervals of
     :func:`_numbers_numpy`), and for ``e`` (row 0) and ``u`` (row 1) the largest ``|.|`` on
     the grid ``j span / count`` and on the probes ``step near``, with the bracket of the
     bounded search around it (as :func:`_numbers_numpy`); ``bad[0]``: some grid or probe value
     is not finite. The probes are evaluated directly, the uniform
     grid and its quadrature nodes from powers of one step's exponentials (:data:`_REFRESH`),
-    the geometric intervals' nodes partly from squares (:data:`_SQUARED`)."""
+    the geometric intervals' nodes partly from squares (:data:`_SQUARED`). A segment whose
+    step turns no mode by more than ``smooth_step`` (``rho step``, ``rho = max |lam|``) has no
+    geometric intervals: its first step is one interval (:data:`.flow.SMOOTH_STEP`)."""
     m = spans.size
     nr, nc = lam_r.size, lam_re.size
     n_geo, n_near, n_gl = geometric.size, near.size, gl_x.size
@@ -169,11 +172,12 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
         span = spans[i]
         step = span / c
         acc = 0.0
+        smooth = rho * step <= smooth_step
         # geometric intervals [0, g_0], ..., [g_11, g_12 = 1] (times step): the nodes of
         # [g_{q-1}, g_q] are twice those of the interval before, so their exponentials are
         # the squares of those (up to :data:`_SQUARED`); direct otherwise
         prev = 0.0
-        for q in range(n_geo):
+        for q in range(0 if smooth else n_geo):
             a, b = step * prev, step * geometric[q]
             part = 0.0
             for k in range(n_gl):
@@ -223,7 +227,7 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
                 vmax_e, j_e = ve, j
             if vu > vmax_u:
                 vmax_u, j_u = vu, j
-            if 1 <= j < c:
+            if 1 <= j < c or (smooth and j == 0):  # (the first step's nodes: smooth)
                 part = 0.0
                 for k in range(n_gl):
                     for r in range(nr):
@@ -311,6 +315,23 @@ def _modal_sum(F: Flow, coef, s):
         np.ascontiguousarray(lam[upper].imag), np.ascontiguousarray(d.real),
         np.ascontiguousarray(d.imag), np.ascontiguousarray(s, dtype=float), out)
     return out
+
+
+def along(F: Flow, z0: np.ndarray, which: str = "e"):
+    """:meth:`Flow.along` (the scalar ``s -> e(s)`` from ``z0``) by :func:`_modal_point`:
+    real exponentials and one cosine and sine per pair, compiled (a root finder calls it tens
+    of times per zero: a fifth of the time of the numpy sum); :meth:`Flow.along` itself
+    where the spectrum does not split."""
+    pairs = _pairs(F) if F.eig else None
+    if pairs is None:
+        return F.along(z0, which)
+    real, upper, partner = pairs
+    coef = F.rowsV[which] * (F.Vinv @ z0)
+    d = coef[upper] + np.conj(coef[partner])
+    args = (np.ascontiguousarray(F.lam[real].real), np.ascontiguousarray(coef[None, real].real),
+            np.ascontiguousarray(F.lam[upper].real), np.ascontiguousarray(F.lam[upper].imag),
+            np.ascontiguousarray(d.real[None, :]), np.ascontiguousarray(d.imag[None, :]))
+    return lambda s: _modal_point(*args, 0, float(s))
 
 
 def signals_at(F: Flow, coefs, seg: np.ndarray, s: np.ndarray) -> list:
@@ -401,7 +422,8 @@ def _numbers_kernel(F: Flow, ce, cu, spans, count, peak_refine):
     bad = np.zeros(1, dtype=np.bool_)
     _segment_kernel(lam_r, lam_re, lam_im, *parts, np.ascontiguousarray(spans, dtype=float),
                     np.ascontiguousarray(count, dtype=np.int64), GL_NODES, GL_WEIGHTS,
-                    _GEOMETRIC, _NEAR, energy, value, lo, hi, bad)
+                    _GEOMETRIC, _NEAR, float(np.max(np.abs(F.lam))), SMOOTH_STEP, energy,
+                    value, lo, hi, bad)
     total = float(np.sum(energy))
     if bad[0]:
         return total, np.nan, np.nan  # never reported (``_consistent``)
@@ -428,11 +450,14 @@ def _numbers_numpy(F: Flow, ce, cu, spans, count, peak_refine):
     T = F.period
     m = spans.size
     step = spans / count
-    # energy: intervals [0, step 2^-12], doubling to step, then the uniform grid to span
-    n_edges = count + 13
+    # energy: intervals [0, step 2^-12], doubling to step, then the uniform grid to span (the
+    # uniform grid alone on a smooth segment, :data:`.flow.SMOOTH_STEP`)
+    smooth = np.max(np.abs(F.lam)) * step <= SMOOTH_STEP
+    n_edges = np.where(smooth, count + 1, count + 13)
     seg, pos = _ragged(n_edges)
     geo = _GEOMETRIC[np.minimum(np.maximum(pos - 1, 0), 12)]
     unit = np.where(pos == 0, 0.0, np.where(pos <= 13, geo, (pos - 12).astype(float)))
+    unit = np.where(smooth[seg], pos.astype(float), unit)
     edges = step[seg] * unit
     last = np.cumsum(n_edges) - 1
     keep = np.ones(edges.size, dtype=bool)
@@ -523,6 +548,7 @@ def _suspects_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, dr, dd_re, dd_im, 
         first = True
         prev_e = prev_de = 0.0
         n_total = 1 + near.size + c - 1
+        chained = False  # the powers in pr are those of the previous near probe
         for p in range(n_total):
             if p == 0:
                 s = lead
@@ -535,8 +561,13 @@ def _suspects_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, dr, dd_re, dd_im, 
             j = p - near.size  # uniform index (1 .. c - 1)
             if p > near.size and (j - 1) % _REFRESH != 0:
                 _step_modes(pr, pc_re, pc_im, sr, sc_re, sc_im)
+            elif chained and p <= near.size and near[p - 1] <= 2.0 ** -_SQUARED_NEAR:
+                # each near probe twice the one before: its powers are their squares (up to
+                # 2^-_SQUARED_NEAR steps, as :func:`_segment_kernel`'s probes)
+                _square_modes(pr, pc_re, pc_im)
             else:
                 _powers(lam_r, lam_re, lam_im, s, pr, pc_re, pc_im)
+            chained = 1 <= p <= near.size
             if p == near.size + 1:
                 _powers(lam_r, lam_re, lam_im, step, sr, sc_re, sc_im)
             e = _dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im)

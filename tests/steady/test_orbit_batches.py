@@ -53,6 +53,36 @@ def test_batched_orbit_numbers_equal_the_per_segment_loop(cloc_pi_2, orbit_5hz):
         assert np.all(np.abs(a - b) <= rel * np.max(np.abs(a)))
 
 
+@pytest.mark.parametrize("batch", [True, False])
+def test_half_orbit_numbers_equal_the_whole_orbit(cloc_pi_2, orbit_5hz, batch):
+    """The numbers of a half-wave symmetric orbit from its first half (``mirrored``: the
+    second half is the mirror image) equal those of both halves evaluated: harmonics to 1e-12
+    of the largest (the even order is zero), RMS and peaks to 1e-12; on the 242-reset orbit
+    (121 segments evaluated instead of 242)."""
+    F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
+    T = F.period
+    times = orbit_5hz.reset_times
+    X = orbit_5hz.states / F.d[None, :]
+    m = times.size // 2
+    assert np.allclose(times[m:], times[:m] + T / 2, rtol=0, atol=1e-12 * T)
+    assert np.allclose(X[m:], -X[:m], rtol=1e-12, atol=1e-12 * np.max(np.abs(X)))
+    harmonics = np.array([1, 2, 3, 5])
+    whole = _orbit_quantities(F, times, X, _ends(times, T), harmonics, 1024, batch=batch)
+    half = _orbit_quantities(F, times[:m], X[:m], _ends(times[:m], T / 2), harmonics, 1024,
+                             batch=batch, mirrored=True)
+    # no even harmonic in a mirrored orbit (exactly zero from the half, rounding otherwise)
+    assert abs(half[0][1]) <= 1e-12 * np.max(np.abs(half[0]))
+    assert abs(half[1][1]) <= 1e-10 * np.max(np.abs(half[1]))  # u: 1e-10 (above)
+    for a, b, rel in zip(whole, half, (1e-12, 1e-10, 1e-12, 1e-12, 1e-12), strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        assert np.all(np.abs(a - b) <= rel * np.max(np.abs(a)))
+    # the half's numbers alone are not the orbit's (the test can fail)
+    plain = _orbit_quantities(F, times[:m], X[:m], _ends(times[:m], T / 2), harmonics, 1024,
+                              batch=batch)
+    assert abs(plain[2] - whole[2]) > 1e-6 * whole[2] or \
+        np.max(np.abs(plain[0] - whole[0])) > 1e-6 * np.max(np.abs(whole[0]))
+
+
 def test_batched_peaks_find_a_maximum_between_grid_points(cloc_pi_2, orbit_5hz):
     """The refined peak is at least the largest grid value and within 1e-12 of the per-segment
     bounded search (the grid alone may be up to 1.9 % low)."""
@@ -187,7 +217,9 @@ def test_condensed_newton_step_solves_the_full_system(cloc_pi_2, orbit_5hz, f_hz
         cases.append((np.sort(rng.random(m)) * 0.9 * P, rng.standard_normal((m, F.n))))
     if f_hz == 5.0:
         t = orbit_5hz.reset_times
-        t = t[t < t[0] + P]
+        # the half of the symmetric orbit: its first m / 2 instants (a comparison with
+        # t[0] + P decides the mirror of t[0] by the rounding of T / 2)
+        t = t[: t.size // 2] if flip else t
         cases.append((t, orbit_5hz.states[: t.size] / F.d[None, :] *
                       (1 + 1e-4 * rng.standard_normal((t.size, F.n)))))
     for j, (times, X) in enumerate(cases):
@@ -210,7 +242,7 @@ def test_newton_kernel_converges_where_the_python_loop_does(cloc_pi_2, orbit_5hz
     F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
     P = F.period / 2
     t = orbit_5hz.reset_times
-    t = t[t < t[0] + P]
+    t = t[: t.size // 2]  # the half of the symmetric orbit (not t < t[0] + P: rounding)
     X = orbit_5hz.states[: t.size] / F.d[None, :]
     rng = np.random.default_rng(1)
     t0 = t + 1e-6 * F.period * rng.standard_normal(t.size)
@@ -310,3 +342,141 @@ def test_a_symmetric_guess_that_fails_is_not_retried_as_a_whole_orbit(cloc_pi_2)
     orbit = periodic_orbit(cloc_pi_2, w, (1,), guess_times=np.array([t0, t0 + np.pi / w]))
     assert orbit.converged and orbit.reset_times.size == 242
     assert orbit.iterations <= 50  # 40 (half, failed) + the forward run's; 83 before
+
+
+def test_flow_loop_parts_cached_per_loop_and_not_stale(cloc_pi_2):
+    """The loop's own parts of a Flow (balancing, the loop block's eigendecomposition, the
+    fastest mode) are computed once per loop and equal a fresh computation; a different loop
+    (another object with other matrices) gets its own."""
+    import dataclasses
+
+    from cloc_cli.steady import flow
+
+    flow._LOOP_PARTS.clear()
+    a = Flow(cloc_pi_2, TWO_PI * 5.0, "reference", 1.0)
+    b = Flow(cloc_pi_2, TWO_PI * 50.0, "reference", 1.0)
+    assert a.VA is b.VA and a.d is b.d  # shared
+    _, (d, _) = scipy.linalg.matrix_balance(cloc_pi_2.A, permute=False, separate=True)
+    lamA, VA = np.linalg.eig(cloc_pi_2.A * d[None, :] / d[:, None])
+    assert np.array_equal(a.d, d) and np.array_equal(a.lamA, lamA) and np.array_equal(a.VA, VA)
+    other = dataclasses.replace(cloc_pi_2, A=cloc_pi_2.A * 2.0)
+    c = Flow(other, TWO_PI * 5.0, "reference", 1.0)
+    assert np.allclose(np.sort_complex(c.lamA), np.sort_complex(2.0 * a.lamA), rtol=1e-9)
+
+
+@pytest.mark.parametrize("f_hz", [1.0, 20.0, 1000.0])
+def test_modal_march_equals_the_exact_simulators_march(cloc_pi_2, f_hz):
+    """The forward run's march on the modal coordinates (:mod:`cloc_cli.steady.modal`) against
+    the exact simulator's (:meth:`ExactFlow.march`, the plain twin) on the same short ladder,
+    two periods from rest (2,392 resets at 1 Hz): the same number of resets, the same final
+    side, instants within 1e-5 of a step (the ladder locates them to 2^-20 of a step; the two
+    differ by rounding, which the unstable base loop amplifies over two thousand resets),
+    post-reset states and the final state within 1e-6 of their size."""
+    from cloc_cli.steady.forward import _ForwardRun
+    from cloc_cli.steady.modal import ModalMarch, available
+
+    F = Flow(cloc_pi_2, TWO_PI * f_hz, "reference", 1.0)
+    assert available(F)
+    run = _ForwardRun(F, 1024, 8, True, 20)
+    flow = run.flow
+    modal = ModalMarch(F, run.h, flow.ladder.shape[0], flow.q_first)
+    z1, z2 = run.z.copy(), run.z.copy()
+    steps = 4 * run.half_steps
+    s1 = flow.march(z1, run.sign, steps, 100_000, store_states=True)
+    s2 = modal.march(z2, run.sign, steps, 100_000)
+    assert s1[1].size == s2[1].size > 3 and s1[0] == s2[0] and s1[3] == s2[3] == 0
+    assert np.max(np.abs(s1[1] - s2[1])) <= 1e-5
+    assert np.max(np.abs(s1[2] - s2[2])) <= 1e-6 * np.max(np.abs(s1[2]))
+    assert np.max(np.abs(z1 - z2)) <= 1e-6 * np.max(np.abs(z1))
+    # a capacity below the resets ends the march (status 1), as the simulator's does
+    z3, z4 = run.z.copy(), run.z.copy()
+    c1 = flow.march(z3, run.sign, steps, 3, store_states=True)
+    c2 = modal.march(z4, run.sign, steps, 3)
+    assert c1[3] == c2[3] == 1 and c1[1].size == c2[1].size == 3
+
+
+def test_repeat_kernel_equals_its_plain_twin():
+    """The forward run's repeat test (:func:`cloc_cli.steady.forward._repeat`) against the
+    per-pair numpy check it replaced, on random strobes with planted half-wave, period-1 and
+    period-3 repeats, near misses and the wrap of negative indices."""
+    from cloc_cli.steady.forward import _repeat, _repeat_plain
+
+    rng = np.random.default_rng(3)
+    seen = set()
+    for trial in range(400):
+        j = int(rng.integers(0, 20))
+        S = rng.normal(size=(j + 1, 4))
+        kind = trial % 4
+        if kind == 0 and j >= 1:
+            S[j] = -S[j - 1] * (1 + rng.normal(scale=1e-6, size=4))
+        elif kind in (1, 2):
+            k = 1 if kind == 1 else 3
+            for q in range(j + 1):
+                if q >= 2 * k:
+                    S[q] = S[q - 2 * k] + rng.normal(scale=1e-6, size=4)
+        thr = np.full(4, 10.0 ** -rng.integers(4, 8))
+        strobes = list(S)
+        a = _repeat(np.ascontiguousarray(S), j, thr, bool(trial % 3), 4)
+        b = _repeat_plain(strobes, thr, bool(trial % 3), 4)
+        assert a == b
+        seen.add(a)
+    assert {-1, 0, 1, 3} <= seen
+
+
+@pytest.mark.parametrize("kernel", [True, False])
+def test_smooth_segments_integrate_without_refinement(cloc_pi_2, monkeypatch, kernel):
+    """Segments whose grid step turns no mode by more than SMOOTH_STEP (the 11 us segments of
+    the 1 Hz orbit of CLOC-PI 2) take the uniform grid alone for ``int e^2``: the energy
+    equals that with the refinement after every reset to 1e-14 (the quadrature error is
+    ~1e-19), peaks are unchanged; the kernel and its numpy twin both."""
+    from cloc_cli.steady import segments
+
+    w = TWO_PI * 1.0
+    orbit = periodic_orbit(cloc_pi_2, w, (1,))
+    F = Flow(cloc_pi_2, w, "reference", 1.0)
+    m = orbit.reset_times.size // 2
+    times, X = orbit.reset_times[:m], orbit.states[:m] / F.d[None, :]
+    spans = _ends(times, F.period / 2) - times
+    count = F.points_many(spans, 1024)
+    smooth = np.max(np.abs(F.lam)) * spans / count <= segments.SMOOTH_STEP
+    assert 0 < smooth.sum() < m  # both kinds
+    Z0 = np.concatenate([X, F.gen_batch(times)], axis=1)
+    C = Z0 @ F.Vinv.T
+    ce, cu = C * F.rowsV["e"], C * F.rowsV["u"]
+    numbers = segments._numbers_kernel if kernel else segments._numbers_numpy
+    fast = numbers(F, ce, cu, spans, count, 0.95)
+    monkeypatch.setattr(segments, "SMOOTH_STEP", -1.0)  # refine every segment
+    full = numbers(F, ce, cu, spans, count, 0.95)
+    assert fast[0] == pytest.approx(full[0], rel=1e-14) and fast[1:] == full[1:]
+
+
+def test_block_exponentials_by_kind_equal_the_complex_exponential():
+    """The blocks kernel's exponentials (:func:`newton._exps`): a real eigenvalue's real
+    exponential, a conjugate pair's lower member as the conjugate of the upper's and any other
+    eigenvalue's complex exponential all equal ``exp(lam s)`` (real part floored at -700) bit
+    for bit; an eigenvalue without an exact conjugate is computed, not mirrored."""
+    lam = np.array([-3.0, 2.0 + 5.0j, -1.5, 2.0 - 5.0j, -800.0 + 1.0j, -800.0 - 1.0j,
+                    0.5 + 0.25j, 0.5 - 0.2500001j, 0.0, -7.0e4])
+    kind = newton._exp_kinds(lam)
+    assert kind.tolist() == [-1, -2, -1, 1, -2, 4, -2, -2, -1, -1]
+    for s in (0.0, 1e-3, 0.37, 2.0):
+        ex = np.empty(lam.size, dtype=complex)
+        newton._exps(lam, kind, s, ex)
+        e = lam * s
+        ref = np.exp(np.maximum(e.real, -700.0) + 1j * e.imag)
+        assert np.array_equal(ex, ref)
+
+
+def test_compiled_along_equals_the_flows(cloc_pi_2, orbit_5hz):
+    """The zero search's scalar ``e(s)`` (:func:`segments.along`, compiled modal sum) equals
+    :meth:`Flow.along` (numpy) to 1e-13 of the signal's scale after a reset of the 5 Hz orbit,
+    for ``e``, ``u`` and ``e'``."""
+    from cloc_cli.steady import segments
+
+    F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
+    z0 = F.z(orbit_5hz.states[3] / F.d, orbit_5hz.reset_times[3])
+    s = np.linspace(0.0, 0.2 * F.period, 41)
+    for which in ("e", "u", "de"):
+        ref = np.array([F.along(z0, which)(u) for u in s])
+        got = np.array([segments.along(F, z0, which)(u) for u in s])
+        assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
