@@ -14,9 +14,16 @@ import numpy as np
 
 from ..errors import AnalysisError
 from ..model.controller import first_harmonic_df
-from ..model.df import HarmonicResponse, check_frequencies, describing_function
+from ..model.df import (
+    RHO_MARGIN,
+    HarmonicResponse,
+    check_frequencies,
+    describing_function,
+    search_path_differs,
+)
 from ..model.phase import asymptote_phase_deg, integrators, linear_phase_deg, unwrap_deg
 from ..model.plant import Plant, as_plant
+from ..model.roots import brent_root
 from ..model.system import ResetSystem
 
 TWO_PI = 2 * np.pi
@@ -31,16 +38,18 @@ def summary_grid() -> np.ndarray:
     return 2 * np.pi * np.logspace(np.log10(f0), np.log10(f1), n)
 
 
-def open_loop(system: ResetSystem, plant: Plant, omega, harmonics=(1,)) -> HarmonicResponse:
+def open_loop(system: ResetSystem, plant: Plant, omega, harmonics=(1,),
+              search: bool = False) -> HarmonicResponse:
     """Open-loop DF/HOSIDF ``L_n(w) = G_n(w) P(j n w)``, shape (K, H).
 
     ``omega`` in rad/s; ``plant`` a :class:`Plant` or a python-control system. The phase
     (:attr:`HarmonicResponse.phase_deg`) is the controller's plus the plant's, each on the branch
     of its low-frequency asymptote. For a measured FRF, harmonics whose frequency ``n w`` lies
     outside the measured range are NaN (``valid`` describes the controller's DF only).
+    ``search``: values for a search only (:func:`cloc_cli.model.df.describing_function`).
     """
     plant = as_plant(plant)
-    return plant_times(describing_function(system, omega, harmonics), plant)
+    return plant_times(describing_function(system, omega, harmonics, search=search), plant)
 
 
 def plant_times(ctrl: HarmonicResponse, plant: Plant) -> HarmonicResponse:
@@ -52,18 +61,65 @@ def plant_times(ctrl: HarmonicResponse, plant: Plant) -> HarmonicResponse:
 
 
 def _refine_root(fun, lo: float, hi: float) -> float:
-    import scipy.optimize  # only where a crossing is refined (a loop without a plant needs none)
+    """The root of ``fun`` in ``[lo, hi]`` (rad/s) by Brent's method in ``log w``, to 1e-13
+    relative (:func:`cloc_cli.model.roots.brent_root`, scipy's ``brentq`` to the bit)."""
+    return float(np.exp(brent_root(lambda u: fun(np.exp(u)), np.log(lo), np.log(hi),
+                                   xtol=1e-13, rtol=1e-13)))
 
-    return float(np.exp(scipy.optimize.brentq(lambda u: fun(np.exp(u)), np.log(lo), np.log(hi),
-                                              xtol=1e-13, rtol=1e-13)))
+
+#: How close (dB for ``|L_1|``, deg for its phase, rad for a phase step) a search-grid value
+#: may come to one of the searches' decisions (0 dB; -180 deg mod 360; a step of 180 deg;
+#: a step of pi in the unwrapping) before the grid is evaluated on the exact path. The search
+#: path's values agree with the exact ones to about 1e-13 relative (tests/analysis/
+#: test_loop.py), some 1e7 times less than this margin, so outside it the decisions, hence
+#: the brackets and the refined roots, are those of the exact path, to the bit.
+SEARCH_MARGIN = 1e-6
+#: The same for the spectral radius against the DF's validity bound ``1 - RHO_MARGIN``.
+SEARCH_RHO_MARGIN = 1e-11
+
+
+def _decisions_clear(L1: np.ndarray, resp: HarmonicResponse) -> bool:
+    """True when every decision the crossover and phase-crossing searches take on ``L1`` (K,)
+    lies farther than :data:`SEARCH_MARGIN` from its threshold (see there)."""
+    if np.any(np.abs(resp.spectral_radius - (1 - RHO_MARGIN)) <= SEARCH_RHO_MARGIN):
+        return False
+    if np.any(resp.valid & ~np.isfinite(L1)):  # non-finite where the DF holds: not judged here
+        return False
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mag_db = 20 * np.log10(np.abs(L1))
+    ok = np.isfinite(L1) & np.isfinite(mag_db)
+    if np.any(np.abs(mag_db[ok]) <= SEARCH_MARGIN):
+        return False
+    w = L1[np.isfinite(L1)]
+    if w.size < 2:
+        return True
+    step = np.diff(np.angle(w))  # np.unwrap's decisions: a step at an odd multiple of pi
+    if np.any(np.abs(np.mod(step, 2 * np.pi) - np.pi) <= SEARCH_MARGIN):
+        return False
+    d = np.mod(unwrap_deg(w) + 180.0, 360.0)  # phase_crossings' distance to -180 deg (mod 360)
+    if np.any((np.abs(d) <= SEARCH_MARGIN) | (np.abs(d - 180.0) <= SEARCH_MARGIN)
+              | (np.abs(d - 360.0) <= SEARCH_MARGIN)):
+        return False
+    d = np.where(d > 180, d - 360, d)
+    return not np.any(np.abs(np.abs(np.diff(d)) - 180.0) <= SEARCH_MARGIN)
 
 
 def _first_harmonic_open_loop(system: ResetSystem, plant: Plant, omega=None):
-    """``(omega, L_1(omega))`` on ``omega`` (default :func:`summary_grid`) where the plant is
-    known: the search grid of the crossover and phase-crossing searches."""
+    """``(omega, L_1(omega), exact)`` on ``omega`` (default :func:`summary_grid`) where the
+    plant is known: the search grid of the crossover and phase-crossing searches. Evaluated on
+    the search path (:func:`cloc_cli.model.df.describing_function`'s ``search``) when that
+    cannot change a decision (:func:`_decisions_clear`), else on the exact one; ``exact`` says
+    whether the values are the exact path's (the two differ only for a defective reset
+    block)."""
     omega = summary_grid() if omega is None else check_frequencies(omega)
     omega = _within(plant, omega)
-    return omega, open_loop(system, plant, omega).harmonic(1)
+    fast = open_loop(system, plant, omega, search=True)
+    L1 = fast.harmonic(1)
+    if not search_path_differs(system):
+        return omega, L1, True
+    if _decisions_clear(L1, fast):
+        return omega, L1, False
+    return omega, open_loop(system, plant, omega).harmonic(1), True
 
 
 def crossover_frequency(system: ResetSystem, plant: Plant, omega=None, _grid=None
@@ -73,7 +129,7 @@ def crossover_frequency(system: ResetSystem, plant: Plant, omega=None, _grid=Non
     Located on ``omega`` (default: :func:`summary_grid`) and refined by Brent's method.
     """
     plant = as_plant(plant)
-    omega, L1 = _grid or _first_harmonic_open_loop(system, plant, omega)
+    omega, L1, _ = _grid or _first_harmonic_open_loop(system, plant, omega)
     mag_db = 20 * np.log10(np.abs(L1))
     ok = np.isfinite(mag_db)
     down = np.flatnonzero(ok[:-1] & ok[1:] & (mag_db[:-1] >= 0) & (mag_db[1:] < 0))
@@ -106,7 +162,7 @@ def phase_crossings(system: ResetSystem, plant: Plant, omega=None, _grid=None):
     magnitude : ndarray, shape (C,)
     """
     plant = as_plant(plant)
-    omega, L1 = _grid or _first_harmonic_open_loop(system, plant, omega)
+    omega, L1, exact = _grid or _first_harmonic_open_loop(system, plant, omega)
     ok = np.isfinite(L1)
     w, L1 = omega[ok], L1[ok]
     if w.size < 2:
@@ -118,7 +174,13 @@ def phase_crossings(system: ResetSystem, plant: Plant, omega=None, _grid=None):
     idx = np.flatnonzero((np.sign(d[:-1]) != np.sign(d[1:])) & (np.abs(d[:-1] - d[1:]) < 180))
     out_w, out_mag = [], []
     for k in idx:
-        ref = ph[k] - d[k]  # the odd multiple of 180 being crossed
+        # the odd multiple of 180 being crossed, ph - d: on the exact path as its arithmetic
+        # rounds it (off by an ulp where d < 0; kept, so that every margin cloc wrote stays
+        # the same to the bit), on the search path taken exactly, so that its values pick only
+        # the bracket, never the function refined in it
+        ref = ph[k] - d[k]
+        if not exact:
+            ref = 180.0 * (2.0 * np.floor(ref / 360.0) + 1.0)
 
         def f(x, ref=ref):
             val = first_harmonic_df(system, x) * plant.frequency_response(np.array([x]))[0]

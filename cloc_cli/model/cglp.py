@@ -10,9 +10,10 @@ the corner only if ``(w_r / w_ralpha)^order = M(gamma)`` (REFERENCE.md, "Decisio
 * GSORE (order 2): ``M(gamma) = |DF of 1/s^2 with A_R = gamma I| * w^2``, which is independent of
   ``w`` (the double integrator is scale invariant) and of the damping (the high-frequency limit of a
   SORE is the double integrator). Evaluated with the same DF formulas as everything else and
-  inverted by bracketing root search. ``M`` falls from +inf at ``gamma -> -1`` to a minimum
-  below 1 (about 0.80 near ``gamma = 0.3``) and returns to 1 at ``gamma = 1``, so for
-  ``w_r > w_ralpha`` (``M > 1``) the root is unique and lies on the falling branch.
+  inverted by bracketing root search (:func:`cloc_cli.model.roots.brent_root`). ``M`` falls
+  from +inf at ``gamma -> -1`` to a minimum below 1 (about 0.80 near ``gamma = 0.3``) and
+  returns to 1 at ``gamma = 1``, so for ``w_r > w_ralpha`` (``M > 1``) the root is unique and
+  lies on the falling branch.
 
 The GSORE inversion costs a root search of DF evaluations; both pure functions are cached, since
 every compile of a CgLp block asks again.
@@ -25,7 +26,17 @@ import functools
 import numpy as np
 
 from ..errors import SpecError
+from .roots import brent_root
 from .system import ResetSystem
+
+#: Where the GSORE's ``M(gamma)`` is least on ``(0, 0.999)`` (about 0.804 there): the upper end
+#: of the inversion's bracket. ``M`` does not depend on the corner, so this is one number:
+#: ``scipy.optimize.minimize_scalar(lambda g: hf_gain_ratio(g, 2), bounds=(0.0, 0.999),
+#: method="bounded").x`` (xatol 1e-5), which ``tests/model/test_cglp.py`` recomputes and
+#: compares bit for bit (the bracket's end decides the root search's steps, so a different
+#: float would move ``gamma`` within the search's tolerance); stored instead of searched so
+#: that no run imports ``scipy.optimize`` (issue 23).
+GSORE_M_ARGMIN = 0.29424188623043684
 
 
 @functools.lru_cache(maxsize=1024)
@@ -78,19 +89,15 @@ def gamma_from_corner(omega_r: float, omega_ralpha: float, order: int) -> float:
         theta = np.sqrt(ratio**2 - 1)
         return float((4 - np.pi * theta) / (4 + np.pi * theta))
     target = ratio**order
-    lo, hi = -0.99, 1.0
+    lo = -0.99
     f_lo = hf_gain_ratio(lo, order) - target
     if f_lo < 0:
         raise SpecError(f"w_r / w_ralpha = {ratio:.6g} needs gamma <= -1 (out of range)")
     if target == 1:
         return 1.0
-    # bracket on the falling branch: M(hi) < 1 <= target
-    import scipy.optimize  # only where a CgLp's gamma is derived (issue 23: light imports)
-
-    hi = float(scipy.optimize.minimize_scalar(lambda g: hf_gain_ratio(g, order),
-                                              bounds=(0.0, 0.999), method="bounded").x)
-    return float(scipy.optimize.brentq(lambda g: hf_gain_ratio(g, order) - target, lo, hi,
-                                       xtol=1e-13))
+    # bracket on the falling branch: M(hi) < 1 <= target, hi the minimiser of M
+    return float(brent_root(lambda g: hf_gain_ratio(g, order) - target, lo, GSORE_M_ARGMIN,
+                            xtol=1e-13))
 
 
 def omega_ralpha_from_gamma(omega_r: float, gamma: float, order: int) -> float:

@@ -22,6 +22,7 @@ Two evaluation paths of the same formulas:
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -210,7 +211,8 @@ def _base_linear_at(system: ResetSystem, omega: np.ndarray, harmonics: np.ndarra
     if n == 0:
         return np.full((K, H), complex(system.D))
     s = (1j * np.multiply.outer(harmonics, omega)).reshape(-1)
-    X = _resolvent_apply(system.A, np.repeat(system.B.astype(complex)[:, None], H * K, axis=1), s)
+    X = _resolvent_apply(system.A, np.repeat(system.B.astype(complex)[:, None], H * K, axis=1), s,
+                         _plan(system, "reduced").schur_all)
     return (system.C @ X).reshape(H, K).T + system.D
 
 
@@ -253,10 +255,26 @@ def expm_grid(A: np.ndarray, tau: np.ndarray, kernel: bool = False) -> np.ndarra
     (repeated poles such as a critically damped SORE give a defective ``A``). ``kernel``: the
     eigendecomposition path of a real ``A`` in the numba kernel
     (:func:`cloc_cli.model._df_kernel.expm_eig`, same sums)."""
-    n = A.shape[0]
+    return _expm_grid(A, _eig_or_none(A), tau, kernel)
+
+
+def _eig_or_none(A: np.ndarray):
+    """``(lam, V, V^-1)`` of ``A`` when ``V`` is well conditioned (``cond < 1e6``), else None:
+    the choice :func:`expm_grid` makes, computed once per matrix."""
     lam, V = np.linalg.eig(A)
     if np.linalg.cond(V) < 1e6:
-        Vinv = np.linalg.inv(V)
+        return lam, V, np.linalg.inv(V)
+    return None
+
+
+def _expm_grid(A: np.ndarray, eig, tau: np.ndarray, kernel: bool = False,
+               batched: bool = False) -> np.ndarray:
+    """:func:`expm_grid` with ``A``'s eigendecomposition given (:func:`_eig_or_none`).
+    ``batched``: a defective ``A``'s exponentials by :func:`_expm_taylor` (all ``tau`` in one
+    batch) instead of scipy's matrix-by-matrix ``expm``."""
+    n = A.shape[0]
+    if eig is not None:
+        lam, V, Vinv = eig
         if kernel and np.isrealobj(A):
             from ._df_kernel import expm_eig
 
@@ -264,18 +282,49 @@ def expm_grid(A: np.ndarray, tau: np.ndarray, kernel: bool = False) -> np.ndarra
                             np.asarray(tau, dtype=float))
         E = np.einsum("ij,kj,jl->kil", V, np.exp(np.multiply.outer(tau, lam)), Vinv)
         return E.real if np.isrealobj(A) else E
+    if batched:
+        return _expm_taylor(A, np.asarray(tau, dtype=float))
     return scipy.linalg.expm(tau.reshape(-1, 1, 1) * A.reshape(1, n, n))
 
 
-def _theta_b(A, B, a_r, omega, E, valid=None):
+#: Taylor degree of :func:`_expm_taylor` on ``||X||_1 <= 1/2``: the remainder is below
+#: ``0.5^17 / 17! e^0.5 ~ 2e-20`` relative.
+_TAYLOR_DEGREE = 16
+
+
+def _expm_taylor(A: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """``expm(tau_k A)``, (K, n, n), for a small ``A`` (any, also defective) and ``tau >= 0``
+    (K,): scaling and squaring, ``expm(X)^(2^s_k)`` with ``X = tau_k A / 2^s_k`` of 1-norm at
+    most 1/2 and ``expm(X)`` by its Taylor polynomial of degree :data:`_TAYLOR_DEGREE` (Horner),
+    every frequency in one batch of matrix products.
+
+    Agrees with scipy's ``expm`` to about 1e-13 relative on the DF's grids
+    (``tests/model/test_df.py``); used only where values serve a search (their signs pick
+    brackets, :func:`describing_function`'s ``search``), never for a value that is written."""
+    n = A.shape[0]
+    norm = float(np.abs(A).sum(axis=0).max())
+    scaled = np.maximum(tau * norm, np.finfo(float).tiny)
+    s = np.maximum(0, np.ceil(np.log2(scaled / 0.5))).astype(int)
+    X = (tau / 2.0 ** s).reshape(-1, 1, 1) * A
+    eye = np.eye(n)
+    E = eye + X / _TAYLOR_DEGREE
+    for k in range(_TAYLOR_DEGREE - 1, 0, -1):
+        E = eye + (X @ E) / k
+    for j in range(int(s.max(initial=0))):
+        E = np.where((s > j).reshape(-1, 1, 1), E @ E, E)
+    return E
+
+
+def _theta_b(A, B, a_r, omega, E, valid=None, A2=None):
     """``Theta_D(w) B`` for one reset system, shape (K, n); ``E = expm(pi A / w)`` (K, n, n).
 
     Where ``valid`` (K,) is False, ``I + A_R E`` may be singular (e.g. a reset integrator with
-    ``a_r = -1``): it is replaced by ``I`` there and the caller discards those rows."""
+    ``a_r = -1``): it is replaced by ``I`` there and the caller discards those rows. ``A2``
+    passes ``A @ A`` when it is known."""
     n = A.shape[0]
     K = omega.size
     eye = np.eye(n)
-    Lam = omega.reshape(-1, 1, 1) ** 2 * eye + A @ A
+    Lam = omega.reshape(-1, 1, 1) ** 2 * eye + (A @ A if A2 is None else A2)
     Delta = eye + E
     Delta_R = eye + a_r.reshape(1, n, 1) * E
     if valid is not None and not np.all(valid):
@@ -317,7 +366,7 @@ def periodic_validity(system: ResetSystem, omega):
     return _validity_from_expm(system.a_r[i1], E)
 
 
-def _resolvent_apply(A, rhs, s):
+def _resolvent_apply(A, rhs, s, schur=None):
     """Solve ``(s_k I - A) x_k = rhs_k`` for a whole batch, state-major layout.
 
     Parameters
@@ -325,6 +374,8 @@ def _resolvent_apply(A, rhs, s):
     A : ndarray, shape (n, n)
     rhs : ndarray of complex, shape (n, M)
     s : ndarray of complex, shape (M,)
+    schur : (T, Q), optional
+        ``A``'s complex Schur form when it is known (:func:`_schur`).
 
     Returns
     -------
@@ -335,7 +386,7 @@ def _resolvent_apply(A, rhs, s):
     Backward stable also for defective ``A`` (repeated poles), unlike an eigendecomposition.
     """
     n = A.shape[0]
-    T, Q = scipy.linalg.schur(A, output="complex")
+    T, Q = _schur(A) if schur is None else schur
     c = Q.conj().T @ rhs
     y = np.empty_like(c)
     for i in range(n - 1, -1, -1):
@@ -349,8 +400,67 @@ def _resolvent_apply(A, rhs, s):
 KERNEL_MIN_EVALUATIONS = 20_000
 
 
+@dataclass(frozen=True, eq=False)
+class _Plan:
+    """What :func:`describing_function` needs of one system that does not depend on the
+    frequencies: the state split, the reset-relevant block's eigendecomposition and Schur
+    forms. Computed once per system and method (:func:`_plan`); the same arrays the
+    per-call computation made, so the values are the same to the bit."""
+
+    i1: np.ndarray        # states that take part in the reset cycle (all for "full")
+    i2: np.ndarray        # the rest
+    i_val: np.ndarray     # the reset-relevant states (the validity check's)
+    A11: np.ndarray
+    A11_sq: np.ndarray    # A11 @ A11, C-contiguous
+    eig: tuple | None     # _eig_or_none(A11)
+    schur1: tuple
+    schur2: tuple
+
+    @property
+    def schur_all(self):
+        """Schur form of the whole ``A`` (the base linear response's), computed on first use."""
+        cached = self.__dict__.get("_schur_all")
+        if cached is None:
+            cached = _schur(self.__dict__["_A"])
+            object.__setattr__(self, "_schur_all", cached)
+        return cached
+
+
+#: Plans by (id(system), method), dropped with their system.
+_PLANS: dict = {}
+
+
+def _plan(system: ResetSystem, method: str) -> _Plan:
+    """The cached :class:`_Plan` of ``system`` for ``method`` ("reduced" or "full")."""
+    key = (id(system), method)
+    hit = _PLANS.get(key)
+    if hit is not None and hit[0]() is system:
+        return hit[1]
+    A = system.A
+    n = system.n_states
+    relevant = reset_relevant_states(system)
+    i_val = np.flatnonzero(relevant)
+    if method == "full":
+        relevant = np.ones(n, dtype=bool)
+    i1, i2 = np.flatnonzero(relevant), np.flatnonzero(~relevant)
+    A11 = A[np.ix_(i1, i1)]
+    plan = _Plan(i1, i2, i_val, A11, np.ascontiguousarray(A11 @ A11),
+                 _eig_or_none(A11) if i1.size else None, _schur(A11),
+                 _schur(A[np.ix_(i2, i2)]))
+    object.__setattr__(plan, "_A", A)
+    _PLANS[key] = (weakref.ref(system, lambda _, key=key: _PLANS.pop(key, None)), plan)
+    return plan
+
+
+def search_path_differs(system: ResetSystem) -> bool:
+    """True when ``describing_function(..., search=True)`` can differ from the exact values:
+    the reset-relevant block is defective (its exponentials take scipy's ``expm``)."""
+    plan = _plan(system, "reduced")
+    return bool(plan.i1.size) and plan.eig is None
+
+
 def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str = "reduced",
-                        engine: str = "auto") -> HarmonicResponse:
+                        engine: str = "auto", search: bool = False) -> HarmonicResponse:
     """DF (``n = 1``) and HOSIDFs of a compiled reset system, vectorised over frequency.
 
     Parameters
@@ -367,6 +477,11 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
         Who evaluates the resolvent solves: batched numpy passes, or one numba kernel
         (:mod:`cloc_cli.model._df_kernel`, same arithmetic); ``"auto"`` takes the kernel from
         :data:`KERNEL_MIN_EVALUATIONS` evaluations ``K H`` on.
+    search : bool
+        Values for a search only (their signs pick brackets; e.g. the loop summary's dense
+        grid): a defective reset-relevant block's exponentials come from one batched Taylor
+        series (:func:`_expm_taylor`, about 1e-13 relative from scipy's ``expm``, which goes
+        matrix by matrix) instead of scipy's. No effect on a diagonalisable block.
 
     Returns
     -------
@@ -377,24 +492,19 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     omega = check_frequencies(omega)
     harmonics = _check_harmonics(harmonics)
     K, H = omega.size, harmonics.size
-    n = system.n_states
-    A, B = system.A, system.B
-    relevant = reset_relevant_states(system)
-    i_val = np.flatnonzero(relevant)
-    if method == "full":
-        relevant = np.ones(n, dtype=bool)
-    elif method != "reduced":
+    if method not in ("reduced", "full"):
         raise ValueError(f"method must be 'reduced' or 'full', not {method!r}")
     if engine not in ("auto", "numpy", "numba"):
         raise ValueError(f"engine must be 'auto', 'numpy' or 'numba', not {engine!r}")
-    i1 = np.flatnonzero(relevant)
-    i2 = np.flatnonzero(~relevant)
+    plan = _plan(system, method)
+    B = system.B
+    i1, i_val = plan.i1, plan.i_val
     valid, rho = np.ones(K, dtype=bool), np.zeros(K)
     theta_b = np.zeros((0, K))
     use_kernel = engine == "numba" or (engine == "auto" and K * H >= KERNEL_MIN_EVALUATIONS)
     if i1.size:
-        A11 = A[np.ix_(i1, i1)]
-        E = expm_grid(A11, np.pi / omega, kernel=use_kernel)
+        A11 = plan.A11
+        E = _expm_grid(A11, plan.eig, np.pi / omega, kernel=use_kernel, batched=search)
         if i_val.size:
             pos = np.searchsorted(i1, i_val)
             valid, rho = _validity_from_expm(system.a_r[i_val],
@@ -402,25 +512,27 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     if i1.size and use_kernel and np.isrealobj(E):
         from ._df_kernel import theta_b as theta_b_kernel
 
-        theta_b = theta_b_kernel(np.ascontiguousarray(A11 @ A11), B[i1].astype(float),
+        theta_b = theta_b_kernel(plan.A11_sq, B[i1].astype(float),
                                  system.a_r[i1].astype(float), omega, np.ascontiguousarray(E),
                                  np.ascontiguousarray(valid))  # (n1, K)
     elif i1.size:
-        theta_b = _theta_b(A11, B[i1], system.a_r[i1], omega, E, valid).T  # (n1, K)
+        theta_b = _theta_b(A11, B[i1], system.a_r[i1], omega, E, valid,
+                           plan.A11_sq).T  # (n1, K)
     if use_kernel:
-        values = _values_kernel(system, i1, i2, theta_b, omega, harmonics)
+        values = _values_kernel(system, plan, theta_b, omega, harmonics)
     else:
-        values = _values_numpy(system, i1, i2, theta_b, omega, harmonics)
+        values = _values_numpy(system, plan, theta_b, omega, harmonics)
     valid = valid & np.all(np.isfinite(values), axis=1)  # e.g. w so small that w^2 underflows
     values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
     return HarmonicResponse(omega, harmonics, values, valid, rho, system)
 
 
-def _values_numpy(system: ResetSystem, i1, i2, theta_b, omega, harmonics) -> np.ndarray:
+def _values_numpy(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) -> np.ndarray:
     """``G_n(w_k)`` (K, H) from ``Theta_D B`` on the reset-relevant states (n1, K) by batched
     numpy resolvent solves (the plain reference of :func:`_values_kernel`)."""
     K, H = omega.size, harmonics.size
     A, B, C, D = system.A, system.B, system.C, system.D
+    i1, i2 = plan.i1, plan.i2
     odd = harmonics % 2 == 1
     first = harmonics == 1
     s = (1j * np.multiply.outer(harmonics, omega)).reshape(-1)  # (H*K,), harmonic-major
@@ -429,13 +541,13 @@ def _values_numpy(system: ResetSystem, i1, i2, theta_b, omega, harmonics) -> np.
     if i1.size:
         rhs = np.tile(1j * theta_b, (1, H))
         rhs[:, np.repeat(first, K)] += B[i1][:, None]
-        X1 = _resolvent_apply(A[np.ix_(i1, i1)], rhs, s)
+        X1 = _resolvent_apply(plan.A11, rhs, s, plan.schur1)
         X1[:, np.repeat(~odd, K)] = 0.0
         X[i1] = X1
     if i2.size:
         drive = A[np.ix_(i2, i1)] @ X[i1]
         drive[:, np.repeat(first, K)] += B[i2][:, None]
-        X[i2] = _resolvent_apply(A[np.ix_(i2, i2)], drive, s)
+        X[i2] = _resolvent_apply(A[np.ix_(i2, i2)], drive, s, plan.schur2)
     return (C @ X).reshape(H, K).T + D * first[None, :]
 
 
@@ -445,13 +557,14 @@ def _schur(A: np.ndarray):
     return scipy.linalg.schur(A, output="complex")
 
 
-def _values_kernel(system: ResetSystem, i1, i2, theta_b, omega, harmonics) -> np.ndarray:
+def _values_kernel(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) -> np.ndarray:
     """:func:`_values_numpy` in one numba loop (:mod:`cloc_cli.model._df_kernel`)."""
     from ._df_kernel import harmonic_values
 
     A, B, C = system.A, system.B, system.C
-    T1, Q1 = _schur(A[np.ix_(i1, i1)])
-    T2, Q2 = _schur(A[np.ix_(i2, i2)])
+    i1, i2 = plan.i1, plan.i2
+    T1, Q1 = plan.schur1
+    T2, Q2 = plan.schur2
     Q1h, Q2h = Q1.conj().T, Q2.conj().T
     P = np.ascontiguousarray(Q1h @ theta_b)
     q1 = Q1h @ B[i1].astype(complex)

@@ -135,3 +135,44 @@ def test_cloc_1_meets_its_target_slopes_at_crossover():
     s = loop_summary(ctrl.name, ctrl.compile(), ctrl.plant, ctrl.gain())
     assert s.gain_slope_db_per_dec == pytest.approx(-10.0, abs=0.5)
     assert s.phase_slope_deg_per_dec == pytest.approx(125.0, abs=5.0)
+
+
+# -- issue 23: the summary's search grid ---------------------------------------------------------
+
+def test_search_grid_gives_the_exact_grids_summary_to_the_bit(monkeypatch):
+    """The loop summary of the GSORE loop (the one whose search grid differs from the exact
+    one) equals the summary computed on the exact grid, field by field, to the bit."""
+    from cloc_cli.analysis import loop
+
+    plant = load_plant(PLANT)
+    ctrl = load_controller(PAPER_SPECS[2])  # CgLp-PI (GSORE)
+    kp = ctrl.kp_choice(plant, ctrl.shape(), None).value
+    system = ctrl.shape().scaled(kp)
+    omega, _, exact = loop._first_harmonic_open_loop(system, plant)
+    assert not exact  # the search path was used
+    fast = loop.loop_summary("x", system, plant, kp)
+    monkeypatch.setattr(loop, "search_path_differs", lambda s: True)
+    monkeypatch.setattr(loop, "_decisions_clear", lambda L1, resp: False)  # exact grid
+    assert loop._first_harmonic_open_loop(system, plant)[2]
+    assert loop.loop_summary("x", system, plant, kp) == fast
+
+
+def test_decisions_near_a_threshold_send_the_grid_to_the_exact_path():
+    """A search value within SEARCH_MARGIN of 0 dB or of -180 deg is not trusted."""
+    from cloc_cli.analysis.loop import SEARCH_MARGIN, _decisions_clear
+    from cloc_cli.model.df import HarmonicResponse
+
+    def resp(L1):
+        k = L1.size
+        return HarmonicResponse(np.arange(1.0, k + 1), np.array([1]), L1[:, None],
+                                np.ones(k, bool), np.zeros(k))
+
+    mag = np.array([2.0, 1.5, 0.5, 0.25])
+    L1 = mag * np.exp(1j * np.radians([-100.0, -120.0, -150.0, -170.0]))
+    assert _decisions_clear(L1, resp(L1))
+    near_0db = L1.copy()
+    near_0db[1] = 10 ** (0.5 * SEARCH_MARGIN / 20) * np.exp(1j * np.radians(-120.0))
+    assert not _decisions_clear(near_0db, resp(near_0db))
+    near_180 = L1.copy()
+    near_180[3] = 0.25 * np.exp(1j * np.radians(-180.0 + 0.5 * SEARCH_MARGIN))
+    assert not _decisions_clear(near_180, resp(near_180))

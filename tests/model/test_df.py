@@ -183,3 +183,66 @@ def test_auto_engine_takes_the_kernel_for_large_batches(monkeypatch):
     assert not calls
     describing_function(system, 2 * np.pi * np.logspace(0, 4, 10_000), (1, 3))
     assert calls
+
+
+# -- issue 23: the per-system plan and the search path ------------------------------------------
+
+def test_plan_cache_gives_each_system_its_own_values():
+    """Systems created and dropped in turn (ids are reused) get their own cached plan: the
+    values equal those of a fresh copy of the same matrices, to the bit."""
+    rng = np.random.default_rng(7)
+    omega = np.array([3.0, 40.0, 900.0])
+    for _ in range(30):
+        n = int(rng.integers(1, 4))
+        A = -np.diag(rng.uniform(1, 50, n)) + np.tril(rng.normal(size=(n, n)), -1)
+        args = (A, rng.normal(size=n), rng.normal(size=n), float(rng.normal()),
+                rng.uniform(-0.5, 0.9, n))
+        first = describing_function(ResetSystem(*args), omega, (1, 3)).values
+        again = describing_function(ResetSystem(*args), omega, (1, 3)).values
+        np.testing.assert_array_equal(first, again)
+
+
+def test_expm_taylor_matches_scipy_on_defective_blocks():
+    """The search path's batched exponentials (scaled Taylor series) against scipy's expm:
+    the GSORE of the paper's CgLp-PI (a double pole) on the loop summary's grid, critically
+    damped SOREs and cascades of three equal lags from 1 Hz to 20 kHz, to 1e-12 of
+    ``max(1, ||expm||_1)`` (the DF uses ``E`` in ``I + E`` and ``I + A_R E``: where ``E``
+    underflows towards 0 its own relative error, which repeated squaring raises to ~1e-10
+    near e^-600, does not reach a value)."""
+    import scipy.linalg
+
+    from cloc_cli.analysis.loop import summary_grid
+    from cloc_cli.model.df import _expm_taylor, _plan
+
+    system = load_controller(CONFIGS / "controllers" / "cglp_pi.yaml").compile()
+    plan = _plan(system, "reduced")
+    assert plan.eig is None  # defective: the case the search path exists for
+    mats = [plan.A11]
+    for w in np.geomspace(2 * np.pi, 2 * np.pi * 2e4, 9):  # SOREs and cascades of equal lags
+        mats.append(np.array([[0.0, w], [-w, -2 * w]]))  # critically damped, as compiled
+        mats.append(np.array([[-w, 0, 0], [w, -w, 0], [0, w, -w]]))
+    tau = np.pi / summary_grid()[::7]
+    for A in mats:
+        ours = _expm_taylor(A, tau)
+        ref = scipy.linalg.expm(tau.reshape(-1, 1, 1) * A)
+        err = np.abs(ours - ref).sum(axis=1).max(axis=1)
+        scale = np.maximum(np.abs(ref).sum(axis=1).max(axis=1), 1.0)
+        assert np.all(err <= 1e-12 * scale), float(np.max(err / scale))
+
+
+def test_search_path_only_differs_for_defective_blocks():
+    """``search=True`` gives the exact values to the bit for a diagonalisable reset block and
+    values within 1e-12 relative for the defective GSORE."""
+    from cloc_cli.analysis.loop import summary_grid
+    from cloc_cli.model.df import search_path_differs
+
+    omega = summary_grid()
+    for name, defective in (("cloc_pi_2", False), ("cglp_pid", False), ("cglp_pi", True)):
+        system = load_controller(CONFIGS / "controllers" / f"{name}.yaml").compile()
+        assert search_path_differs(system) is defective
+        exact = describing_function(system, omega).values
+        fast = describing_function(system, omega, search=True).values
+        if defective:
+            np.testing.assert_allclose(fast, exact, rtol=1e-12, atol=0)
+        else:
+            np.testing.assert_array_equal(fast, exact)
