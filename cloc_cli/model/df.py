@@ -22,7 +22,8 @@ Two evaluation paths of the same formulas:
 from __future__ import annotations
 
 import dataclasses
-import weakref
+import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -404,8 +405,8 @@ KERNEL_MIN_EVALUATIONS = 20_000
 class _Plan:
     """What :func:`describing_function` needs of one system that does not depend on the
     frequencies: the state split, the reset-relevant block's eigendecomposition and Schur
-    forms. Computed once per system and method (:func:`_plan`); the same arrays the
-    per-call computation made, so the values are the same to the bit."""
+    forms. Computed once per state matrix, reset mask and method (:func:`_plan`); the same
+    arrays the per-call computation made, so the values are the same to the bit."""
 
     i1: np.ndarray        # states that take part in the reset cycle (all for "full")
     i2: np.ndarray        # the rest
@@ -426,17 +427,23 @@ class _Plan:
         return cached
 
 
-#: Plans by (id(system), method), dropped with their system.
-_PLANS: dict = {}
+#: Plans by (A's bytes, reset mask, method): a plan depends on nothing else, so systems that
+#: differ only in B, C, D or the reset factors share one (the GSORE corner correction evaluates
+#: one element at many gammas). Least recently used dropped beyond :data:`_PLANS_MAX`.
+_PLANS: OrderedDict = OrderedDict()
+_PLANS_MAX = 512
+_PLANS_LOCK = threading.Lock()
 
 
 def _plan(system: ResetSystem, method: str) -> _Plan:
     """The cached :class:`_Plan` of ``system`` for ``method`` ("reduced" or "full")."""
-    key = (id(system), method)
-    hit = _PLANS.get(key)
-    if hit is not None and hit[0]() is system:
-        return hit[1]
     A = system.A
+    key = (A.shape[0], A.tobytes(), system.reset_mask.tobytes(), method)
+    with _PLANS_LOCK:
+        plan = _PLANS.get(key)
+        if plan is not None:
+            _PLANS.move_to_end(key)
+            return plan
     n = system.n_states
     relevant = reset_relevant_states(system)
     i_val = np.flatnonzero(relevant)
@@ -447,8 +454,11 @@ def _plan(system: ResetSystem, method: str) -> _Plan:
     plan = _Plan(i1, i2, i_val, A11, np.ascontiguousarray(A11 @ A11),
                  _eig_or_none(A11) if i1.size else None, _schur(A11),
                  _schur(A[np.ix_(i2, i2)]))
-    object.__setattr__(plan, "_A", A)
-    _PLANS[key] = (weakref.ref(system, lambda _, key=key: _PLANS.pop(key, None)), plan)
+    object.__setattr__(plan, "_A", A.copy())
+    with _PLANS_LOCK:
+        _PLANS[key] = plan
+        if len(_PLANS) > _PLANS_MAX:
+            _PLANS.popitem(last=False)
     return plan
 
 
