@@ -284,8 +284,31 @@ def _expm_grid(A: np.ndarray, eig, tau: np.ndarray, kernel: bool = False,
         E = np.einsum("ij,kj,jl->kil", V, np.exp(np.multiply.outer(tau, lam)), Vinv)
         return E.real if np.isrealobj(A) else E
     if batched:
-        return _expm_taylor(A, np.asarray(tau, dtype=float))
+        tau = np.asarray(tau, dtype=float)
+        return _expm_2x2(A, tau) if n == 2 and np.isrealobj(A) else _expm_taylor(A, tau)
     return scipy.linalg.expm(tau.reshape(-1, 1, 1) * A.reshape(1, n, n))
+
+
+def _expm_2x2(A: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """``expm(tau_k A)``, (K, 2, 2), of a real 2x2 ``A`` with (nearly) equal eigenvalues
+    ``m +- q`` (``m`` half the trace, ``q^2 = m^2 - det A``) in closed form (Cayley-Hamilton):
+    ``e^(tau m) [cosh(tau q) I + sinh(tau q) / q (A - m I)]``, the sinh term by its series
+    where ``|tau q| <= 1e-3`` (no cancellation). Agrees with scipy's ``expm`` to about 1e-13
+    of ``max(1, ||expm||)`` where the DF uses it (``tests/model/test_df.py``); for searches
+    only, like :func:`_expm_taylor`."""
+    m = 0.5 * (A[0, 0] + A[1, 1])
+    q = np.sqrt(complex(m * m - (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])))
+    tq = tau * q
+    ep, em = np.exp(tau * m + tq), np.exp(tau * m - tq)
+    cosh = 0.5 * (ep + em)
+    small = np.abs(tq) <= 1e-3
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sinh_q = np.where(small, np.exp(tau * m) * tau * (1 + tq * tq / 6 + tq ** 4 / 120),
+                          (ep - em) / (2 * q if q != 0 else 1.0))
+    E = sinh_q.real.reshape(-1, 1, 1) * (A - m * np.eye(2))
+    E[:, 0, 0] += cosh.real
+    E[:, 1, 1] += cosh.real
+    return E
 
 
 #: Taylor degree of :func:`_expm_taylor` on ``||X||_1 <= 1/2``: the remainder is below

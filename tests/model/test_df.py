@@ -203,7 +203,8 @@ def test_plan_cache_gives_each_system_its_own_values():
 
 
 def test_expm_taylor_matches_scipy_on_defective_blocks():
-    """The search path's batched exponentials (scaled Taylor series) against scipy's expm:
+    """The search path's batched exponentials (scaled Taylor series; the 2x2 closed form)
+    against scipy's expm:
     the GSORE of the paper's CgLp-PI (a double pole) on the loop summary's grid, critically
     damped SOREs and cascades of three equal lags from 1 Hz to 20 kHz, to 1e-12 of
     ``max(1, ||expm||_1)`` (the DF uses ``E`` in ``I + E`` and ``I + A_R E``: where ``E``
@@ -212,7 +213,7 @@ def test_expm_taylor_matches_scipy_on_defective_blocks():
     import scipy.linalg
 
     from cloc_cli.analysis.loop import summary_grid
-    from cloc_cli.model.df import _expm_taylor, _plan
+    from cloc_cli.model.df import _expm_2x2, _expm_taylor, _plan
 
     system = load_controller(CONFIGS / "controllers" / "cglp_pi.yaml").compile()
     plan = _plan(system, "reduced")
@@ -221,13 +222,20 @@ def test_expm_taylor_matches_scipy_on_defective_blocks():
     for w in np.geomspace(2 * np.pi, 2 * np.pi * 2e4, 9):  # SOREs and cascades of equal lags
         mats.append(np.array([[0.0, w], [-w, -2 * w]]))  # critically damped, as compiled
         mats.append(np.array([[-w, 0, 0], [w, -w, 0], [0, w, -w]]))
+    tol = [1e-12] * len(mats)
+    for w in (2 * np.pi * 50, 2 * np.pi * 2e3):  # nearly equal poles (distinct, close)
+        mats.append(np.array([[0.0, w], [-w * (1 + 1e-9), -2 * w]]))
+        # scipy's own error here is ~3e-10 in the (2, 1) entry (against the exact
+        # c e^b expm1(a - b) / (a - b) of a triangular 2x2): the agreement is judged at 1e-9
+        mats.append(np.array([[-w, 0.0], [w, -w * (1 + 1e-7)]]))
+        tol += [1e-12, 1e-9]
     tau = np.pi / summary_grid()[::7]
-    for A in mats:
-        ours = _expm_taylor(A, tau)
+    for A, rtol in zip(mats, tol, strict=True):
         ref = scipy.linalg.expm(tau.reshape(-1, 1, 1) * A)
-        err = np.abs(ours - ref).sum(axis=1).max(axis=1)
         scale = np.maximum(np.abs(ref).sum(axis=1).max(axis=1), 1.0)
-        assert np.all(err <= 1e-12 * scale), float(np.max(err / scale))
+        for fun in (_expm_taylor, _expm_2x2) if A.shape[0] == 2 else (_expm_taylor,):
+            err = np.abs(fun(A, tau) - ref).sum(axis=1).max(axis=1)
+            assert np.all(err <= rtol * scale), (fun.__name__, float(np.max(err / scale)))
 
 
 def test_search_path_only_differs_for_defective_blocks():
