@@ -54,10 +54,34 @@ def open_loop(system: ResetSystem, plant: Plant, omega, harmonics=(1,),
 
 def plant_times(ctrl: HarmonicResponse, plant: Plant) -> HarmonicResponse:
     """``ctrl`` (a controller's DF/HOSIDF) times ``P(j n w)``: the open loop, dimensionless,
-    NaN where a measured FRF does not reach ``n w``."""
+    NaN where a measured FRF does not reach ``n w``. The plant's phase is evaluated when the
+    product's phase is first asked for."""
     nw = np.multiply.outer(ctrl.omega, ctrl.harmonics)
-    return ctrl.times(plant.frequency_response(nw, outside="nan"),
-                      plant.phase_deg(nw, outside="nan"), unit="1")
+    return ctrl.times(_plant_at(plant, nw, "response"),
+                      lambda: _plant_at(plant, nw, "phase"), unit="1")
+
+
+#: The plant's response and phase on the last few grids, by (plant, grid): every loop of a run
+#: around one plant asks for the same grids (``cloc bode`` of five controllers: five times).
+_PLANT_CACHE: list = []
+_PLANT_CACHE_MAX = 8
+
+
+def _plant_at(plant: Plant, nw: np.ndarray, what: str) -> np.ndarray:
+    """``plant.frequency_response(nw, outside="nan")`` (``what="response"``) or
+    ``plant.phase_deg(nw, outside="nan")`` (``"phase"``), the same arrays when asked again
+    for the same plant object and frequencies (read-only)."""
+    key = (what, nw.shape, nw.tobytes())
+    for entry in _PLANT_CACHE:
+        if entry[0] is plant and entry[1] == key:
+            return entry[2]
+    value = (plant.frequency_response(nw, outside="nan") if what == "response"
+             else plant.phase_deg(nw, outside="nan"))
+    value = np.asarray(value)
+    value.setflags(write=False)
+    _PLANT_CACHE.insert(0, (plant, key, value))
+    del _PLANT_CACHE[_PLANT_CACHE_MAX:]
+    return value
 
 
 def _refine_root(fun, lo: float, hi: float) -> float:

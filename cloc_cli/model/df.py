@@ -184,14 +184,21 @@ class HarmonicResponse:
                                    _base_linear_at(self.system, self.omega, self.harmonics))
         return dataclasses.replace(self, branch_phase_deg=phase)
 
-    def times(self, frf: np.ndarray, frf_phase_deg: np.ndarray | None = None,
+    def times(self, frf: np.ndarray,
+              frf_phase_deg: np.ndarray | Callable[[], np.ndarray] | None = None,
               unit: str | None = None) -> HarmonicResponse:
         """Multiply harmonic ``n`` by ``frf(n omega)``; ``frf`` has shape (K, H).
 
-        ``frf_phase_deg`` (K, H) is the phase of ``frf`` on its branch; the product's phase is
-        then this response's plus it (without, the product's phase is unwrapped afresh).
+        ``frf_phase_deg`` (K, H), or a callable returning it (evaluated when the product's
+        phase is first asked for), is the phase of ``frf`` on its branch; the product's phase
+        is then this response's plus it (without, the product's phase is unwrapped afresh).
         """
-        phase = None if frf_phase_deg is None else (lambda: self.phase_deg + frf_phase_deg)
+        if frf_phase_deg is None:
+            phase = None
+        elif callable(frf_phase_deg):
+            phase = lambda: self.phase_deg + frf_phase_deg()  # noqa: E731
+        else:
+            phase = lambda: self.phase_deg + frf_phase_deg  # noqa: E731
         return HarmonicResponse(self.omega, self.harmonics, self.values * frf, self.valid,
                                 self.spectral_radius, None, phase,
                                 self.unit if unit is None else unit)
