@@ -162,10 +162,14 @@ def crossover_frequency(system: ResetSystem, plant: Plant, omega=None, _grid=Non
     k = down[-1]
 
     def f(w):
-        value = first_harmonic_df(system, w) * plant.frequency_response(np.array([w]))[0]
-        return 20 * np.log10(abs(value))
+        return 20 * np.log10(abs(_open_loop_value(system, plant, w)))
 
     return _refine_root(f, omega[k], omega[k + 1])
+
+
+def _open_loop_value(system: ResetSystem, plant: Plant, w: float) -> complex:
+    """``L_1(w)``, one frequency (rad/s): the value the refinements search on."""
+    return first_harmonic_df(system, w) * plant.frequency_response(np.array([w]))[0]
 
 
 def _within(plant: Plant, omega: np.ndarray) -> np.ndarray:
@@ -206,8 +210,10 @@ def phase_crossings(system: ResetSystem, plant: Plant, omega=None, _grid=None):
         if not exact:
             ref = 180.0 * (2.0 * np.floor(ref / 360.0) + 1.0)
 
-        def f(x, ref=ref):
-            val = first_harmonic_df(system, x) * plant.frequency_response(np.array([x]))[0]
+        seen: dict = {}  # L_1 at the points the refinement evaluated (the root is one)
+
+        def f(x, ref=ref, seen=seen):
+            val = seen[x] = _open_loop_value(system, plant, x)
             return np.mod(np.degrees(np.angle(val)) - ref + 180.0, 360.0) - 180.0
 
         try:
@@ -215,7 +221,9 @@ def phase_crossings(system: ResetSystem, plant: Plant, omega=None, _grid=None):
         except ValueError:
             w180 = float(w[k])
         out_w.append(w180)
-        value = first_harmonic_df(system, w180) * plant.frequency_response(np.array([w180]))[0]
+        value = seen.get(w180)
+        if value is None:
+            value = _open_loop_value(system, plant, w180)
         out_mag.append(abs(value))
     return np.array(out_w), np.array(out_mag)
 

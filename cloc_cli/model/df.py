@@ -22,6 +22,7 @@ Two evaluation paths of the same formulas:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -236,6 +237,19 @@ def check_frequencies(omega, what: str = "frequency") -> np.ndarray:
 
 
 def _check_harmonics(harmonics) -> np.ndarray:
+    if type(harmonics) is tuple:  # the usual case, e.g. (1,) in every refinement step
+        return _checked_tuple(harmonics)
+    return _checked(harmonics)
+
+
+@functools.lru_cache(maxsize=64)
+def _checked_tuple(harmonics: tuple) -> np.ndarray:
+    h = _checked(harmonics)
+    h.setflags(write=False)
+    return h
+
+
+def _checked(harmonics) -> np.ndarray:
     h = np.atleast_1d(np.asarray(harmonics)).reshape(-1)
     if h.size == 0 or not np.all(np.equal(np.mod(h, 1), 0)) or np.any(h < 1):
         raise SpecError(f"expected harmonics as positive integers; found {h.tolist()}")
@@ -446,6 +460,7 @@ class _Plan:
     eig: tuple | None     # _eig_or_none(A11)
     schur1: tuple
     schur2: tuple
+    A21: np.ndarray       # A[i2, i1]: how the reset cycle drives the rest
 
     @property
     def schur_all(self):
@@ -483,7 +498,7 @@ def _plan(system: ResetSystem, method: str) -> _Plan:
     A11 = A[np.ix_(i1, i1)]
     plan = _Plan(i1, i2, i_val, A11, np.ascontiguousarray(A11 @ A11),
                  _eig_or_none(A11) if i1.size else None, _schur(A11),
-                 _schur(A[np.ix_(i2, i2)]))
+                 _schur(A[np.ix_(i2, i2)]), A[np.ix_(i2, i1)])
     object.__setattr__(plan, "_A", A.copy())
     with _PLANS_LOCK:
         _PLANS[key] = plan
@@ -571,7 +586,7 @@ def _values_numpy(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) -
     """``G_n(w_k)`` (K, H) from ``Theta_D B`` on the reset-relevant states (n1, K) by batched
     numpy resolvent solves (the plain reference of :func:`_values_kernel`)."""
     K, H = omega.size, harmonics.size
-    A, B, C, D = system.A, system.B, system.C, system.D
+    B, C, D = system.B, system.C, system.D
     i1, i2 = plan.i1, plan.i2
     odd = harmonics % 2 == 1
     first = harmonics == 1
@@ -585,9 +600,9 @@ def _values_numpy(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) -
         X1[:, np.repeat(~odd, K)] = 0.0
         X[i1] = X1
     if i2.size:
-        drive = A[np.ix_(i2, i1)] @ X[i1]
+        drive = plan.A21 @ X[i1]
         drive[:, np.repeat(first, K)] += B[i2][:, None]
-        X[i2] = _resolvent_apply(A[np.ix_(i2, i2)], drive, s, plan.schur2)
+        X[i2] = _resolvent_apply(plan.schur2[0], drive, s, plan.schur2)
     return (C @ X).reshape(H, K).T + D * first[None, :]
 
 
@@ -601,14 +616,14 @@ def _values_kernel(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) 
     """:func:`_values_numpy` in one numba loop (:mod:`cloc_cli.model._df_kernel`)."""
     from ._df_kernel import harmonic_values
 
-    A, B, C = system.A, system.B, system.C
+    B, C = system.B, system.C
     i1, i2 = plan.i1, plan.i2
     T1, Q1 = plan.schur1
     T2, Q2 = plan.schur2
     Q1h, Q2h = Q1.conj().T, Q2.conj().T
     P = np.ascontiguousarray(Q1h @ theta_b)
     q1 = Q1h @ B[i1].astype(complex)
-    M = np.ascontiguousarray(Q2h @ A[np.ix_(i2, i1)] @ Q1)
+    M = np.ascontiguousarray(Q2h @ plan.A21 @ Q1)
     b2 = Q2h @ B[i2].astype(complex)
     g1 = C[i1].astype(complex) @ Q1
     g2 = C[i2].astype(complex) @ Q2
