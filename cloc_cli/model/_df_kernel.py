@@ -10,10 +10,11 @@ and of the rest ``A22`` and two projections. In numpy each of those is a pass ov
     G_n(w_k) = g1 . y1 + g2 . y2 + [n = 1] D
 
 with ``A11 = Q1 T1 Q1^H``, ``A22 = Q2 T2 Q2^H``, ``P = Q1^H Theta_D B``, ``q1 = Q1^H B1``,
-``M = Q2^H A21 Q1``, ``b2 = Q2^H B2``, ``g1 = C1 Q1``, ``g2 = C2 Q2``. Same arithmetic as the
-numpy path (:func:`cloc_cli.model.df._values_numpy`, the plain reference it is tested against
-to 1e-12 relative). Imported only for large batches (numba's import and cache load cost about
-half a second, more than a bode run's own DF evaluations).
+``M = Q2^H A21 Q1``, ``b2 = Q2^H B2``, ``g1 = C1 Q1``, ``g2 = C2 Q2``. The same solves as the
+numpy path (:func:`cloc_cli.model.df._values_numpy`, the plain reference it is tested against),
+each division by ``s - T_ii`` taken as a product with its reciprocal. Imported only for large
+batches (numba's import and cache load cost about half a second, more than a bode run's own DF
+evaluations).
 """
 
 from __future__ import annotations
@@ -21,47 +22,109 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+#: Frequencies per block of :func:`harmonic_values`: its working rows (a few dozen of this many
+#: doubles) stay in the first-level cache.
+BLOCK = 256
 
-@njit(cache=True, nogil=True)
-def harmonic_values(T1, P, q1, M, b2, T2, g1, g2, D, harmonics, omega):  # pragma: no cover
-    """``G_n(w_k)``, shape (K, H) complex (see the module docstring)."""
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def harmonic_values(T1, P, q1, M, b2, T2, g1, g2, D, harmonics, omega, valid):  # pragma: no cover
+    """``G_n(w_k)``, shape (K, H) complex (see the module docstring), and the rows' validity
+    (K,): ``valid`` and every value finite. Rows that are not valid are NaN.
+
+    Blocks of :data:`BLOCK` frequencies; in each, every step of the two triangular solves is
+    one pass over the block in real arithmetic (real and imaginary parts in separate rows, so
+    the passes vectorise), the division by ``s - T_ii`` a product with its reciprocal."""
     K = omega.size
     H = harmonics.size
     n1 = T1.shape[0]
     n2 = T2.shape[0]
-    out = np.zeros((K, H), dtype=np.complex128)
-    y1 = np.zeros(n1, dtype=np.complex128)
-    y2 = np.zeros(n2, dtype=np.complex128)
-    for h in range(H):
-        nh = harmonics[h]
-        if nh % 2 == 0:
-            continue
-        first = nh == 1
-        for k in range(K):
-            s = 1j * (nh * omega[k])
-            for i in range(n1 - 1, -1, -1):
-                acc = 1j * P[i, k]
-                if first:
-                    acc += q1[i]
+    out = np.empty((K, H), dtype=np.complex128)
+    ok = np.empty(K, dtype=np.bool_)
+    y1r = np.empty((n1, BLOCK))
+    y1i = np.empty((n1, BLOCK))
+    y2r = np.empty((n2, BLOCK))
+    y2i = np.empty((n2, BLOCK))
+    ar = np.empty(BLOCK)
+    ai = np.empty(BLOCK)
+    vr = np.empty(BLOCK)
+    vi = np.empty(BLOCK)
+    for k0 in range(0, K, BLOCK):
+        m = min(BLOCK, K - k0)
+        for h in range(H):
+            nh = harmonics[h]
+            if nh % 2 == 0:
+                for k in range(m):
+                    out[k0 + k, h] = 0j
+                continue
+            first = nh == 1
+            for k in range(m):
+                vr[k] = D.real if first else 0.0
+                vi[k] = D.imag if first else 0.0
+            for i in range(n1 - 1, -1, -1):  # y1 = (s - T1)^-1 (j P + [n = 1] q1)
+                qr = q1[i].real if first else 0.0
+                qi = q1[i].imag if first else 0.0
+                for k in range(m):
+                    ar[k] = qr - P[i, k0 + k].imag
+                    ai[k] = qi + P[i, k0 + k].real
                 for j in range(i + 1, n1):
-                    acc += T1[i, j] * y1[j]
-                y1[i] = acc / (s - T1[i, i])
-            value = 0j
-            for i in range(n1):
-                value += g1[i] * y1[i]
-            for i in range(n2 - 1, -1, -1):
-                acc = b2[i] if first else 0j
+                    cr = T1[i, j].real
+                    ci = T1[i, j].imag
+                    for k in range(m):
+                        ar[k] += cr * y1r[j, k] - ci * y1i[j, k]
+                        ai[k] += cr * y1i[j, k] + ci * y1r[j, k]
+                _shifted_solve(ar, ai, T1[i, i], nh, omega, k0, m, y1r[i], y1i[i], g1[i], vr, vi)
+            for i in range(n2 - 1, -1, -1):  # y2 = (s - T2)^-1 (M y1 + [n = 1] b2)
+                br = b2[i].real if first else 0.0
+                bi = b2[i].imag if first else 0.0
+                for k in range(m):
+                    ar[k] = br
+                    ai[k] = bi
                 for j in range(n1):
-                    acc += M[i, j] * y1[j]
+                    cr = M[i, j].real
+                    ci = M[i, j].imag
+                    for k in range(m):
+                        ar[k] += cr * y1r[j, k] - ci * y1i[j, k]
+                        ai[k] += cr * y1i[j, k] + ci * y1r[j, k]
                 for j in range(i + 1, n2):
-                    acc += T2[i, j] * y2[j]
-                y2[i] = acc / (s - T2[i, i])
-            for i in range(n2):
-                value += g2[i] * y2[i]
-            if first:
-                value += D
-            out[k, h] = value
-    return out
+                    cr = T2[i, j].real
+                    ci = T2[i, j].imag
+                    for k in range(m):
+                        ar[k] += cr * y2r[j, k] - ci * y2i[j, k]
+                        ai[k] += cr * y2i[j, k] + ci * y2r[j, k]
+                _shifted_solve(ar, ai, T2[i, i], nh, omega, k0, m, y2r[i], y2i[i], g2[i], vr, vi)
+            for k in range(m):
+                out[k0 + k, h] = complex(vr[k], vi[k])
+        for k in range(m):
+            good = valid[k0 + k]
+            for h in range(H):
+                v = out[k0 + k, h]
+                if not (np.isfinite(v.real) and np.isfinite(v.imag)):
+                    good = False
+            ok[k0 + k] = good
+            if not good:
+                for h in range(H):
+                    out[k0 + k, h] = complex(np.nan, np.nan)
+    return out, ok
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _shifted_solve(ar, ai, t, nh, omega, k0, m, yr, yi, g, vr, vi):  # pragma: no cover
+    """``y = a / (j n w_k - t)`` over a block (the reciprocal in real arithmetic: the
+    denominator's size is that of a frequency or a pole, far from where its square would over-
+    or underflow) and ``v += g y``."""
+    dr = -t.real
+    gr = g.real
+    gi = g.imag
+    for k in range(m):
+        di = nh * omega[k0 + k] - t.imag
+        inv = 1.0 / (dr * dr + di * di)
+        y_r = (ar[k] * dr + ai[k] * di) * inv
+        y_i = (ai[k] * dr - ar[k] * di) * inv
+        yr[k] = y_r
+        yi[k] = y_i
+        vr[k] += gr * y_r - gi * y_i
+        vi[k] += gr * y_i + gi * y_r
 
 
 @njit(cache=True, nogil=True)

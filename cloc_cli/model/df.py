@@ -573,10 +573,10 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     elif i1.size:
         theta_b = _theta_b(A11, B[i1], system.a_r[i1], omega, E, valid,
                            plan.A11_sq).T  # (n1, K)
-    if use_kernel:
-        values = _values_kernel(system, plan, theta_b, omega, harmonics)
-    else:
-        values = _values_numpy(system, plan, theta_b, omega, harmonics)
+    if use_kernel:  # NaN rows where not valid or not finite, done in the kernel's loop
+        values, valid = _values_kernel(system, plan, theta_b, omega, harmonics, valid)
+        return HarmonicResponse(omega, harmonics, values, valid, rho, system)
+    values = _values_numpy(system, plan, theta_b, omega, harmonics)
     valid = valid & np.all(np.isfinite(values), axis=1)  # e.g. w so small that w^2 underflows
     values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
     return HarmonicResponse(omega, harmonics, values, valid, rho, system)
@@ -612,8 +612,10 @@ def _schur(A: np.ndarray):
     return scipy.linalg.schur(A, output="complex")
 
 
-def _values_kernel(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) -> np.ndarray:
-    """:func:`_values_numpy` in one numba loop (:mod:`cloc_cli.model._df_kernel`)."""
+def _values_kernel(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics, valid):
+    """:func:`_values_numpy` in one numba loop (:mod:`cloc_cli.model._df_kernel`): ``(values
+    (K, H), valid (K,))``, ``valid`` narrowed to rows with every value finite, the other rows
+    NaN."""
     from ._df_kernel import harmonic_values
 
     B, C = system.B, system.C
@@ -629,4 +631,5 @@ def _values_kernel(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) 
     g2 = C[i2].astype(complex) @ Q2
     return harmonic_values(np.ascontiguousarray(T1), P, q1, M.reshape(i2.size, i1.size), b2,
                            np.ascontiguousarray(T2), g1, g2, complex(system.D),
-                           harmonics.astype(np.int64), omega.astype(float))
+                           harmonics.astype(np.int64), omega.astype(float),
+                           np.ascontiguousarray(valid, dtype=np.bool_))
