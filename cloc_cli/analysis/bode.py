@@ -60,7 +60,9 @@ class BodeData:
     plant : Plant or None
     phase_reference : HarmonicResponse
         The controller's DF/HOSIDF on :func:`branch_grid`; the reset part of every reported
-        phase takes its branch from it.
+        phase takes its branch from it. Evaluated on the search path (values within about
+        1e-12 relative of the exact ones for a defective reset block, the same otherwise;
+        ``phase_reference.exact()`` gives the exact ones).
     nyquist : NyquistCheck or None
         Base linear stability of a loop with a measured FRF plant (Nyquist criterion).
     kp_source : str
@@ -150,7 +152,10 @@ def bode_data(controller: Controller, omega, harmonics=(1, 3, 5), plant: Plant |
     choice = controller.kp_choice(plant, shape, resolve_kp)
     kp = choice.value
     system = shape.scaled(kp)
-    reference = describing_function(system, branch_grid(omega), _dense_harmonics(harmonics))
+    # the branch reference serves only its phase's whole turns: on the search path (cheaper
+    # for a defective reset block), checked against every branch it gives (df.on_branch_of)
+    reference = describing_function(system, branch_grid(omega), _dense_harmonics(harmonics),
+                                    search=True)
     ctrl, ol = _responses(system, plant, omega, harmonics, reference)
     summary = loop_summary(controller.name, system, plant, kp)
     margin = nyquist = None

@@ -84,6 +84,7 @@ class HarmonicResponse:
     branch_phase_deg: np.ndarray | Callable[[], np.ndarray] | None = field(
         default=None, compare=False, repr=False)
     unit: str = field(default="", compare=False)
+    search: bool = field(default=False, compare=False, repr=False)
 
     def __repr__(self) -> str:
         f = self.freq_hz
@@ -175,15 +176,25 @@ class HarmonicResponse:
         frequencies asked for."""
         if self.system is None:
             return self
-        ref = {}
-        for n in self.harmonics.tolist():
-            if n in reference.harmonics.tolist():
-                part = reference.reset_part_deg(n)
-                if part is not None:
-                    ref[n] = (reference.omega, part)
+        bls = _base_linear_at(self.system, self.omega, self.harmonics)
+        ref = _branch_parts(reference, self.harmonics)
+        if reference.search and not _turns_clear(self.omega, self.harmonics, self.values, bls,
+                                                 ref, reference):
+            ref = _branch_parts(reference.exact(), self.harmonics)
         phase, _ = reset_phase_deg(self.system, self.omega, self.harmonics, self.values, ref,
-                                   _base_linear_at(self.system, self.omega, self.harmonics))
+                                   bls)
         return dataclasses.replace(self, branch_phase_deg=phase)
+
+    def exact(self) -> HarmonicResponse:
+        """This response on the exact path (itself unless it came from a search,
+        :func:`describing_function`'s ``search``), computed once."""
+        if not self.search:
+            return self
+        cached = self.__dict__.get("_exact")
+        if cached is None:
+            cached = describing_function(self.system, self.omega, self.harmonics)
+            object.__setattr__(self, "_exact", cached)
+        return cached
 
     def times(self, frf: np.ndarray,
               frf_phase_deg: np.ndarray | Callable[[], np.ndarray] | None = None,
@@ -211,6 +222,59 @@ class HarmonicResponse:
             raise ValueError(f"expected a positive unit factor; found {factor}")
         return HarmonicResponse(self.omega, self.harmonics, self.values * factor, self.valid,
                                 self.spectral_radius, None, self.phase_deg, unit)
+
+
+def _branch_parts(reference: HarmonicResponse, harmonics: np.ndarray) -> dict:
+    """``{n: (omega_ref, reset part (deg))}`` of ``reference`` for the harmonics it has."""
+    ref = {}
+    for n in harmonics.tolist():
+        if n in reference.harmonics.tolist():
+            part = reference.reset_part_deg(n)
+            if part is not None:
+                ref[n] = (reference.omega, part)
+    return ref
+
+
+#: Margin (turns for the branch choice, rad for a step of the reference's unwrapping) a
+#: search reference must keep from a decision: its values agree with the exact ones to about
+#: 1e-12 relative, so its reset part to about 1e-10 deg, some 1e7 times less.
+BRANCH_MARGIN = 1e-6
+
+
+def _turns_clear(omega, harmonics, values, bls, ref: dict, reference: HarmonicResponse) -> bool:
+    """True when a search ``reference`` puts every reset part of ``values`` (K, H) on the branch
+    the exact one would: its own unwrapping, its validity and the whole turns chosen
+    (:func:`cloc_cli.model.phase.reset_phase_deg`) all keep :data:`BRANCH_MARGIN` (turns; rad)
+    from a decision."""
+    if np.any(np.abs(reference.spectral_radius - (1 - RHO_MARGIN)) <= 1e-11):
+        return False
+    if np.any(reference.valid[:, None] & ~np.isfinite(reference.values)):
+        return False
+    order = np.argsort(reference.omega, kind="stable")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio_ref = (reference.values / _base_linear_at(reference.system, reference.omega,
+                                                        reference.harmonics))[order]
+    for j in range(ratio_ref.shape[1]):
+        r = ratio_ref[:, j]
+        r = r[np.isfinite(r) & (r != 0)]
+        step = np.diff(np.angle(r))
+        if np.any(np.abs(np.mod(step, 2 * np.pi) - np.pi) <= BRANCH_MARGIN):
+            return False
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = values / bls
+    for j, n in enumerate(np.asarray(harmonics).tolist()):
+        if n not in ref:
+            continue
+        omega_ref, part_ref = ref[n]
+        ok = np.isfinite(part_ref)
+        if ok.sum() < 2:
+            continue
+        target = np.interp(np.log(omega), np.log(omega_ref[ok]), part_ref[ok])
+        turns = (target - np.degrees(np.angle(ratio[:, j]))) / 360.0
+        turns = turns[np.isfinite(turns)]
+        if np.any(np.abs(turns - np.floor(turns) - 0.5) <= BRANCH_MARGIN):
+            return False
+    return True
 
 
 def _base_linear_at(system: ResetSystem, omega: np.ndarray, harmonics: np.ndarray):
@@ -575,11 +639,13 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
                            plan.A11_sq).T  # (n1, K)
     if use_kernel:  # NaN rows where not valid or not finite, done in the kernel's loop
         values, valid = _values_kernel(system, plan, theta_b, omega, harmonics, valid)
-        return HarmonicResponse(omega, harmonics, values, valid, rho, system)
+        return HarmonicResponse(omega, harmonics, values, valid, rho, system,
+                                search=search and search_path_differs(system))
     values = _values_numpy(system, plan, theta_b, omega, harmonics)
     valid = valid & np.all(np.isfinite(values), axis=1)  # e.g. w so small that w^2 underflows
     values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
-    return HarmonicResponse(omega, harmonics, values, valid, rho, system)
+    return HarmonicResponse(omega, harmonics, values, valid, rho, system,
+                            search=search and search_path_differs(system))
 
 
 def _values_numpy(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) -> np.ndarray:

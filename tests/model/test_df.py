@@ -254,3 +254,33 @@ def test_search_path_only_differs_for_defective_blocks():
             np.testing.assert_allclose(fast, exact, rtol=1e-12, atol=0)
         else:
             np.testing.assert_array_equal(fast, exact)
+
+
+def test_search_reference_gives_the_exact_references_branches():
+    """The branch reference on the search path (a defective reset block: the GSORE) puts every
+    reported phase on the branch the exact reference gives, to the bit, on the requested grid
+    and on another; a reference value half a turn from its target is not trusted."""
+    from cloc_cli.analysis.bode import branch_grid
+    from cloc_cli.model.df import BRANCH_MARGIN, _base_linear_at, _branch_parts, _turns_clear
+
+    system = load_controller(CONFIGS / "controllers" / "cglp_pi.yaml").compile()
+    h = (1, 3, 5)
+    fast_ref = describing_function(system, branch_grid(), h, search=True)
+    exact_ref = describing_function(system, branch_grid(), h)
+    assert fast_ref.search and not exact_ref.search
+    assert fast_ref.exact() is fast_ref.exact() and not fast_ref.exact().search
+    for omega in (2 * np.pi * np.logspace(0, 4, 600), 2 * np.pi * np.geomspace(0.3, 9e3, 77)):
+        resp = describing_function(system, omega, h)
+        np.testing.assert_array_equal(resp.on_branch_of(fast_ref).phase_deg,
+                                      resp.on_branch_of(exact_ref).phase_deg)
+    # a target whose reset part sits half a turn from the reference's: the guard refuses
+    resp = describing_function(system, omega, h)
+    bls = _base_linear_at(system, omega, resp.harmonics)
+    ref = _branch_parts(fast_ref, resp.harmonics)
+    assert _turns_clear(omega, resp.harmonics, resp.values, bls, ref, fast_ref)
+    turned = resp.values.copy()
+    wrapped = np.angle(resp.values[5, 0] / bls[5, 0])
+    part = np.interp(np.log(omega[5]), np.log(ref[1][0]), ref[1][1])
+    shift = np.radians(part) - wrapped - np.pi * (1 - 0.5 * BRANCH_MARGIN)
+    turned[5, 0] = resp.values[5, 0] * np.exp(1j * shift)
+    assert not _turns_clear(omega, resp.harmonics, turned, bls, ref, fast_ref)
