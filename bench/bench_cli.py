@@ -15,8 +15,11 @@ Time to answer (issue 23 goal 1), in the same run:
 * a controller spec with a bad value (``crossover_hz: -150``) refused by ``cloc bode`` in at
   most 3x ``python -c "import yaml, pydantic"``;
 * ``cloc bode`` of the five paper controllers with ``--plant`` and figures in at most 3x
-  ``python -c "import numpy, scipy.linalg"`` plus the figures' own cost, measured alone (a
-  process that has the result already times importing matplotlib and rendering them);
+  ``python -c "import numpy, scipy.linalg"`` plus the figures' own cost, measured alone: two
+  processes compute the result the same way, one then imports matplotlib and renders every
+  figure, and the figures' cost is the difference of the two processes' CPU (so it holds what
+  the figures cost at the process's end too: freeing matplotlib's objects at exit is about
+  0.09 s CPU, which a clock read inside the process before its exit did not count);
 * the same ``cloc bode`` with ``--no-figures`` in at most 3x that floor.
 
 Three ratios, each printed with its target and checked on its own.
@@ -53,23 +56,23 @@ TARGET_BODE_RATIO = 3.0
 PAPER = [str(ROOT / "configs" / "controllers" / f"{n}.yaml")
          for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")]
 PLANT = str(ROOT / "configs" / "plant" / "spyder.yaml")
-#: The figures alone: the result is computed first (untimed), then matplotlib's import and
-#: the rendering of every figure ``cloc bode`` writes are timed in the same process.
+#: The figures alone: the result is computed first, then (with the argument ``figures``)
+#: matplotlib is imported and every figure ``cloc bode`` writes rendered; the figures' cost is
+#: this process's CPU with the argument less its CPU without (:func:`_figures_alone`).
 FIGURES_ALONE = f"""
-import sys, time, tempfile
+import sys, tempfile
 from cloc_cli.api.bode import bode
 r = bode({PAPER!r}, plant={PLANT!r})
 arts = r.artifacts()
-t0, c0 = time.perf_counter(), time.process_time()
-import matplotlib
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-for name, a in arts.items():
-    if a.kind == "png":
-        fig = a.payload()
-        fig.savefig(tempfile.mktemp(suffix=".png"), dpi=a.dpi)
-        plt.close(fig)
-print(time.perf_counter() - t0, time.process_time() - c0)
+if sys.argv[1:] == ["figures"]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    for name, a in arts.items():
+        if a.kind == "png":
+            fig = a.payload()
+            fig.savefig(tempfile.mktemp(suffix=".png"), dpi=a.dpi)
+            plt.close(fig)
 """
 
 
@@ -123,16 +126,12 @@ def _best_wall_cpu(code: str, *args: str, repeats: int = REPEATS, ok: tuple = (0
     return wall, cpu
 
 
-def _figures_alone(repeats: int = 2) -> tuple[float, float]:
-    """Best wall and CPU time of importing matplotlib and rendering every figure."""
-    env = _env()
-    wall = cpu = float("inf")
-    for _ in range(repeats):
-        out = subprocess.run([sys.executable, "-c", FIGURES_ALONE], env=env, cwd=ROOT,
-                             capture_output=True, check=True, timeout=900)
-        w, c = (float(v) for v in out.stdout.decode().split()[-2:])
-        wall, cpu = min(wall, w), min(cpu, c)
-    return wall, cpu
+def _figures_alone(repeats: int = 3) -> tuple[float, float]:
+    """Wall and CPU time of importing matplotlib and rendering every figure: the best
+    process that does it less the best process that computes the same result without it."""
+    with_figures = _best_wall_cpu(FIGURES_ALONE, "figures", repeats=repeats)
+    without = _best_wall_cpu(FIGURES_ALONE, repeats=repeats)
+    return with_figures[0] - without[0], with_figures[1] - without[1]
 
 
 def time_to_answer() -> list[str]:
