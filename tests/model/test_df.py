@@ -183,3 +183,104 @@ def test_auto_engine_takes_the_kernel_for_large_batches(monkeypatch):
     assert not calls
     describing_function(system, 2 * np.pi * np.logspace(0, 4, 10_000), (1, 3))
     assert calls
+
+
+# -- issue 23: the per-system plan and the search path ------------------------------------------
+
+def test_plan_cache_gives_each_system_its_own_values():
+    """Systems created and dropped in turn (ids are reused) get their own cached plan: the
+    values equal those of a fresh copy of the same matrices, to the bit."""
+    rng = np.random.default_rng(7)
+    omega = np.array([3.0, 40.0, 900.0])
+    for _ in range(30):
+        n = int(rng.integers(1, 4))
+        A = -np.diag(rng.uniform(1, 50, n)) + np.tril(rng.normal(size=(n, n)), -1)
+        args = (A, rng.normal(size=n), rng.normal(size=n), float(rng.normal()),
+                rng.uniform(-0.5, 0.9, n))
+        first = describing_function(ResetSystem(*args), omega, (1, 3)).values
+        again = describing_function(ResetSystem(*args), omega, (1, 3)).values
+        np.testing.assert_array_equal(first, again)
+
+
+def test_expm_taylor_matches_scipy_on_defective_blocks():
+    """The search path's batched exponentials (scaled Taylor series; the 2x2 closed form)
+    against scipy's expm:
+    the GSORE of the paper's CgLp-PI (a double pole) on the loop summary's grid, critically
+    damped SOREs and cascades of three equal lags from 1 Hz to 20 kHz, to 1e-12 of
+    ``max(1, ||expm||_1)`` (the DF uses ``E`` in ``I + E`` and ``I + A_R E``: where ``E``
+    underflows towards 0 its own relative error, which repeated squaring raises to ~1e-10
+    near e^-600, does not reach a value)."""
+    import scipy.linalg
+
+    from cloc_cli.analysis.loop import summary_grid
+    from cloc_cli.model.df import _expm_2x2, _expm_taylor, _plan
+
+    system = load_controller(CONFIGS / "controllers" / "cglp_pi.yaml").compile()
+    plan = _plan(system, "reduced")
+    assert plan.eig is None  # defective: the case the search path exists for
+    mats = [plan.A11]
+    for w in np.geomspace(2 * np.pi, 2 * np.pi * 2e4, 9):  # SOREs and cascades of equal lags
+        mats.append(np.array([[0.0, w], [-w, -2 * w]]))  # critically damped, as compiled
+        mats.append(np.array([[-w, 0, 0], [w, -w, 0], [0, w, -w]]))
+    tol = [1e-12] * len(mats)
+    for w in (2 * np.pi * 50, 2 * np.pi * 2e3):  # nearly equal poles (distinct, close)
+        mats.append(np.array([[0.0, w], [-w * (1 + 1e-9), -2 * w]]))
+        # scipy's own error here is ~3e-10 in the (2, 1) entry (against the exact
+        # c e^b expm1(a - b) / (a - b) of a triangular 2x2): the agreement is judged at 1e-9
+        mats.append(np.array([[-w, 0.0], [w, -w * (1 + 1e-7)]]))
+        tol += [1e-12, 1e-9]
+    tau = np.pi / summary_grid()[::7]
+    for A, rtol in zip(mats, tol, strict=True):
+        ref = scipy.linalg.expm(tau.reshape(-1, 1, 1) * A)
+        scale = np.maximum(np.abs(ref).sum(axis=1).max(axis=1), 1.0)
+        for fun in (_expm_taylor, _expm_2x2) if A.shape[0] == 2 else (_expm_taylor,):
+            err = np.abs(fun(A, tau) - ref).sum(axis=1).max(axis=1)
+            assert np.all(err <= rtol * scale), (fun.__name__, float(np.max(err / scale)))
+
+
+def test_search_path_only_differs_for_defective_blocks():
+    """``search=True`` gives the exact values to the bit for a diagonalisable reset block and
+    values within 1e-12 relative for the defective GSORE."""
+    from cloc_cli.analysis.loop import summary_grid
+    from cloc_cli.model.df import search_path_differs
+
+    omega = summary_grid()
+    for name, defective in (("cloc_pi_2", False), ("cglp_pid", False), ("cglp_pi", True)):
+        system = load_controller(CONFIGS / "controllers" / f"{name}.yaml").compile()
+        assert search_path_differs(system) is defective
+        exact = describing_function(system, omega).values
+        fast = describing_function(system, omega, search=True).values
+        if defective:
+            np.testing.assert_allclose(fast, exact, rtol=1e-12, atol=0)
+        else:
+            np.testing.assert_array_equal(fast, exact)
+
+
+def test_search_reference_gives_the_exact_references_branches():
+    """The branch reference on the search path (a defective reset block: the GSORE) puts every
+    reported phase on the branch the exact reference gives, to the bit, on the requested grid
+    and on another; a reference value half a turn from its target is not trusted."""
+    from cloc_cli.analysis.bode import branch_grid
+    from cloc_cli.model.df import BRANCH_MARGIN, _base_linear_at, _branch_parts, _turns_clear
+
+    system = load_controller(CONFIGS / "controllers" / "cglp_pi.yaml").compile()
+    h = (1, 3, 5)
+    fast_ref = describing_function(system, branch_grid(), h, search=True)
+    exact_ref = describing_function(system, branch_grid(), h)
+    assert fast_ref.search and not exact_ref.search
+    assert fast_ref.exact() is fast_ref.exact() and not fast_ref.exact().search
+    for omega in (2 * np.pi * np.logspace(0, 4, 600), 2 * np.pi * np.geomspace(0.3, 9e3, 77)):
+        resp = describing_function(system, omega, h)
+        np.testing.assert_array_equal(resp.on_branch_of(fast_ref).phase_deg,
+                                      resp.on_branch_of(exact_ref).phase_deg)
+    # a target whose reset part sits half a turn from the reference's: the guard refuses
+    resp = describing_function(system, omega, h)
+    bls = _base_linear_at(system, omega, resp.harmonics)
+    ref = _branch_parts(fast_ref, resp.harmonics)
+    assert _turns_clear(omega, resp.harmonics, resp.values, bls, ref, fast_ref)
+    turned = resp.values.copy()
+    wrapped = np.angle(resp.values[5, 0] / bls[5, 0])
+    part = np.interp(np.log(omega[5]), np.log(ref[1][0]), ref[1][1])
+    shift = np.radians(part) - wrapped - np.pi * (1 - 0.5 * BRANCH_MARGIN)
+    turned[5, 0] = resp.values[5, 0] * np.exp(1j * shift)
+    assert not _turns_clear(omega, resp.harmonics, turned, bls, ref, fast_ref)
