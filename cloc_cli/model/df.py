@@ -23,15 +23,21 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import threading
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import SpecError
+from ._df_plan import (  # noqa: F401 (re-exported: the DF's names)
+    _Plan,
+    _plan,
+    _resolvent_apply,
+    _schur,
+    reset_relevant_states,
+    search_path_differs,
+)
+from .expm import _eig_or_none, _expm_2x2, _expm_grid, _expm_taylor, expm_grid  # noqa: F401
 from .phase import reset_phase_deg, unwrap_deg
 from .system import ResetSystem
 
@@ -320,110 +326,6 @@ def _checked(harmonics) -> np.ndarray:
     return h.astype(int)
 
 
-def reset_relevant_states(system: ResetSystem) -> np.ndarray:
-    """Mask of states that are reset or feed a reset state through ``A``, shape (n,)."""
-    n = system.n_states
-    relevant = system.reset_mask.copy()
-    influence = system.A != 0  # influence[i, j]: state j drives state i
-    while True:
-        grown = relevant | np.any(influence[relevant], axis=0)
-        if np.array_equal(grown, relevant):
-            return relevant
-        relevant = grown
-        if relevant.all() or n == 0:
-            return relevant
-
-
-def expm_grid(A: np.ndarray, tau: np.ndarray, kernel: bool = False) -> np.ndarray:
-    """``expm(tau_k A)`` for all ``tau_k``: shape (K, n, n).
-
-    One eigendecomposition when ``A`` is well diagonalisable, batched scipy ``expm`` otherwise
-    (repeated poles such as a critically damped SORE give a defective ``A``). ``kernel``: the
-    eigendecomposition path of a real ``A`` in the numba kernel
-    (:func:`cloc_cli.model._df_kernel.expm_eig`, same sums)."""
-    return _expm_grid(A, _eig_or_none(A), tau, kernel)
-
-
-def _eig_or_none(A: np.ndarray):
-    """``(lam, V, V^-1)`` of ``A`` when ``V`` is well conditioned (``cond < 1e6``), else None:
-    the choice :func:`expm_grid` makes, computed once per matrix."""
-    lam, V = np.linalg.eig(A)
-    if np.linalg.cond(V) < 1e6:
-        return lam, V, np.linalg.inv(V)
-    return None
-
-
-def _expm_grid(A: np.ndarray, eig, tau: np.ndarray, kernel: bool = False,
-               batched: bool = False) -> np.ndarray:
-    """:func:`expm_grid` with ``A``'s eigendecomposition given (:func:`_eig_or_none`).
-    ``batched``: a defective ``A``'s exponentials by :func:`_expm_taylor` (all ``tau`` in one
-    batch) instead of scipy's matrix-by-matrix ``expm``."""
-    n = A.shape[0]
-    if eig is not None:
-        lam, V, Vinv = eig
-        if kernel and np.isrealobj(A):
-            from ._df_kernel import expm_eig
-
-            return expm_eig(V.astype(complex), lam.astype(complex), Vinv.astype(complex),
-                            np.asarray(tau, dtype=float))
-        E = np.einsum("ij,kj,jl->kil", V, np.exp(np.multiply.outer(tau, lam)), Vinv)
-        return E.real if np.isrealobj(A) else E
-    if batched:
-        tau = np.asarray(tau, dtype=float)
-        return _expm_2x2(A, tau) if n == 2 and np.isrealobj(A) else _expm_taylor(A, tau)
-    return scipy.linalg.expm(tau.reshape(-1, 1, 1) * A.reshape(1, n, n))
-
-
-def _expm_2x2(A: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """``expm(tau_k A)``, (K, 2, 2), of a real 2x2 ``A`` with (nearly) equal eigenvalues
-    ``m +- q`` (``m`` half the trace, ``q^2 = m^2 - det A``) in closed form (Cayley-Hamilton):
-    ``e^(tau m) [cosh(tau q) I + sinh(tau q) / q (A - m I)]``, the sinh term by its series
-    where ``|tau q| <= 1e-3`` (no cancellation). Agrees with scipy's ``expm`` to about 1e-13
-    of ``max(1, ||expm||)`` where the DF uses it (``tests/model/test_df.py``); for searches
-    only, like :func:`_expm_taylor`."""
-    m = 0.5 * (A[0, 0] + A[1, 1])
-    q = np.sqrt(complex(m * m - (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])))
-    tq = tau * q
-    ep, em = np.exp(tau * m + tq), np.exp(tau * m - tq)
-    cosh = 0.5 * (ep + em)
-    small = np.abs(tq) <= 1e-3
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sinh_q = np.where(small, np.exp(tau * m) * tau * (1 + tq * tq / 6 + tq ** 4 / 120),
-                          (ep - em) / (2 * q if q != 0 else 1.0))
-    E = sinh_q.real.reshape(-1, 1, 1) * (A - m * np.eye(2))
-    E[:, 0, 0] += cosh.real
-    E[:, 1, 1] += cosh.real
-    return E
-
-
-#: Taylor degree of :func:`_expm_taylor` on ``||X||_1 <= 1/2``: the remainder is below
-#: ``0.5^17 / 17! e^0.5 ~ 2e-20`` relative.
-_TAYLOR_DEGREE = 16
-
-
-def _expm_taylor(A: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """``expm(tau_k A)``, (K, n, n), for a small ``A`` (any, also defective) and ``tau >= 0``
-    (K,): scaling and squaring, ``expm(X)^(2^s_k)`` with ``X = tau_k A / 2^s_k`` of 1-norm at
-    most 1/2 and ``expm(X)`` by its Taylor polynomial of degree :data:`_TAYLOR_DEGREE` (Horner),
-    every frequency in one batch of matrix products.
-
-    Agrees with scipy's ``expm`` to about 1e-13 relative on the DF's grids
-    (``tests/model/test_df.py``); used only where values serve a search (their signs pick
-    brackets, :func:`describing_function`'s ``search``), never for a value that is written."""
-    n = A.shape[0]
-    norm = float(np.abs(A).sum(axis=0).max())
-    scaled = np.maximum(tau * norm, np.finfo(float).tiny)
-    s = np.maximum(0, np.ceil(np.log2(scaled / 0.5))).astype(int)
-    X = (tau / 2.0 ** s).reshape(-1, 1, 1) * A
-    eye = np.eye(n)
-    E = eye + X / _TAYLOR_DEGREE
-    for k in range(_TAYLOR_DEGREE - 1, 0, -1):
-        E = eye + (X @ E) / k
-    for j in range(int(s.max(initial=0))):
-        E = np.where((s > j).reshape(-1, 1, 1), E @ E, E)
-    return E
-
-
 def _theta_b(A, B, a_r, omega, E, valid=None, A2=None):
     """``Theta_D(w) B`` for one reset system, shape (K, n); ``E = expm(pi A / w)`` (K, n, n).
 
@@ -475,107 +377,9 @@ def periodic_validity(system: ResetSystem, omega):
     return _validity_from_expm(system.a_r[i1], E)
 
 
-def _resolvent_apply(A, rhs, s, schur=None):
-    """Solve ``(s_k I - A) x_k = rhs_k`` for a whole batch, state-major layout.
-
-    Parameters
-    ----------
-    A : ndarray, shape (n, n)
-    rhs : ndarray of complex, shape (n, M)
-    s : ndarray of complex, shape (M,)
-    schur : (T, Q), optional
-        ``A``'s complex Schur form when it is known (:func:`_schur`).
-
-    Returns
-    -------
-    ndarray of complex, shape (n, M)
-
-    One complex Schur decomposition ``A = Q T Q^H`` serves every ``s_k``; the triangular systems
-    ``(s_k I - T) y_k = Q^H rhs_k`` are solved by back substitution vectorised over the batch.
-    Backward stable also for defective ``A`` (repeated poles), unlike an eigendecomposition.
-    """
-    n = A.shape[0]
-    T, Q = _schur(A) if schur is None else schur
-    c = Q.conj().T @ rhs
-    y = np.empty_like(c)
-    for i in range(n - 1, -1, -1):
-        acc = c[i] + T[i, i + 1:] @ y[i + 1:] if i < n - 1 else c[i]
-        y[i] = acc / (s - T[i, i])
-    return Q @ y
-
-
 #: Frequency x harmonic evaluations from which ``engine="auto"`` uses the numba kernel
 #: (:mod:`cloc_cli.model._df_kernel`): below it numpy is faster than numba's import.
 KERNEL_MIN_EVALUATIONS = 20_000
-
-
-@dataclass(frozen=True, eq=False)
-class _Plan:
-    """What :func:`describing_function` needs of one system that does not depend on the
-    frequencies: the state split, the reset-relevant block's eigendecomposition and Schur
-    forms. Computed once per state matrix, reset mask and method (:func:`_plan`); the same
-    arrays the per-call computation made, so the values are the same to the bit."""
-
-    i1: np.ndarray        # states that take part in the reset cycle (all for "full")
-    i2: np.ndarray        # the rest
-    i_val: np.ndarray     # the reset-relevant states (the validity check's)
-    A11: np.ndarray
-    A11_sq: np.ndarray    # A11 @ A11, C-contiguous
-    eig: tuple | None     # _eig_or_none(A11)
-    schur1: tuple
-    schur2: tuple
-    A21: np.ndarray       # A[i2, i1]: how the reset cycle drives the rest
-
-    @property
-    def schur_all(self):
-        """Schur form of the whole ``A`` (the base linear response's), computed on first use."""
-        cached = self.__dict__.get("_schur_all")
-        if cached is None:
-            cached = _schur(self.__dict__["_A"])
-            object.__setattr__(self, "_schur_all", cached)
-        return cached
-
-
-#: Plans by (A's bytes, reset mask, method): a plan depends on nothing else, so systems that
-#: differ only in B, C, D or the reset factors share one (the GSORE corner correction evaluates
-#: one element at many gammas). Least recently used dropped beyond :data:`_PLANS_MAX`.
-_PLANS: OrderedDict = OrderedDict()
-_PLANS_MAX = 512
-_PLANS_LOCK = threading.Lock()
-
-
-def _plan(system: ResetSystem, method: str) -> _Plan:
-    """The cached :class:`_Plan` of ``system`` for ``method`` ("reduced" or "full")."""
-    A = system.A
-    key = (A.shape[0], A.tobytes(), system.reset_mask.tobytes(), method)
-    with _PLANS_LOCK:
-        plan = _PLANS.get(key)
-        if plan is not None:
-            _PLANS.move_to_end(key)
-            return plan
-    n = system.n_states
-    relevant = reset_relevant_states(system)
-    i_val = np.flatnonzero(relevant)
-    if method == "full":
-        relevant = np.ones(n, dtype=bool)
-    i1, i2 = np.flatnonzero(relevant), np.flatnonzero(~relevant)
-    A11 = A[np.ix_(i1, i1)]
-    plan = _Plan(i1, i2, i_val, A11, np.ascontiguousarray(A11 @ A11),
-                 _eig_or_none(A11) if i1.size else None, _schur(A11),
-                 _schur(A[np.ix_(i2, i2)]), A[np.ix_(i2, i1)])
-    object.__setattr__(plan, "_A", A.copy())
-    with _PLANS_LOCK:
-        _PLANS[key] = plan
-        if len(_PLANS) > _PLANS_MAX:
-            _PLANS.popitem(last=False)
-    return plan
-
-
-def search_path_differs(system: ResetSystem) -> bool:
-    """True when ``describing_function(..., search=True)`` can differ from the exact values:
-    the reset-relevant block is defective (its exponentials take scipy's ``expm``)."""
-    plan = _plan(system, "reduced")
-    return bool(plan.i1.size) and plan.eig is None
 
 
 def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str = "reduced",
@@ -670,12 +474,6 @@ def _values_numpy(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) -
         drive[:, np.repeat(first, K)] += B[i2][:, None]
         X[i2] = _resolvent_apply(plan.schur2[0], drive, s, plan.schur2)
     return (C @ X).reshape(H, K).T + D * first[None, :]
-
-
-def _schur(A: np.ndarray):
-    if A.shape[0] == 0:
-        return np.zeros((0, 0), complex), np.zeros((0, 0), complex)
-    return scipy.linalg.schur(A, output="complex")
 
 
 def _values_kernel(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics, valid):

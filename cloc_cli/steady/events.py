@@ -8,13 +8,124 @@ relative-degree-one plant bounces back when the reset reverses ``e'``).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from ..simulation.exact import MERGE_BITS
 from .flow import NEAR_RESET, Flow
 from .newton import _ends
-from .segments import _pairs, _ragged, along, signals_at, suspects
+from .segments import (
+    _NEAR,
+    _REFRESH,
+    _SQUARED_NEAR,
+    _dot_modes,
+    _pairs,
+    _powers,
+    _ragged,
+    _square_modes,
+    _step_modes,
+    along,
+    signals_at,
+)
+
+
+@numba.njit(cache=True)
+def _suspects_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, dr, dd_re, dd_im, spans,
+                     count, noise, probes, near, bad):  # pragma: no cover - compiled
+    """:func:`cloc_cli.steady.events._suspects` per segment (``bad[i]``): no leaving offset
+    among ``probes`` (below one grid step) clear of ``noise[i]``, or on the grid (the offset,
+    the ``near`` probes past it, the uniform grid) a non-finite value, a zero at its start, a
+    sign change or a dip of ``|e|`` (``e e'`` changes sign). ``e`` and ``e'`` (rows ``d``)
+    share the exponentials; the uniform grid uses powers of one step's (:data:`_REFRESH`)."""
+    m = spans.size
+    nr, nc = lam_r.size, lam_re.size
+    pr, pc_re, pc_im = np.empty(nr), np.empty(nc), np.empty(nc)
+    sr, sc_re, sc_im = np.empty(nr), np.empty(nc), np.empty(nc)
+    for i in range(m):
+        c = count[i]
+        step = spans[i] / c
+        lead = -1.0
+        for q in range(probes.size):
+            u = probes[q]
+            if not u < step:
+                continue
+            _powers(lam_r, lam_re, lam_im, u, pr, pc_re, pc_im)
+            if abs(_dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im)) > noise[i]:
+                lead = u
+                break
+        if lead < 0:
+            bad[i] = True
+            continue
+        flag = False
+        first = True
+        prev_e = prev_de = 0.0
+        n_total = 1 + near.size + c - 1
+        chained = False  # the powers in pr are those of the previous near probe
+        for p in range(n_total):
+            if p == 0:
+                s = lead
+            elif p <= near.size:
+                s = step * near[p - 1]
+                if not s > lead:
+                    continue
+            else:
+                s = step * (p - near.size)
+            j = p - near.size  # uniform index (1 .. c - 1)
+            if p > near.size and (j - 1) % _REFRESH != 0:
+                _step_modes(pr, pc_re, pc_im, sr, sc_re, sc_im)
+            elif chained and p <= near.size and near[p - 1] <= 2.0 ** -_SQUARED_NEAR:
+                # each near probe twice the one before: its powers are their squares (up to
+                # 2^-_SQUARED_NEAR steps, as :func:`_segment_kernel`'s probes)
+                _square_modes(pr, pc_re, pc_im)
+            else:
+                _powers(lam_r, lam_re, lam_im, s, pr, pc_re, pc_im)
+            chained = 1 <= p <= near.size
+            if p == near.size + 1:
+                _powers(lam_r, lam_re, lam_im, step, sr, sc_re, sc_im)
+            e = _dot_modes(er, ed_re, ed_im, i, pr, pc_re, pc_im)
+            de = _dot_modes(dr, dd_re, dd_im, i, pr, pc_re, pc_im)
+            if not (np.isfinite(e) and np.isfinite(de)):
+                flag = True
+                break
+            if first:
+                if e == 0:
+                    flag = True
+                    break
+                first = False
+            else:
+                sg = np.sign(prev_e)
+                if sg * np.sign(e) <= 0:
+                    flag = True
+                    break
+                if sg * prev_de < 0 and sg * de > 0:
+                    flag = True
+                    break
+            prev_e, prev_de = e, de
+        bad[i] = flag
+
+
+
+def suspects(F: Flow, Z0, spans, count, noise, probes) -> np.ndarray:
+    """:func:`_suspects_kernel` on the segments starting at ``Z0`` (balanced, shape (m, N)):
+    which may hold a zero of ``e`` (bool, shape (m,)). Requires :func:`_pairs`."""
+    real, upper, partner = _pairs(F)
+    lam = F.lam
+    C = Z0 @ F.Vinv.T
+    rows = []
+    for key in ("e", "de"):
+        coef = C * F.rowsV[key]
+        d = coef[:, upper] + np.conj(coef[:, partner])
+        rows += [np.ascontiguousarray(coef[:, real].real), np.ascontiguousarray(d.real),
+                 np.ascontiguousarray(d.imag)]
+    bad = np.zeros(spans.size, dtype=np.bool_)
+    _suspects_kernel(np.ascontiguousarray(lam[real].real), np.ascontiguousarray(lam[upper].real),
+                     np.ascontiguousarray(lam[upper].imag), *rows,
+                     np.ascontiguousarray(spans, dtype=float),
+                     np.ascontiguousarray(count, dtype=np.int64),
+                     np.ascontiguousarray(noise, dtype=float),
+                     np.ascontiguousarray(probes, dtype=float), _NEAR, bad)
+    return bad
 
 
 def probe_offsets(period: float) -> np.ndarray:
@@ -127,7 +238,7 @@ def _suspects(F: Flow, times, X, spans, points_per_period, kernel: bool = True) 
     between grid points (those :func:`_zeros_along` answers with no zero and ``ok``).
 
     With ``kernel`` (and a spectrum of real modes and conjugate pairs) one numba kernel over
-    all segments (:func:`.segments.suspects`), otherwise numpy (its reference).
+    all segments (:func:`suspects`), otherwise numpy (its reference).
 
     Returns the indices (ascending)."""
     m = times.size
