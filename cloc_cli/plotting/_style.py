@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib import rcParams
 from matplotlib.artist import Artist
 from matplotlib.collections import LineCollection
-from matplotlib.ticker import NullLocator
+from matplotlib.ticker import FuncFormatter, NullLocator
 
 BAND_COLOR = "0.88"
 FREQ_LABEL = "Frequency [Hz]"
@@ -94,12 +94,30 @@ class _MinorLogGrid(Artist):
         lines.draw(renderer)
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076"
+                             "\u2077\u2078\u2079")
+
+
+def _log_tick_label(x: float, pos=None) -> str:
+    """``10\u00b3``-style label of a decade in plain text (unicode superscripts: matplotlib's
+    default log labels are mathtext, whose parser was a third of a Bode figure's drawing time,
+    issue 23); ``%g`` for a tick that is not a decade."""
+    if not (x > 0 and np.isfinite(x)):
+        return ""
+    k = round(float(np.log10(x)))
+    if abs(x - 10.0 ** k) <= 1e-9 * x:
+        return "10" + str(k).translate(_SUPERSCRIPT)
+    return f"{x:g}"
+
+
 def style_axes(ax, log_x: bool = True) -> None:
     """Log frequency axis (unless ``log_x`` is False) and the common grid: major lines from
-    the ticks, the log axis' minor lines from one :class:`_MinorLogGrid` (no minor ticks)."""
+    the ticks, the log axis' minor lines from one :class:`_MinorLogGrid` (no minor ticks),
+    decade labels in plain text (:func:`_log_tick_label`)."""
     if log_x:
         ax.set_xscale("log")
         ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_major_formatter(FuncFormatter(_log_tick_label))
         if not any(isinstance(a, _MinorLogGrid) for a in ax.artists):
             ax.add_artist(_MinorLogGrid(ax))
     ax.grid(True, which="major", **GRID)
