@@ -236,6 +236,30 @@ def _multipliers(F: Flow, times, X, P, flip: bool = False) -> np.ndarray:
     return mu[np.argsort(-np.abs(mu))]
 
 
+def multiplier_accuracy(F: Flow, times, X, P, flip: bool, mu: np.ndarray) -> float:
+    """How far ``max |mu|`` moves under one more Newton step from the orbit ``(times, X)``
+    (absolute; NaN if the step fails). The orbit is known to about that step (a stalled run:
+    the rounding level, ~1e-11 of a period on chattering orbits), and the multipliers of an
+    orbit with hundreds of resets move by up to some 10 % under it (a product of hundreds of
+    saltation matrices): the digits of ``max |mu|`` this estimate allows are the ones written."""
+    m, n = X.shape
+    if _kernel_ready(F):
+        _, delta = _kernel_step(F, times, X, P, flip)
+    else:
+        try:
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                res, J = _residual(F, times, X, P, flip=flip)
+                delta = _solve(J, -res)
+        except (np.linalg.LinAlgError, RuntimeError):
+            delta = None
+    if delta is None or not np.all(np.isfinite(delta)):
+        return float("nan")
+    with np.errstate(all="ignore"):
+        moved = _multipliers(F, times + delta[m * n:], X + delta[: m * n].reshape(m, n), P, flip)
+    return float(abs(np.max(np.abs(moved)) - np.max(np.abs(mu))))
+
+
 # -- the same equations in one numba kernel (closed-form flow), solved by condensing -----------
 
 

@@ -25,7 +25,7 @@ from ..model.closedloop import ClosedLoop
 from .events import _zeros_inside
 from .flow import GEOMETRIC_EDGES, INPUTS, NEAR_RESET, SMOOTH_STEP, Flow, FourierInput
 from .forward import _ForwardRun
-from .newton import _ends, _fixed_time_states, _multipliers, _newton
+from .newton import _ends, _fixed_time_states, _multipliers, _newton, multiplier_accuracy
 from .segments import orbit_quantities
 
 
@@ -62,6 +62,9 @@ class PeriodicOrbit:
     numbers_valid : bool
         The harmonics, RMS and peaks passed :func:`_consistent` (all finite, RMS below the
         peak, Parseval); where not, they are NaN (never written).
+    multiplier_accuracy : float
+        How far ``max_multiplier`` moves under one more Newton step
+        (:func:`cloc_cli.steady.newton.multiplier_accuracy`; 0 for an orbit without resets).
     """
 
     omega: float
@@ -80,6 +83,7 @@ class PeriodicOrbit:
     iterations: int = 0
     step: float = np.nan
     numbers_valid: bool = True
+    multiplier_accuracy: float = np.nan
 
     @property
     def converged(self) -> bool:
@@ -306,11 +310,13 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
     T, n = F.period, F.n
     iterations = 0
 
-    def result(status, times, X, k, step, flip=False, mu=None):
+    def result(status, times, X, k, step, flip=False, mu=None, mu_acc=None):
         P = k * T
         if times.size:
             if mu is None:
                 mu = _multipliers(F, times, X, T / 2 if flip else P, flip)
+            if mu_acc is None:
+                mu_acc = multiplier_accuracy(F, times, X, T / 2 if flip else P, flip, mu)
             # the numbers on the half of a symmetric orbit (its mirror image is the rest)
             starts, ends, Xs = times, _ends(times, T / 2 if flip else P), X
             if flip:  # the whole orbit: the half and its mirror image
@@ -319,6 +325,7 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
             starts, ends, Xs = np.zeros(1), np.array([P]), X
             mu = np.linalg.eigvals(F.expm(P)[:n, :n])
             mu = mu[np.argsort(-np.abs(mu))]
+            mu_acc = 0.0
         with np.errstate(all="ignore"):
             E_n, U_n, rms, pe, pu = _orbit_quantities(F, starts, Xs, ends, harmonics,
                                                       points_per_period,
@@ -335,7 +342,7 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
         states = X[: times.size] * F.d[None, :] / amplitude
         return PeriodicOrbit(omega, input, status, k, times - shift, states, mu, harmonics,
                              E_n / amplitude, U_n / amplitude, pe / amplitude, rms / amplitude,
-                             pu / amplitude, iterations, step, valid)
+                             pu / amplitude, iterations, step, valid, mu_acc)
 
     if not F.reset_any:
         E = F.expm(T)
@@ -370,7 +377,10 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
         return None
 
     def multipliers(found, k, flip):
-        return _multipliers(F, found[0], found[1], T / 2 if flip else k * T, flip)
+        """``(mu, accuracy of max |mu|)``: attracting only when ``max |mu| + accuracy < 1``."""
+        P = T / 2 if flip else k * T
+        mu = _multipliers(F, found[0], found[1], P, flip)
+        return mu, multiplier_accuracy(F, found[0], found[1], P, flip, mu)
 
     # a sine (or any odd-harmonic series without mean) makes the loop odd-symmetric: its
     # period-1 orbits are usually half-wave symmetric, and half an orbit is half the work
@@ -391,9 +401,9 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
     for times0, flip in attempts:
         found = solve(times0, 1, flip=flip)
         if found is not None:
-            mu = multipliers(found, 1, flip)
-            if np.max(np.abs(mu)) < 1:
-                return result("converged", found[0], found[1], 1, found[2], flip, mu)
+            mu, mu_acc = multipliers(found, 1, flip)
+            if np.max(np.abs(mu)) + np.nan_to_num(mu_acc, nan=0.0) < 1:
+                return result("converged", found[0], found[1], 1, found[2], flip, mu, mu_acc)
             unstable = unstable or (found, 1, flip)
             break
     # run the loop forward from rest until it repeats; Newton on that orbit: first a loose
@@ -412,9 +422,9 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
         k, flip, times, X = sim
         found = solve(times, k, X, flip)
         if found is not None:
-            mu = multipliers(found, k, flip)
-            if np.max(np.abs(mu)) < 1:
-                return result("converged", found[0], found[1], k, found[2], flip, mu)
+            mu, mu_acc = multipliers(found, k, flip)
+            if np.max(np.abs(mu)) + np.nan_to_num(mu_acc, nan=0.0) < 1:
+                return result("converged", found[0], found[1], k, found[2], flip, mu, mu_acc)
             unstable = unstable or (found, k, flip)
     if unstable is not None:
         (times, X, step), k, flip = unstable

@@ -93,6 +93,14 @@ class SteadyStatePrediction:
                          else np.nan for o in self.orbits] if self.orbits else
                         np.full(self.omega.size, np.nan))
 
+    @property
+    def multiplier_accuracy(self) -> np.ndarray:
+        """How far :attr:`max_multiplier` moves under one more Newton step (absolute; NaN
+        where no exact orbit or the step failed)."""
+        return np.array([o.multiplier_accuracy if o is not None and o.status != "no-convergence"
+                         else np.nan for o in self.orbits] if self.orbits else
+                        np.full(self.omega.size, np.nan))
+
     def hosisf_relative_errors(self):
         """HOSISF against the exact orbit: ``(|S1|, peak)`` relative errors, shape (K,) each
         (NaN where no attracting exact orbit)."""

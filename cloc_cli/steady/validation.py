@@ -227,7 +227,8 @@ def validate_steady_state(name: str, controller: ResetSystem, plant, omega,
         ``peak_command`` (relative) and ``resets_per_period`` (absolute, target 0); targets:
         exact ``1e-6`` on every quantity but the resets (equal); HOSISF 5 % (``e1_mag``) and
         10 % (``peak_error``) where the loop resets twice per period. Not validated here:
-        ``max_multiplier`` (no simulated counterpart) and the base linear loop's columns.
+        ``max_multiplier`` (no simulated counterpart; written to the digits its own accuracy
+        estimate allows, ``max_multiplier_accuracy``) and the base linear loop's columns.
     """
     plant = as_plant(plant)
     controller = from_linear(controller)

@@ -480,3 +480,27 @@ def test_compiled_along_equals_the_flows(cloc_pi_2, orbit_5hz):
         ref = np.array([F.along(z0, which)(u) for u in s])
         got = np.array([segments.along(F, z0, which)(u) for u in s])
         assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
+
+
+def test_multiplier_accuracy_shows_the_chattering_orbits_ill_conditioning(cloc_pi_2, orbit_5hz):
+    # review finding (2026-12-18): max |mu| of a chattering orbit moved by up to 14 % between
+    # two builds whose orbits differ at the Newton stall level (~1e-11 of a period), while
+    # 16 digits were written. The accuracy (one more Newton step) must show that: measured on
+    # this orbit 1.0e-9 on |mu| = 9.5e-6 (1.1e-4 relative); on a 2-reset orbit of the same
+    # loop (700 Hz, |mu| 0.97) 1.7e-12 absolute: the bounds sit 10 and 60 times from what was
+    # measured
+    mu = orbit_5hz.max_multiplier
+    assert 1e-5 * mu <= orbit_5hz.multiplier_accuracy <= 0.5 * mu
+    smooth = periodic_orbit(cloc_pi_2, TWO_PI * 700.0, (1, 3, 5))
+    assert smooth.converged and smooth.reset_times.size == 2
+    assert smooth.multiplier_accuracy <= 1e-10 * smooth.max_multiplier
+
+
+@pytest.mark.parametrize("value, accuracy, written", [
+    (2.4689383e-05, 2.36e-07, 2.47e-05), (0.96839830874123, 1.07e-14, 0.96839830874123),
+    (1.3257747e-05, 1.3e-08, 1.326e-05), (0.5, 0.0, 0.5), (0.5, float("nan"), 0.5),
+    (1.2e-5, 3e-5, 1e-5), (float("nan"), 1e-3, None)])
+def test_max_multiplier_is_written_to_its_accuracy(value, accuracy, written):
+    from cloc_cli.io.formats.predict import to_accuracy
+
+    assert to_accuracy(value, accuracy) == written

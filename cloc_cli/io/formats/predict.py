@@ -29,11 +29,25 @@ def prediction_columns(harmonics) -> list[str]:
             cols.append(f"s{n}_phase_deg")
     cols += ["peak_error_per_unit", "rms_error_per_unit", "peak_command_per_unit",
              "linear_sensitivity_mag", "linear_sensitivity_phase_deg", "max_multiplier",
-             "exact_status", "hosisf_s1_mag", "hosisf_s1_phase_deg", "hosisf_peak_error_per_unit",
-             "hosisf_crossings_per_period", "df_valid", "input"]
+             "max_multiplier_accuracy", "exact_status", "hosisf_s1_mag", "hosisf_s1_phase_deg",
+             "hosisf_peak_error_per_unit", "hosisf_crossings_per_period", "df_valid", "input"]
     return cols
 
 
+
+
+def to_accuracy(value: float, accuracy: float) -> float | None:
+    """``value`` rounded to the significant digits ``accuracy`` (absolute) leaves it: the
+    rounding unit is the largest power of ten not above ``accuracy`` (at least one digit; in
+    full where the accuracy is 0, NaN or below the double's own)."""
+    if not np.isfinite(value):
+        return None
+    if not (np.isfinite(accuracy) and accuracy > 0) or value == 0:
+        return float(value)
+    digits = int(np.floor(np.log10(abs(value)))) - int(np.floor(np.log10(accuracy))) + 1
+    if digits >= 17:
+        return float(value)
+    return float(f"{value:.{max(digits, 1)}g}")
 
 
 def _phase_deg(z) -> float | None:
@@ -43,7 +57,7 @@ def _phase_deg(z) -> float | None:
 def prediction_rows(pred: SteadyStatePrediction) -> list[dict]:
     """One row per frequency (SI per-unit values, Hz, deg in the sine convention)."""
     hs = pred.hosisf
-    mu = pred.max_multiplier
+    mu, mu_acc = pred.max_multiplier, pred.multiplier_accuracy
     status = pred.exact_status
     rows = []
     for i, w in enumerate(pred.omega):
@@ -54,7 +68,9 @@ def prediction_rows(pred: SteadyStatePrediction) -> list[dict]:
                "peak_command_per_unit": pred.peak_command[i],
                "linear_sensitivity_mag": abs(pred.linear_sensitivity[i]),
                "linear_sensitivity_phase_deg": _phase_deg(pred.linear_sensitivity[i]),
-               "max_multiplier": mu[i], "exact_status": status[i] or None,
+               "max_multiplier": to_accuracy(mu[i], mu_acc[i]),
+               "max_multiplier_accuracy": mu_acc[i] if np.isfinite(mu[i]) else None,
+               "exact_status": status[i] or None,
                "hosisf_s1_mag": abs(hs.error[i, 0]),
                "hosisf_s1_phase_deg": _phase_deg(hs.error[i, 0]),
                "hosisf_peak_error_per_unit": hs.peak_error[i],
@@ -122,7 +138,8 @@ def summary_row(name: str, pred: SteadyStatePrediction, plant_name: str = "",
     s1_max, s1_f = worst(s1)
     r_max, r_f = worst(resets)
     pe_max, pe_f = worst(pred.peak_error)
-    mu = pred.max_multiplier
+    mu, mu_acc = pred.max_multiplier, pred.multiplier_accuracy
+    i_mu = int(np.nanargmax(mu)) if np.any(np.isfinite(mu)) else None
     row = {"name": name, "input": pred.input, "points": int(f.size),
            "exact_rows": int(exact.sum()), "hosisf_rows": int((pred.method == "hosisf").sum()),
            "unanswered_rows": int((pred.method == "").sum()),
@@ -136,7 +153,7 @@ def summary_row(name: str, pred: SteadyStatePrediction, plant_name: str = "",
            "hosisf_s1_max_rel_error": s1_max, "hosisf_s1_max_rel_error_freq_hz": s1_f,
            "hosisf_s1_max_rel_error_two_resets": worst(s1, two)[0],
            "hosisf_peak_max_rel_error_two_resets": worst(pk, two)[0],
-           "max_multiplier": float(np.nanmax(mu)) if np.any(np.isfinite(mu)) else None,
+           "max_multiplier": None if i_mu is None else to_accuracy(mu[i_mu], mu_acc[i_mu]),
            "peak_error_max_per_unit": pe_max, "peak_error_max_freq_hz": pe_f,
            "linear_sensitivity_max": float(np.max(np.abs(pred.linear_sensitivity))),
            "plant": plant_name}
