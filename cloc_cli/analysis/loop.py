@@ -8,6 +8,7 @@ reporting object, speaks Hz and the plant's units (docs/api.md).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -65,6 +66,7 @@ def plant_times(ctrl: HarmonicResponse, plant: Plant) -> HarmonicResponse:
 #: around one plant asks for the same grids (``cloc bode`` of five controllers: five times).
 _PLANT_CACHE: list = []
 _PLANT_CACHE_MAX = 8
+_PLANT_CACHE_LOCK = threading.Lock()  # dask workers run tasks in threads
 
 
 def _plant_at(plant: Plant, nw: np.ndarray, what: str) -> np.ndarray:
@@ -72,15 +74,17 @@ def _plant_at(plant: Plant, nw: np.ndarray, what: str) -> np.ndarray:
     ``plant.phase_deg(nw, outside="nan")`` (``"phase"``), the same arrays when asked again
     for the same plant object and frequencies (read-only)."""
     key = (what, nw.shape, nw.tobytes())
-    for entry in _PLANT_CACHE:
-        if entry[0] is plant and entry[1] == key:
-            return entry[2]
+    with _PLANT_CACHE_LOCK:
+        for entry in _PLANT_CACHE:
+            if entry[0] is plant and entry[1] == key:
+                return entry[2]
     value = (plant.frequency_response(nw, outside="nan") if what == "response"
              else plant.phase_deg(nw, outside="nan"))
     value = np.asarray(value)
     value.setflags(write=False)
-    _PLANT_CACHE.insert(0, (plant, key, value))
-    del _PLANT_CACHE[_PLANT_CACHE_MAX:]
+    with _PLANT_CACHE_LOCK:
+        _PLANT_CACHE.insert(0, (plant, key, value))
+        del _PLANT_CACHE[_PLANT_CACHE_MAX:]
     return value
 
 
@@ -94,9 +98,10 @@ def _refine_root(fun, lo: float, hi: float) -> float:
 #: How close (dB for ``|L_1|``, deg for its phase, rad for a phase step) a search-grid value
 #: may come to one of the searches' decisions (0 dB; -180 deg mod 360; a step of 180 deg;
 #: a step of pi in the unwrapping) before the grid is evaluated on the exact path. The search
-#: path's values agree with the exact ones to about 1e-13 relative (tests/analysis/
-#: test_loop.py), some 1e7 times less than this margin, so outside it the decisions, hence
-#: the brackets and the refined roots, are those of the exact path, to the bit.
+#: path's values agree with the exact ones to 4e-11 relative on the paper's grids and 1e-8 at
+#: worst measured (tests/analysis/test_loop.py, model/expm.BATCHED_MIN_NORM), 1e2-1e5 times
+#: less than this margin, so outside it the decisions, hence the brackets and the refined
+#: roots, are those of the exact path, to the bit.
 SEARCH_MARGIN = 1e-6
 #: The same for the spectral radius against the DF's validity bound ``1 - RHO_MARGIN``.
 SEARCH_RHO_MARGIN = 1e-11

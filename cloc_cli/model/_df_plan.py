@@ -5,6 +5,7 @@ per state matrix and reset mask) and the batched resolvent solve on a Schur form
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -114,6 +115,11 @@ def _plan(system: ResetSystem, method: str) -> _Plan:
                  _eig_or_none(A11) if i1.size else None, _schur(A11),
                  _schur(A[np.ix_(i2, i2)]), A[np.ix_(i2, i1)])
     object.__setattr__(plan, "_A", A.copy())
+    for value in (*(getattr(plan, f.name) for f in dataclasses.fields(plan)),
+                  plan.__dict__["_A"]):
+        for a in value if isinstance(value, tuple) else (value,):
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)  # shared by every call on this system
     with _PLANS_LOCK:
         _PLANS[key] = plan
         if len(_PLANS) > _PLANS_MAX:

@@ -91,6 +91,10 @@ class HarmonicResponse:
         default=None, compare=False, repr=False)
     unit: str = field(default="", compare=False)
     search: bool = field(default=False, compare=False, repr=False)
+    #: how :meth:`exact` recomputes a search response (the same system, grid, harmonics,
+    #: method and engine; for a product or a scaled response, the same product of the exact one)
+    exact_fn: Callable[[], HarmonicResponse] | None = field(default=None, compare=False,
+                                                             repr=False)
 
     def __repr__(self) -> str:
         f = self.freq_hz
@@ -198,7 +202,8 @@ class HarmonicResponse:
             return self
         cached = self.__dict__.get("_exact")
         if cached is None:
-            cached = describing_function(self.system, self.omega, self.harmonics)
+            cached = self.exact_fn() if self.exact_fn is not None else \
+                describing_function(self.system, self.omega, self.harmonics)
             object.__setattr__(self, "_exact", cached)
         return cached
 
@@ -219,7 +224,9 @@ class HarmonicResponse:
             phase = lambda: self.phase_deg + frf_phase_deg  # noqa: E731
         return HarmonicResponse(self.omega, self.harmonics, self.values * frf, self.valid,
                                 self.spectral_radius, None, phase,
-                                self.unit if unit is None else unit)
+                                self.unit if unit is None else unit, search=self.search,
+                                exact_fn=(lambda: self.exact().times(frf, frf_phase_deg, unit))
+                                if self.search else None)
 
     def scaled(self, factor: float, unit: str) -> HarmonicResponse:
         """Values times a positive ``factor`` (a change of unit, e.g. per metre to per um), phase
@@ -227,7 +234,10 @@ class HarmonicResponse:
         if not factor > 0:
             raise ValueError(f"expected a positive unit factor; found {factor}")
         return HarmonicResponse(self.omega, self.harmonics, self.values * factor, self.valid,
-                                self.spectral_radius, None, self.phase_deg, unit)
+                                self.spectral_radius, None, self.phase_deg, unit,
+                                search=self.search,
+                                exact_fn=(lambda: self.exact().scaled(factor, unit))
+                                if self.search else None)
 
 
 def _branch_parts(reference: HarmonicResponse, harmonics: np.ndarray) -> dict:
@@ -242,8 +252,9 @@ def _branch_parts(reference: HarmonicResponse, harmonics: np.ndarray) -> dict:
 
 
 #: Margin (turns for the branch choice, rad for a step of the reference's unwrapping) a
-#: search reference must keep from a decision: its values agree with the exact ones to about
-#: 1e-12 relative, so its reset part to about 1e-10 deg, some 1e7 times less.
+#: search reference must keep from a decision: its values agree with the exact ones to 4e-11
+#: relative on the paper's grids (reset part 5e-10 deg) and 1e-8 at worst measured (reset
+#: part 1.2e-7 deg = 3e-10 turns, model/expm.BATCHED_MIN_NORM): 3e3 times below it or more.
 BRANCH_MARGIN = 1e-6
 
 
@@ -403,8 +414,10 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     search : bool
         Values for a search only (their signs pick brackets; e.g. the loop summary's dense
         grid): a defective reset-relevant block's exponentials come from one batched Taylor
-        series (:func:`_expm_taylor`, about 1e-13 relative from scipy's ``expm``, which goes
-        matrix by matrix) instead of scipy's. No effect on a diagonalisable block.
+        series (:func:`_expm_taylor`) or a 2x2 closed form instead of scipy's matrix-by-matrix
+        ``expm`` (scipy's where ``pi ||A|| / w`` is below ``expm.BATCHED_MIN_NORM``); values
+        within 4e-11 relative of the exact ones on the paper's grids, 1e-8 at worst measured.
+        No effect on a diagonalisable block.
 
     Returns
     -------
@@ -444,12 +457,22 @@ def describing_function(system: ResetSystem, omega, harmonics=(1,), method: str 
     if use_kernel:  # NaN rows where not valid or not finite, done in the kernel's loop
         values, valid = _values_kernel(system, plan, theta_b, omega, harmonics, valid)
         return HarmonicResponse(omega, harmonics, values, valid, rho, system,
-                                search=search and search_path_differs(system))
+                                **_search_fields(search, system, omega, harmonics, method,
+                                                 engine))
     values = _values_numpy(system, plan, theta_b, omega, harmonics)
     valid = valid & np.all(np.isfinite(values), axis=1)  # e.g. w so small that w^2 underflows
     values = np.where(valid[:, None], values, np.nan + 1j * np.nan)
     return HarmonicResponse(omega, harmonics, values, valid, rho, system,
-                            search=search and search_path_differs(system))
+                            **_search_fields(search, system, omega, harmonics, method, engine))
+
+
+def _search_fields(search, system, omega, harmonics, method, engine) -> dict:
+    """``search`` and ``exact_fn`` of a response: marked as a search only where the search path
+    can differ, and recomputed exactly with the same method and engine."""
+    if not (search and search_path_differs(system)):
+        return {}
+    return {"search": True, "exact_fn": functools.partial(
+        describing_function, system, omega, harmonics, method, engine)}
 
 
 def _values_numpy(system: ResetSystem, plan: _Plan, theta_b, omega, harmonics) -> np.ndarray:

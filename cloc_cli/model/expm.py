@@ -43,10 +43,22 @@ def _expm_grid(A: np.ndarray, eig, tau: np.ndarray, kernel: bool = False,
                             np.asarray(tau, dtype=float))
         E = np.einsum("ij,kj,jl->kil", V, np.exp(np.multiply.outer(tau, lam)), Vinv)
         return E.real if np.isrealobj(A) else E
+    tau = np.asarray(tau, dtype=float)
     if batched:
-        tau = np.asarray(tau, dtype=float)
-        return _expm_2x2(A, tau) if n == 2 and np.isrealobj(A) else _expm_taylor(A, tau)
+        # where tau ||A|| is small, expm is close to I and the DF's cancellations magnify the
+        # batched forms' last bits (a 20 kHz critically damped lowpass with a GSORE: search vs
+        # exact DF 3e-5 relative at 1 GHz with scipy's below 1e-3, 1e-8 with it below 1e-2)
+        near_i = tau * float(np.abs(A).sum(axis=0).max()) < BATCHED_MIN_NORM
+        E = _expm_2x2(A, tau) if n == 2 and np.isrealobj(A) else _expm_taylor(A, tau)
+        if np.any(near_i):
+            E[near_i] = scipy.linalg.expm(tau[near_i].reshape(-1, 1, 1) * A.reshape(1, n, n))
+        return E
     return scipy.linalg.expm(tau.reshape(-1, 1, 1) * A.reshape(1, n, n))
+
+
+#: ``tau ||A||_1`` below which :func:`_expm_grid`'s batched forms give way to scipy's expm
+#: (1e-1: 5e-11 relative in the case above, but the paper CgLp-PI's bode 0.26 -> 0.34 s CPU)
+BATCHED_MIN_NORM = 1e-2
 
 
 def _expm_2x2(A: np.ndarray, tau: np.ndarray) -> np.ndarray:

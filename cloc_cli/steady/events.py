@@ -105,7 +105,6 @@ def _suspects_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, dr, dd_re, dd_im, 
         bad[i] = flag
 
 
-
 def suspects(F: Flow, Z0, spans, count, noise, probes) -> np.ndarray:
     """:func:`_suspects_kernel` on the segments starting at ``Z0`` (balanced, shape (m, N)):
     which may hold a zero of ``e`` (bool, shape (m,)). Requires :func:`_pairs`."""
@@ -300,4 +299,3 @@ def _zeros_inside(F: Flow, times, X, P, points_per_period):
             return [], False
         found += [times[i] + u for u in zeros]
     return found, True
-

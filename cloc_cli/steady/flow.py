@@ -13,6 +13,7 @@ integrals are closed-form sums; otherwise scipy's ``expm`` and Van Loan's block 
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,6 +105,7 @@ class FourierInput:
 #: fastest mode), by loop: they do not depend on the frequency (a grid's orbits share them)
 _LOOP_PARTS: dict = {}
 _LOOP_PARTS_SIZE = 8
+_LOOP_PARTS_LOCK = threading.Lock()  # dask workers run tasks in threads
 
 
 def _loop_parts(loop: ClosedLoop):
@@ -113,7 +115,8 @@ def _loop_parts(loop: ClosedLoop):
     once per loop (the same numbers as computed each time). The cache holds the loop's
     matrices and is checked against them (a new loop with equal matrices shares the entry)."""
     key = id(loop)
-    hit = _LOOP_PARTS.get(key)
+    with _LOOP_PARTS_LOCK:
+        hit = _LOOP_PARTS.get(key)
     if hit is not None and hit[0] is loop.A and hit[1] is loop.a_r and \
             np.array_equal(hit[2], loop.A):
         return hit[3]
@@ -122,9 +125,13 @@ def _loop_parts(loop: ClosedLoop):
     lamA, VA = np.linalg.eig(loop.A * d[None, :] / d[:, None])
     eig_a = bool(np.all(np.isfinite(lamA))) and np.linalg.cond(VA) < EIG_CONDITION_LIMIT
     parts = (d, fastest, lamA, VA, np.linalg.inv(VA) if eig_a else None, eig_a)
-    if len(_LOOP_PARTS) >= _LOOP_PARTS_SIZE:
-        _LOOP_PARTS.pop(next(iter(_LOOP_PARTS)))
-    _LOOP_PARTS[key] = (loop.A, loop.a_r, loop.A.copy(), parts)
+    for a in parts:
+        if isinstance(a, np.ndarray):
+            a.setflags(write=False)  # shared by every Flow of the loop
+    with _LOOP_PARTS_LOCK:
+        if len(_LOOP_PARTS) >= _LOOP_PARTS_SIZE:
+            _LOOP_PARTS.pop(next(iter(_LOOP_PARTS)))
+        _LOOP_PARTS[key] = (loop.A, loop.a_r, loop.A.copy(), parts)
     return parts
 
 

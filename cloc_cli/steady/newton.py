@@ -341,5 +341,3 @@ def _kernel_step(F: Flow, times, X, P, flip: bool = False, condensed: bool = Tru
             return res, _solve(J, -res)
     except (np.linalg.LinAlgError, RuntimeError):
         return res, None
-
-

@@ -250,8 +250,10 @@ def _quiet(func):
 
 #: the forward run's repeats (relative tolerance, once is enough) Newton is tried from, in turn
 FORWARD_CANDIDATES = ((1e-4, True), (1e-8, False), (1e-10, False), (1e-12, False))
-#: the first (loose) forward run locates resets to ``2^-GUESS_BITS`` grid steps (1e-9 of a
-#: step: far below what a 1e-4 repeat resolves; Newton makes the instants exact)
+#: the first (loose) forward run locates resets to ``2^-GUESS_BITS`` grid steps (1e-6 of a
+#: step: far below what a 1e-4 repeat resolves; Newton makes the instants exact). The forward
+#: run raises its ladder to at least the merge offset's levels, so on grids of up to about
+#: 2^13 steps per period the ladder is that, not this
 GUESS_BITS = 20
 
 

@@ -515,5 +515,3 @@ def _segment_argmax(vals: np.ndarray, first: np.ndarray, lengths: np.ndarray) ->
     pos = np.arange(vals.size) - first[seg]
     hit = np.where(vals == top[seg], pos, np.iinfo(np.int64).max)
     return np.minimum.reduceat(hit, first)
-
-

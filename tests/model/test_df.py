@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from cloc_cli.analysis.periodic import simulated_harmonics
 from cloc_cli.io.specs import load_controller
+from cloc_cli.model import _df_plan as df
 from cloc_cli.model.blocks import GFORE, GSORE, CgLp
 from cloc_cli.model.df import describing_function, periodic_validity
 from cloc_cli.model.system import ResetSystem, series
@@ -200,6 +201,17 @@ def test_plan_cache_gives_each_system_its_own_values():
         first = describing_function(ResetSystem(*args), omega, (1, 3)).values
         again = describing_function(ResetSystem(*args), omega, (1, 3)).values
         np.testing.assert_array_equal(first, again)
+        # against a computation without any cached plan (review finding: the two calls above
+        # share one cache key, so a stale entry passed them alike)
+        with df._PLANS_LOCK:
+            saved = dict(df._PLANS)
+            df._PLANS.clear()
+        try:
+            fresh = describing_function(ResetSystem(*args), omega, (1, 3)).values
+        finally:
+            with df._PLANS_LOCK:
+                df._PLANS.update(saved)
+        np.testing.assert_array_equal(first, fresh)
 
 
 def test_expm_taylor_matches_scipy_on_defective_blocks():
@@ -254,6 +266,59 @@ def test_search_path_only_differs_for_defective_blocks():
             np.testing.assert_allclose(fast, exact, rtol=1e-12, atol=0)
         else:
             np.testing.assert_array_equal(fast, exact)
+
+
+def test_exact_of_a_search_response_is_the_exact_path_with_its_method_and_products():
+    """Review finding (2026-12-18): ``open_loop(..., search=True)`` lost the ``search`` flag
+    (its ``exact()`` returned the search values) and ``exact()`` forgot ``method``. Equalities
+    to the bit: the exact path is what ``exact()`` recomputes."""
+    from cloc_cli.analysis.loop import open_loop
+    from cloc_cli.io.specs import load_plant
+
+    system = load_controller(CONFIGS / "controllers" / "cglp_pi.yaml").compile()
+    plant = load_plant(CONFIGS / "plant" / "spyder.yaml")
+    omega = 2 * np.pi * np.logspace(0, 4, 200)
+    for method in ("reduced", "full"):
+        fast = describing_function(system, omega, (1, 3), method=method, search=True)
+        assert fast.search
+        np.testing.assert_array_equal(
+            fast.exact().values, describing_function(system, omega, (1, 3), method=method).values)
+    fast = open_loop(system, plant, omega, (1, 3), search=True)
+    assert fast.search and not np.array_equal(fast.values, open_loop(system, plant, omega,
+                                                                     (1, 3)).values)
+    np.testing.assert_array_equal(fast.exact().values,
+                                  open_loop(system, plant, omega, (1, 3)).values)
+    scaled = fast.scaled(1e-6, "V/um")
+    assert scaled.search
+    np.testing.assert_array_equal(scaled.exact().values,
+                                  open_loop(system, plant, omega, (1, 3)).values * 1e-6)
+
+
+def test_search_path_stays_close_where_the_exponential_is_near_identity(tmp_path):
+    """Review finding (2026-12-18): a 20 kHz critically damped lowpass with a GSORE (a
+    defective 4-state reset-relevant block) gave search values 2e-6 (100 MHz) to 3e-5 (1 GHz)
+    relative from the exact ones, where ``expm(pi A / w)`` is near I and the DF's cancellations
+    magnify the batched forms' last bits; with scipy's expm below ``BATCHED_MIN_NORM`` it was
+    5.1e-9 at worst measured, which the 1e-7 bound below keeps 20 times clear of."""
+    from cloc_cli.model.df import search_path_differs
+
+    (tmp_path / "c.yaml").write_text("""
+name: stiff lowpass and GSORE
+controller:
+  kp: 1.0
+  blocks:
+    - {type: lowpass2, f_hz: 20000, damping: 1.0}
+    - {type: gsore, f_ralpha_hz: 2, damping: 1.0, gamma: -0.5}
+    - {type: lead_lag, f_d_hz: 26.67, f_t_hz: 240}
+""")
+    system = load_controller(tmp_path / "c.yaml").compile()
+    assert search_path_differs(system)
+    omega = 2 * np.pi * np.logspace(-3, 9, 1201)
+    exact = describing_function(system, omega).values[:, 0]
+    fast = describing_function(system, omega, search=True).values[:, 0]
+    ok = np.isfinite(exact)
+    assert ok.sum() > 1000
+    assert np.max(np.abs(fast[ok] - exact[ok]) / np.abs(exact[ok])) <= 1e-7
 
 
 def test_search_reference_gives_the_exact_references_branches():

@@ -11,6 +11,8 @@ import scipy.optimize
 
 from cloc_cli.model.roots import RTOL_MIN, brent_root
 
+from ..conftest import CONFIGS
+
 FUNCTIONS = {
     "cubic": lambda x: x**3 - 2 * x - 5,
     "sin": math.sin,
@@ -83,7 +85,7 @@ def test_the_loop_refinements_are_scipys():
     from cloc_cli.analysis import loop
     from cloc_cli.io.specs import load_controller, load_plant
 
-    plant = load_plant("configs/plant/spyder.yaml")
+    plant = load_plant(CONFIGS / "plant" / "spyder.yaml")
     seen = []
     real = loop._refine_root
 
@@ -100,7 +102,7 @@ def test_the_loop_refinements_are_scipys():
     loop._refine_root = spy
     try:
         for name in ("cglp_pi", "cloc_pi_2"):
-            c = load_controller(f"configs/controllers/{name}.yaml")
+            c = load_controller(CONFIGS / "controllers" / f"{name}.yaml")
             kp = c.kp_choice(plant, c.shape(), None).value
             loop.loop_summary(name, c.shape().scaled(kp), plant, kp)
     finally:
