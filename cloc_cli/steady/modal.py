@@ -12,6 +12,10 @@ a reset's jump, any number of resets per step); only the arithmetic of each valu
 (rounding). The state is taken to physical coordinates at each reset (``z+ = a_r * z`` and the
 noise level of the leaving side are those of the physical state, as in the simulator) and at
 the end. :func:`modal_march` is tested against :meth:`ExactFlow.march` (``tests/steady``).
+
+A twin of the simulator's march by design (as export's twin kernel is of the simulation's): a
+change to the simulator's decisions must be made here too, and the twin test fails until it is.
+Only the forward run's first guess uses it; the validation runs ``simulation/exact`` itself.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..simulation.exact import _dot as _row  # Re sum c_l w_l in the packed modal layout
+from ..simulation.exact import _sgn
 from .flow import Flow
 from .segments import _pairs
 
@@ -33,20 +39,6 @@ def _mul(L, q, nr, nc, w, out):  # pragma: no cover - compiled
         re = L[q, a] * w[a] - L[q, b] * w[b]
         im = L[q, a] * w[b] + L[q, b] * w[a]
         out[a], out[b] = re, im
-
-
-@numba.njit(cache=True)
-def _row(c, w):  # pragma: no cover - compiled
-    """``Re sum_l c_l w_l`` in the packed layout (real modes, pair real parts, imag parts)."""
-    acc = 0.0
-    for i in range(w.size):
-        acc += c[i] * w[i]
-    return acc
-
-
-@numba.njit(cache=True)
-def _sgn(v):  # pragma: no cover - compiled
-    return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
 @numba.njit(cache=True)
