@@ -467,9 +467,9 @@ def _slp_vectorised():
 def specialised_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras: bool = True):
     """The kernel of :func:`specialised_source` (compiled on first call, cached on disk like
     :func:`run_loop`: the source is attributed to this file, whose stamp numba checks, and each
-    variant has its own name): a function taking :func:`run_loop`'s arguments. Its first call
-    in a process compiles (or loads from the disk cache) the signature of its arguments with
-    LLVM's SLP vectoriser on, through numba's public ``Dispatcher.compile``."""
+    variant has its own name): a function taking :func:`run_loop`'s arguments (positional).
+    Each new signature of its arguments is compiled (or loaded from the disk cache) with LLVM's
+    SLP vectoriser on, through numba's public ``Dispatcher.compile``."""
     import numba
 
     name, src = specialised_source(n_c, n_p, delay, fractional, extras)
@@ -477,10 +477,14 @@ def specialised_kernel(n_c: int, n_p: int, delay: int, fractional: bool, extras:
     exec(compile(src, __file__, "exec"), namespace)  # noqa: S102 - our own generated source
     disp = njit(cache=True)(namespace[name])
 
+    compiled: set = set()
+
     def kernel(*args):
-        if not disp.signatures:
+        sig = tuple(numba.typeof(a) for a in args)  # ~20 us; one call per simulation
+        if sig not in compiled:
             with _slp_vectorised():  # load from the disk cache or compile, with SLP on
-                disp.compile(tuple(numba.typeof(a) for a in args))
+                disp.compile(sig)
+            compiled.add(sig)
         return disp(*args)
 
     kernel.__name__ = kernel.__qualname__ = name
