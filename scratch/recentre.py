@@ -33,8 +33,13 @@ for r in range(rounds):
     if per.min() > 1e-9:
         print("  FEASIBLE (numpy-checked); total coordinate cond", f"{np.linalg.cond(Ttot):.3g}")
         break
-    k0 = kind or max(sol.P, key=lambda k: np.linalg.cond(sol.P[k]))
-    Pk = (sol.P[k0] + sol.P[k0].T) / 2
+    if kind == "avg":      # the mean of the forms, each scaled to lambda_min = 1
+        k0 = "avg"
+        Pk = sum(v / np.linalg.eigvalsh((v + v.T) / 2)[0] for v in sol.P.values())
+        Pk = (Pk + Pk.T) / 2
+    else:
+        k0 = kind or max(sol.P, key=lambda k: np.linalg.cond(sol.P[k]))
+        Pk = (sol.P[k0] + sol.P[k0].T) / 2
     L = np.linalg.cholesky(Pk / np.linalg.eigvalsh(Pk)[0]).T
     print(f"  re-centre on {k0} (cond {np.linalg.cond(Pk):.3g})", flush=True)
     zl = zl.transformed(L)
