@@ -41,13 +41,16 @@ def build(zl, form, js, K=3):
                     M, _ = path_map_rows(zl, [a, b])
                     _, E = path_map_rows(zl, [a, b, cc])
                     trs.append(Transition("PATH", 2, f"R{a}", f"R{cc}", M, (a, b, cc), E))
-    elif form == "macro":
+    elif form in ("macro", "macroshare"):
+        # consecutive 1-sample intervals merged into the next interval; after K of them a
+        # checkpoint of kind C (macroshare: kind R itself)
         longs = [j for j in js if j != 1]
-        for src in ("R", "C"):
+        cname = "R" if form == "macroshare" else "C"
+        for src in ("R",) if form == "macroshare" else ("R", "C"):
             for k in range(K):
                 for j in longs:
                     trs.append(path_transition(zl, [1] * k + [j], src, "R"))
-            trs.append(path_transition(zl, [1] * K, src, "C"))
+            trs.append(path_transition(zl, [1] * K, src, cname))
     return trs
 
 

@@ -19,7 +19,8 @@ js = (list(range(1, 50)) if sys.argv[3] == "all" else [int(s) for s in sys.argv[
 rounds = int(sys.argv[4]) if len(sys.argv) > 4 else 4
 kind = sys.argv[5] if len(sys.argv) > 5 else None
 Ttot = np.eye(zl.n)
-trs = build(zl, form, js)
+KM = int(__import__("os").environ.get("K", "3"))  # macro: consecutive 1s merged
+trs = build(zl, form, js, KM)
 print(name, form, f"{len(js)} intervals", len(trs), "transitions", lmi_size(trs, zl.n), flush=True)
 for r in range(rounds):
     t0 = time.time()
@@ -44,4 +45,4 @@ for r in range(rounds):
     print(f"  re-centre on {k0} (cond {np.linalg.cond(Pk):.3g})", flush=True)
     zl = zl.transformed(L)
     Ttot = L @ Ttot
-    trs = build(zl, form, js)
+    trs = build(zl, form, js, KM)
