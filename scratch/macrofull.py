@@ -48,7 +48,9 @@ for r in range(rounds):
     if per.min() > 1e-9:
         print("  FEASIBLE (numpy-checked)")
         break
-    Pk = (sol.P["R"] + sol.P["R"].T) / 2
-    print(f"  re-centre on R (cond {np.linalg.cond(Pk):.3g})", flush=True)
+    # re-centre on the mean of the forms (each scaled to lambda_min = 1): C needs it too
+    Pk = sum(v / np.linalg.eigvalsh((v + v.T) / 2)[0] for v in sol.P.values())
+    Pk = (Pk + Pk.T) / 2
+    print(f"  re-centre on the mean form (cond {np.linalg.cond(Pk):.3g})", flush=True)
     zl = zl.transformed(np.linalg.cholesky(Pk / np.linalg.eigvalsh(Pk)[0]).T)
     trs = build(zl)
