@@ -1,5 +1,5 @@
-"""Shared helpers of the scratch scripts (issue 21, certs2): load a saved loop, simulate the
-sampled reset law recording the interval sequence."""
+"""Shared helpers of the scripts of docs/stability_forms (issue 21): load a saved loop,
+simulate the sampled reset law recording the interval sequence."""
 import numpy as np
 
 from cloc_cli.stability.sampled_loop import SampledLoop
@@ -7,7 +7,7 @@ from cloc_cli.stability.sampled_runs import initial_states
 
 
 def load(name):
-    d = np.load(f"scratch/loops/{name}.npz")
+    d = np.load(f"results/stability_forms/loops/{name}.npz")
     zl = SampledLoop(d["Phi"], d["J"], d["c"], d["b_d"], float(d["sample_time"]), "tustin",
                      0.2, 0, 0, True)
     x0l = SampledLoop(d["Phi0"], d["J0"], d["c0"], d["b_d0"], float(d["sample_time"]),

@@ -1,5 +1,6 @@
 """Build the testbed (and exact) sampled loops of CLOC-PI 1/2 exactly as check_stability does,
-in the certificate's coordinates, and save Phi, J, c, T to scratch/loops/<name>.npz."""
+in the certificate's coordinates, and save Phi, J, c, T to
+results/stability_forms/loops/<name>.npz."""
 import sys
 from pathlib import Path
 
@@ -13,8 +14,8 @@ tag = "testbed" if "exact" not in exp else "exact"
 specs = [f"configs/controllers/{s}.yaml" for s in
          ("cloc_pi_1", "cloc_pi_2", "cglp_pid", "cglp_pi")]
 T_s, delay, method, truth, model, sat = _sampled_setup(exp, None, None)
-out = Path("scratch/loops")
-out.mkdir(exist_ok=True)
+out = Path("results/stability_forms/loops")
+out.mkdir(parents=True, exist_ok=True)
 for name, c, p in _load(specs, None):
     compiled, _ = c.compile_with_kp(p)
     sim_plant, where = _sampled_plant(p, truth, model, sat)
