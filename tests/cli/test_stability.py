@@ -153,7 +153,7 @@ def test_cli_time_limit_says_what_was_not_attempted(tmp_path):
     # issue 19 item 7: a sampled certificate that does not fit the time limit is not attempted,
     # the table says "not attempted" (no cells like "no (nan / 85)") and a sentence says why.
     # The small loop at 20 Hz: what is printed does not depend on the loop (the library test
-    # tests/stability/test_api.py checks the same on the unstable-base Clegg loop)
+    # tests/stability/test_api.py checks the result object)
     plant, spec = _write(tmp_path)
     res = CliRunner().invoke(app, ["stability", str(spec), "--plant", str(plant), "--samples",
                                    "4", "--sample-rate", "20", "--time-limit", "1e-6", "--out",

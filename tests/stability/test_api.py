@@ -109,14 +109,17 @@ def test_library_arguments_of_every_option(tmp_path):
 
 
 def test_time_limit_says_what_was_not_attempted(tmp_path):
-    spec, plant = _clegg(tmp_path)
+    # the small loop: whether a solve is attempted depends on its estimate and the time left,
+    # not on the loop (before: the unstable-base Clegg loop, 7.8 s of which 3 s its continuous
+    # certificate)
+    spec, plant = _small(tmp_path)
     seen = []
-    res = check_stability([spec], plant=plant, samples=4, sample_rate_hz=100.0,
+    res = check_stability([spec], plant=plant, samples=4, sample_rate_hz=20.0,
                           experiment=vc.EXPERIMENT, time_limit_s=1e-6,
                           progress=lambda d, t, m: seen.append((d, t, m)))
     cert = res.reports[0].sampled.certificate
     assert not cert.certified and cert.note.startswith("not attempted")
-    assert any("not attempted" in w and "clegg-0.3" in w for w in res.warnings)
+    assert any("not attempted" in w and "clegg-4" in w for w in res.warnings)
     assert seen[-1][:2] == (1, 1)
     assert res.rows()[0]["sampled_verdict"] != "certified stable (sampled, reset-map LMI)"
 
