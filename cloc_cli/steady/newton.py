@@ -209,17 +209,18 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
     return times, X, max_iter, step, False
 
 
-def _multipliers(F: Flow, times, X, P, flip: bool = False) -> np.ndarray:
+def _multipliers(F: Flow, times, X, P, flip: bool = False, blocks=None) -> np.ndarray:
     """Eigenvalues of the monodromy matrix (flows and saltation matrices), by modulus.
 
     With ``flip`` (half of a symmetric orbit) the second half's linearisation equals the
     first's (flows and saltation matrices are even in the state), so the period's multipliers
     are the squares of the half's. With the closed-form flow the flows come from
-    :func:`_blocks` and the product from :func:`_monodromy_kernel`."""
+    :func:`_blocks` (or ``blocks``, their value at this orbit) and the product from
+    :func:`_monodromy_kernel`."""
     n = F.n
     M, h, r = F.M, F.h, F.r
     if _kernel_ready(F):
-        _, Exx, _, _, _, _, z_minus = _blocks(F, times, X, P, flip)
+        _, Exx, _, _, _, _, z_minus = _blocks(F, times, X, P, flip) if blocks is None else blocks
     else:
         spans = _ends(times, P) - times
         Exx = F.expm_x_batch(spans)
@@ -236,7 +237,16 @@ def _multipliers(F: Flow, times, X, P, flip: bool = False) -> np.ndarray:
     return mu[np.argsort(-np.abs(mu))]
 
 
-def multiplier_accuracy(F: Flow, times, X, P, flip: bool, mu: np.ndarray) -> float:
+def multipliers_with_accuracy(F: Flow, times, X, P, flip: bool = False):
+    """``(mu, accuracy of max |mu|)`` (:func:`_multipliers`, :func:`multiplier_accuracy`), the
+    orbit's blocks computed once for both."""
+    blocks = _blocks(F, times, X, P, flip) if _kernel_ready(F) else None
+    mu = _multipliers(F, times, X, P, flip, blocks)
+    return mu, multiplier_accuracy(F, times, X, P, flip, mu, blocks)
+
+
+def multiplier_accuracy(F: Flow, times, X, P, flip: bool, mu: np.ndarray,
+                        blocks=None) -> float:
     """How far ``max |mu|`` moves under one more Newton step from the orbit ``(times, X)``
     (absolute; NaN if the step fails). The orbit is known to about that step (a stalled run:
     the rounding level, ~1e-11 of a period on chattering orbits), and the multipliers of an
@@ -244,7 +254,7 @@ def multiplier_accuracy(F: Flow, times, X, P, flip: bool, mu: np.ndarray) -> flo
     saltation matrices): the digits of ``max |mu|`` this estimate allows are the ones written."""
     m, n = X.shape
     if _kernel_ready(F):
-        _, delta = _kernel_step(F, times, X, P, flip)
+        _, delta = _kernel_step(F, times, X, P, flip, blocks=blocks)
     else:
         try:
             with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -308,13 +318,14 @@ def _blocks(F: Flow, times, X, P, flip: bool = False):
     return res, E, a, b, alpha, beta, zm
 
 
-def _kernel_step(F: Flow, times, X, P, flip: bool = False, condensed: bool = True):
+def _kernel_step(F: Flow, times, X, P, flip: bool = False, condensed: bool = True,
+                 blocks=None):
     """Residuals and Newton step of the orbit equations by the kernels: condensed
     (:func:`_condensed_kernel`) when that solves the full system to
     :data:`CONDENSED_RESIDUAL`, else (or without ``condensed``) the full system assembled from
     the same blocks (:func:`_solve`). Returns ``(res, delta)`` (``delta`` None if singular)."""
     m, n = X.shape
-    res, E, a, b, alpha, beta, _ = _blocks(F, times, X, P, flip)
+    res, E, a, b, alpha, beta, _ = _blocks(F, times, X, P, flip) if blocks is None else blocks
     A = F.r[None, :n, None] * E
     c = np.ascontiguousarray(np.einsum("i,mij->mj", F.h[:n], E))
     delta = np.empty(res.size)

@@ -25,7 +25,7 @@ from ..model.closedloop import ClosedLoop
 from .events import _zeros_inside
 from .flow import GEOMETRIC_EDGES, INPUTS, NEAR_RESET, SMOOTH_STEP, Flow, FourierInput
 from .forward import _ForwardRun
-from .newton import _ends, _fixed_time_states, _multipliers, _newton, multiplier_accuracy
+from .newton import _ends, _fixed_time_states, _newton, multipliers_with_accuracy
 from .segments import orbit_quantities
 
 
@@ -316,9 +316,7 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
         P = k * T
         if times.size:
             if mu is None:
-                mu = _multipliers(F, times, X, T / 2 if flip else P, flip)
-            if mu_acc is None:
-                mu_acc = multiplier_accuracy(F, times, X, T / 2 if flip else P, flip, mu)
+                mu, mu_acc = multipliers_with_accuracy(F, times, X, T / 2 if flip else P, flip)
             # the numbers on the half of a symmetric orbit (its mirror image is the rest)
             starts, ends, Xs = times, _ends(times, T / 2 if flip else P), X
             if flip:  # the whole orbit: the half and its mirror image
@@ -380,9 +378,7 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
 
     def multipliers(found, k, flip):
         """``(mu, accuracy of max |mu|)``: attracting only when ``max |mu| + accuracy < 1``."""
-        P = T / 2 if flip else k * T
-        mu = _multipliers(F, found[0], found[1], P, flip)
-        return mu, multiplier_accuracy(F, found[0], found[1], P, flip, mu)
+        return multipliers_with_accuracy(F, found[0], found[1], T / 2 if flip else k * T, flip)
 
     # a sine (or any odd-harmonic series without mean) makes the loop odd-symmetric: its
     # period-1 orbits are usually half-wave symmetric, and half an orbit is half the work
