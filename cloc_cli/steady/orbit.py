@@ -313,10 +313,9 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
     iterations = 0
 
     def result(status, times, X, k, step, flip=False, mu=None, mu_acc=None):
+        """The orbit's result; ``mu``/``mu_acc`` given for an orbit with resets."""
         P = k * T
         if times.size:
-            if mu is None:
-                mu, mu_acc = multipliers_with_accuracy(F, times, X, T / 2 if flip else P, flip)
             # the numbers on the half of a symmetric orbit (its mirror image is the rest)
             starts, ends, Xs = times, _ends(times, T / 2 if flip else P), X
             if flip:  # the whole orbit: the half and its mirror image
@@ -376,9 +375,13 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
             times, X = np.sort(np.concatenate([times, extra])), None
         return None
 
-    def multipliers(found, k, flip):
-        """``(mu, accuracy of max |mu|)``: attracting only when ``max |mu| + accuracy < 1``."""
-        return multipliers_with_accuracy(F, found[0], found[1], T / 2 if flip else k * T, flip)
+    def classify(found, k, flip):
+        """``(attracting, args of result)`` of a solved orbit: attracting when ``max |mu| +
+        accuracy < 1`` (an accuracy of NaN counts as 0)."""
+        mu, mu_acc = multipliers_with_accuracy(F, found[0], found[1], T / 2 if flip else k * T,
+                                               flip)
+        attracting = np.max(np.abs(mu)) + np.nan_to_num(mu_acc, nan=0.0) < 1
+        return attracting, (found[0], found[1], k, found[2], flip, mu, mu_acc)
 
     # a sine (or any odd-harmonic series without mean) makes the loop odd-symmetric: its
     # period-1 orbits are usually half-wave symmetric, and half an orbit is half the work
@@ -399,10 +402,10 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
     for times0, flip in attempts:
         found = solve(times0, 1, flip=flip)
         if found is not None:
-            mu, mu_acc = multipliers(found, 1, flip)
-            if np.max(np.abs(mu)) + np.nan_to_num(mu_acc, nan=0.0) < 1:
-                return result("converged", found[0], found[1], 1, found[2], flip, mu, mu_acc)
-            unstable = unstable or (found, 1, flip)
+            attracting, args = classify(found, 1, flip)
+            if attracting:
+                return result("converged", *args)
+            unstable = unstable or args
             break
     # run the loop forward from rest until it repeats; Newton on that orbit: first a loose
     # repeat (transients often die within a period at low frequency), then strict ones; the
@@ -420,11 +423,10 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
         k, flip, times, X = sim
         found = solve(times, k, X, flip)
         if found is not None:
-            mu, mu_acc = multipliers(found, k, flip)
-            if np.max(np.abs(mu)) + np.nan_to_num(mu_acc, nan=0.0) < 1:
-                return result("converged", found[0], found[1], k, found[2], flip, mu, mu_acc)
-            unstable = unstable or (found, k, flip)
+            attracting, args = classify(found, k, flip)
+            if attracting:
+                return result("converged", *args)
+            unstable = unstable or args
     if unstable is not None:
-        (times, X, step), k, flip = unstable
-        return result("unstable", times, X, k, step, flip)
+        return result("unstable", *unstable)
     return PeriodicOrbit(omega, input, "no-convergence", iterations=iterations)
