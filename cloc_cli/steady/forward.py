@@ -27,8 +27,8 @@ def _repeat(S, j, thr, symmetric, max_k):  # pragma: no cover - compiled
     """Whether strobe ``j`` of ``S`` (shape (>j, n)) ends a repeat within ``thr`` (per state):
     -1 when ``symmetric`` and ``S[j] = -S[j - 1]``, else the smallest ``k <= max_k`` whose last
     ``2k`` strobes equal the ``2k`` before them (strobe ``j - q`` against ``j - q - 2k``,
-    ``q < 2k``, for ``j >= 2k``; a negative index counts from strobe ``j`` back, as a list's
-    does), else 0 (:func:`_repeat_plain` is its plain twin)."""
+    ``q < 2k``, once there are ``4k`` strobes), else 0 (:func:`_repeat_plain` is its plain
+    twin)."""
     n = S.shape[1]
     if symmetric and j >= 1:
         ok = True
@@ -39,14 +39,12 @@ def _repeat(S, j, thr, symmetric, max_k):  # pragma: no cover - compiled
         if ok:
             return -1
     for k in range(1, max_k + 1):
-        if j < 2 * k:
+        if j < 4 * k - 1:
             continue
         ok = True
         for q in range(2 * k):
             a = j - q
             b = a - 2 * k
-            if b < 0:
-                b += j + 1
             for i in range(n):
                 if not abs(S[a, i] - S[b, i]) <= thr[i]:
                     ok = False
@@ -59,8 +57,8 @@ def _repeat(S, j, thr, symmetric, max_k):  # pragma: no cover - compiled
 
 
 def _repeat_plain(strobes, thr, symmetric: bool, max_k: int) -> int:
-    """:func:`_repeat` on a list of strobes (the last is ``j``), as the forward run decided it
-    before the kernel (numpy per pair; its reference in the tests)."""
+    """:func:`_repeat` on a list of strobes (the last is ``j``), numpy per pair (its reference
+    in the tests)."""
     j = len(strobes) - 1
 
     def close(a, b, sign):
@@ -69,7 +67,7 @@ def _repeat_plain(strobes, thr, symmetric: bool, max_k: int) -> int:
     if symmetric and j >= 1 and close(j, j - 1, -1.0):
         return -1
     for k in range(1, max_k + 1):
-        if j >= 2 * k and all(close(j - q, j - q - 2 * k, 1.0) for q in range(2 * k)):
+        if j >= 4 * k - 1 and all(close(j - q, j - q - 2 * k, 1.0) for q in range(2 * k)):
             return k
     return 0
 

@@ -398,7 +398,7 @@ def test_modal_march_equals_the_exact_simulators_march(cloc_pi_2, f_hz):
 def test_repeat_kernel_equals_its_plain_twin():
     """The forward run's repeat test (:func:`cloc_cli.steady.forward._repeat`) against the
     per-pair numpy check it replaced, on random strobes with planted half-wave, period-1 and
-    period-3 repeats, near misses and the wrap of negative indices."""
+    period-3 repeats, near misses and runs too short for a repeat."""
     from cloc_cli.steady.forward import _repeat, _repeat_plain
 
     rng = np.random.default_rng(3)
@@ -421,6 +421,18 @@ def test_repeat_kernel_equals_its_plain_twin():
         assert a == b
         seen.add(a)
     assert {-1, 0, 1, 3} <= seen
+
+
+def test_a_k_period_repeat_needs_4k_strobes():
+    """Review (2026-12-18): with ``2k <= j < 4k - 1`` the repeat test compared strobes with
+    wrapped negative indices (the end of the list), so 3 equal strobes passed as a period-1
+    repeat; one period against the one before needs 4 half-period strobes."""
+    from cloc_cli.steady.forward import _repeat, _repeat_plain
+
+    thr = np.full(2, 1e-9)
+    for j, want in ((2, 0), (3, 1)):
+        S = np.ones((j + 1, 2))
+        assert _repeat(S, j, thr, False, 1) == want == _repeat_plain(list(S), thr, False, 1)
 
 
 @pytest.mark.parametrize("kernel", [True, False])
