@@ -128,32 +128,34 @@ def _shifted_solve(ar, ai, t, nh, omega, k0, m, yr, yi, g, vr, vi):  # pragma: n
 
 
 @njit(cache=True, nogil=True)
-def _solve_small(M, b):  # pragma: no cover
-    """``M x = b`` for a small dense ``M`` (Gaussian elimination, partial pivoting); ``M``
-    and ``b`` are overwritten."""
-    n = b.size
-    for c in range(n):
-        p = c
-        best = abs(M[c, c])
-        for r in range(c + 1, n):
-            if abs(M[r, c]) > best:
-                best = abs(M[r, c])
-                p = r
-        if p != c:
-            for j in range(n):
-                M[c, j], M[p, j] = M[p, j], M[c, j]
-            b[c], b[p] = b[p], b[c]
-        for r in range(c + 1, n):
-            f = M[r, c] / M[c, c]
-            for j in range(c, n):
-                M[r, j] -= f * M[c, j]
-            b[r] -= f * b[c]
-    for r in range(n - 1, -1, -1):
-        acc = b[r]
-        for j in range(r + 1, n):
-            acc -= M[r, j] * b[j]
-        b[r] = acc / M[r, r]
-    return b
+def gauss_solve(A, rhs):  # pragma: no cover - compiled
+    """``A x = rhs`` for a small dense ``A`` by Gaussian elimination with partial pivoting
+    (``A``, ``rhs`` overwritten); returns ``(x, ok)``, ``x`` being ``rhs``, ``ok`` False on a
+    zero or non-finite pivot (then ``x`` is not a solution). The DF kernel's and the orbit
+    Newton kernels' (:mod:`cloc_cli.steady._newton_kernels`) one dense solve."""
+    q = rhs.size
+    for k in range(q):
+        p = k
+        for i in range(k + 1, q):
+            if abs(A[i, k]) > abs(A[p, k]):
+                p = i
+        if not (abs(A[p, k]) > 0.0 and np.isfinite(A[p, k])):
+            return rhs, False
+        if p != k:
+            for j in range(q):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            rhs[k], rhs[p] = rhs[p], rhs[k]
+        for i in range(k + 1, q):
+            f = A[i, k] / A[k, k]
+            for j in range(k, q):
+                A[i, j] -= f * A[k, j]
+            rhs[i] -= f * rhs[k]
+    for k in range(q - 1, -1, -1):
+        acc = rhs[k]
+        for j in range(k + 1, q):
+            acc -= A[k, j] * rhs[j]
+        rhs[k] = acc / A[k, k]
+    return rhs, True
 
 
 @njit(cache=True, nogil=True)
@@ -173,7 +175,7 @@ def theta_b(A2, B, a_r, omega, E, valid):  # pragma: no cover
             lam_b[i] = B[i]
             for j in range(n):
                 Lam[i, j] = A2[i, j] + (w2 if i == j else 0.0)
-        _solve_small(Lam, lam_b)
+        _, ok = gauss_solve(Lam, lam_b)
         for i in range(n):
             acc = lam_b[i]
             for j in range(n):
@@ -182,7 +184,11 @@ def theta_b(A2, B, a_r, omega, E, valid):  # pragma: no cover
             for j in range(n):
                 eye = 1.0 if i == j else 0.0
                 DR[i, j] = eye + a_r[i] * E[k, i, j] if valid[k] else eye
-        _solve_small(DR, q)  # g = Delta_R^-1 A_R Delta Lam^-1 B
+        _, ok_r = gauss_solve(DR, q)  # g = Delta_R^-1 A_R Delta Lam^-1 B
+        if not (ok and ok_r):  # a singular system: a NaN row (the callers' invalid rows)
+            for i in range(n):
+                out[i, k] = np.nan
+            continue
         scale = -2.0 * w2 / np.pi
         for i in range(n):
             acc = q[i] - lam_b[i]

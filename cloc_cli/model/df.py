@@ -351,11 +351,27 @@ def _theta_b(A, B, a_r, omega, E, valid=None, A2=None):
     Delta_R = eye + a_r.reshape(1, n, 1) * E
     if valid is not None and not np.all(valid):
         Delta_R = np.where(np.asarray(valid).reshape(-1, 1, 1), Delta_R, eye)
-    lam_b = np.linalg.solve(Lam, np.broadcast_to(B.reshape(1, n, 1), (K, n, 1)))
+    lam_b = _solve_rows(Lam, np.broadcast_to(B.reshape(1, n, 1), (K, n, 1)))
     q = a_r.reshape(1, n, 1) * (Delta @ lam_b)
-    g = np.linalg.solve(Delta_R, q)
+    g = _solve_rows(Delta_R, q)
     theta_b = -(2 * omega.reshape(-1, 1, 1) ** 2 / np.pi) * (Delta @ (g - lam_b))
     return theta_b[..., 0]
+
+
+def _solve_rows(M, b):
+    """``np.linalg.solve`` of a batch (K, n, n), (K, n, 1); a singular system gives a NaN row
+    (the caller's invalid rows), as in the kernel (:func:`cloc_cli.model._df_kernel.theta_b`),
+    instead of failing the whole batch (e.g. ``Lambda = A^2 + w^2 I`` at an undamped mode)."""
+    try:
+        return np.linalg.solve(M, b)
+    except np.linalg.LinAlgError:
+        out = np.full(np.broadcast_shapes(M.shape[:-2], b.shape[:-2]) + b.shape[-2:], np.nan)
+        for k in range(out.shape[0]):
+            try:
+                out[k] = np.linalg.solve(M[k], b[k])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _validity_from_expm(a_r, E):

@@ -8,6 +8,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..model._df_kernel import gauss_solve as _gauss_solve
+
 
 @numba.njit(cache=True)
 def _monodromy_kernel(E, r, jump, h, Psi):  # pragma: no cover - compiled
@@ -214,36 +216,6 @@ def _condensed_kernel(res, A, a, b, c, alpha, beta, flip, delta):  # pragma: no 
         worst = max(worst, abs(acc))
         scale = max(scale, abs(res[m * n + i]))
     return worst / scale if scale > 0 else 0.0
-
-
-
-@numba.njit(cache=True)
-def _gauss_solve(A, rhs):  # pragma: no cover - compiled
-    """``A x = rhs`` by Gaussian elimination with partial pivoting (``A``, ``rhs``
-    overwritten); returns ``(x, ok)``, ``ok`` False on a zero or non-finite pivot."""
-    q = rhs.size
-    for k in range(q):
-        p = k
-        for i in range(k + 1, q):
-            if abs(A[i, k]) > abs(A[p, k]):
-                p = i
-        if not (abs(A[p, k]) > 0.0 and np.isfinite(A[p, k])):
-            return rhs, False
-        if p != k:
-            for j in range(q):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-            rhs[k], rhs[p] = rhs[p], rhs[k]
-        for i in range(k + 1, q):
-            f = A[i, k] / A[k, k]
-            for j in range(k, q):
-                A[i, j] -= f * A[k, j]
-            rhs[i] -= f * rhs[k]
-    for k in range(q - 1, -1, -1):
-        acc = rhs[k]
-        for j in range(k + 1, q):
-            acc -= A[k, j] * rhs[j]
-        rhs[k] = acc / A[k, k]
-    return rhs, True
 
 
 

@@ -321,6 +321,23 @@ controller:
     assert np.max(np.abs(fast[ok] - exact[ok]) / np.abs(exact[ok])) <= 1e-7
 
 
+def test_an_undamped_mode_at_the_input_frequency_gives_an_invalid_row_on_both_engines():
+    """``Lambda = A^2 + w^2 I`` is singular where ``w`` equals an undamped mode of the reset
+    block: that row is NaN and invalid on both engines (before, the kernel raised
+    ZeroDivisionError and numpy LinAlgError for the whole grid); the other rows are those of
+    the grid without it, to the kernel's 1e-9 relative against numpy (tests above)."""
+    w0 = 10.0
+    system = ResetSystem([[0.0, w0], [-w0, 0.0]], [1.0, 0.0], [1.0, 0.0], 0.0, [0.5, 0.5],
+                         ("a", "b"))
+    omega = np.array([5.0, w0, 20.0])
+    clear = describing_function(system, omega[[0, 2]], (1, 3), engine="numpy").values
+    for engine in ("numpy", "numba"):
+        resp = describing_function(system, omega, (1, 3), engine=engine)
+        assert resp.valid.tolist() == [True, False, True]
+        assert np.all(np.isnan(resp.values[1]))
+        np.testing.assert_allclose(resp.values[[0, 2]], clear, rtol=1e-9, atol=0)
+
+
 def test_search_reference_gives_the_exact_references_branches():
     """The branch reference on the search path (a defective reset block: the GSORE) puts every
     reported phase on the branch the exact reference gives, to the bit, on the requested grid
