@@ -24,7 +24,7 @@ import numba
 import numpy as np
 
 from ..simulation.exact import _dot as _row  # Re sum c_l w_l in the packed modal layout
-from ..simulation.exact import _sgn
+from ..simulation.exact import _mv, _sgn  # _mv: z = V w with the real map of the modal layout
 from .flow import Flow
 from .segments import _pairs
 
@@ -57,17 +57,6 @@ def _mflow(L, nr, nc, w, frac, out, tmp):  # pragma: no cover - compiled
             frac -= 1.0
         if frac == 0.0:
             break
-
-
-@numba.njit(cache=True)
-def _to_phys(Vr, w, z):  # pragma: no cover - compiled
-    """``z = V w`` (``Vr``: the real map of the packed modal coordinates)."""
-    N = z.size
-    for i in range(N):
-        acc = 0.0
-        for j in range(N):
-            acc += Vr[i, j] * w[j]
-        z[i] = acc
 
 
 @numba.njit(cache=True)
@@ -144,10 +133,10 @@ def _modal_advance(L, nr, nc, ce, cde, Vr, Wr, h, a_r, w, sign, n_steps, q_first
                 _mul(L, last, nr, nc, lo_w, wz)
                 frac = min(lo + width, lim)
                 # the reset, on the physical state
-                _to_phys(Vr, wz, zp)
+                _mv(Vr, wz, zp)
                 for i in range(N):
                     zr[i] = a_r[i] * zp[i]
-                _to_phys(Wr, zr, ws)
+                _mv(Wr, zr, ws)
                 s += frac
                 if count >= max_resets:
                     w[:] = ws
