@@ -16,11 +16,11 @@ import numpy as np
 from ..errors import AnalysisError
 from ..model.controller import first_harmonic_df
 from ..model.df import (
-    RHO_MARGIN,
     HarmonicResponse,
     check_frequencies,
     describing_function,
     search_path_differs,
+    search_validity_clear,
 )
 from ..model.phase import asymptote_phase_deg, integrators, linear_phase_deg, unwrap_deg
 from ..model.plant import Plant, as_plant
@@ -103,16 +103,12 @@ def _refine_root(fun, lo: float, hi: float) -> float:
 #: less than this margin, so outside it the decisions, hence the brackets and the refined
 #: roots, are those of the exact path, to the bit.
 SEARCH_MARGIN = 1e-6
-#: The same for the spectral radius against the DF's validity bound ``1 - RHO_MARGIN``.
-SEARCH_RHO_MARGIN = 1e-11
 
 
 def _decisions_clear(L1: np.ndarray, resp: HarmonicResponse) -> bool:
     """True when every decision the crossover and phase-crossing searches take on ``L1`` (K,)
     lies farther than :data:`SEARCH_MARGIN` from its threshold (see there)."""
-    if np.any(np.abs(resp.spectral_radius - (1 - RHO_MARGIN)) <= SEARCH_RHO_MARGIN):
-        return False
-    if np.any(resp.valid & ~np.isfinite(L1)):  # non-finite where the DF holds: not judged here
+    if not search_validity_clear(resp):
         return False
     with np.errstate(divide="ignore", invalid="ignore"):
         mag_db = 20 * np.log10(np.abs(L1))

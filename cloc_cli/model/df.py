@@ -258,14 +258,28 @@ def _branch_parts(reference: HarmonicResponse, harmonics: np.ndarray) -> dict:
 BRANCH_MARGIN = 1e-6
 
 
+#: How close a search response's spectral radius may come to the validity bound
+#: ``1 - RHO_MARGIN`` before its validity is taken from the exact path (the search values agree
+#: with the exact ones to 4e-11 relative, at worst 1e-8 measured; the radius is of the reset
+#: block alone, whose exponentials agree to about 1e-14).
+SEARCH_RHO_MARGIN = 1e-11
+
+
+def search_validity_clear(resp: HarmonicResponse) -> bool:
+    """True when a search response's validity is the exact path's: no spectral radius within
+    :data:`SEARCH_RHO_MARGIN` of the bound and no non-finite value where the DF holds (shared
+    by the branch choice here and the loop searches, :func:`cloc_cli.analysis.loop`)."""
+    if np.any(np.abs(resp.spectral_radius - (1 - RHO_MARGIN)) <= SEARCH_RHO_MARGIN):
+        return False
+    return not np.any(resp.valid[:, None] & ~np.isfinite(resp.values))
+
+
 def _turns_clear(omega, harmonics, values, bls, ref: dict, reference: HarmonicResponse) -> bool:
     """True when a search ``reference`` puts every reset part of ``values`` (K, H) on the branch
     the exact one would: its own unwrapping, its validity and the whole turns chosen
     (:func:`cloc_cli.model.phase.reset_phase_deg`) all keep :data:`BRANCH_MARGIN` (turns; rad)
     from a decision."""
-    if np.any(np.abs(reference.spectral_radius - (1 - RHO_MARGIN)) <= 1e-11):
-        return False
-    if np.any(reference.valid[:, None] & ~np.isfinite(reference.values)):
+    if not search_validity_clear(reference):
         return False
     order = np.argsort(reference.omega, kind="stable")
     with np.errstate(divide="ignore", invalid="ignore"):
