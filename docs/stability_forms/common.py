@@ -1,5 +1,8 @@
-"""Shared helpers of the scripts of docs/stability_forms (issue 21): load a saved loop,
-simulate the sampled reset law recording the interval sequence."""
+"""Shared helpers of the scripts of docs/stability_forms (issue 21): load a saved loop, the
+reset-to-reset maps and their sign rows, simulate the sampled reset law recording the interval
+sequence or the states at every reset, count the paths between long intervals."""
+from collections import Counter
+
 import numpy as np
 
 from cloc_cli.stability.sampled_loop import SampledLoop
@@ -43,3 +46,61 @@ def interval_sequences(zl, x0, K):
             x /= nr[:, None]
             e_prev /= nr
     return seqs
+
+
+def maps(zl):
+    """``(M_of, E_of)``: the map ``Phi^(j-1) J Phi`` of an ``R -> R`` transition over ``j``
+    samples and its sign rows (``e`` keeps its sign before the reset, changes it at it)."""
+    Phi, J, c = zl.Phi, zl.J, zl.c
+    mp = np.linalg.matrix_power
+    JP = J @ Phi
+
+    def M_of(j):
+        return mp(Phi, j - 1) @ JP
+
+    def E_of(j):
+        return np.vstack([-c] + [c @ mp(Phi, i) @ JP for i in range(j)]
+                         + [-(c @ mp(Phi, j) @ JP)])
+
+    return M_of, E_of
+
+
+def record(zl, x0, K=2000):
+    """Per run: ``(sample of reset i, unit state one sample before it, its log scale, interval
+    ending at reset i (0 for the first))`` for every reset (the state renormalised each
+    sample, its scale kept in logs)."""
+    R = x0.shape[0]
+    Phi, J, c = zl.Phi, zl.J, zl.c
+    x = x0.copy()
+    e_prev = np.zeros(R)
+    last = np.full(R, -1)
+    logs = np.zeros(R)
+    prev_state, prev_log = x.copy(), logs.copy()
+    recs = [[] for _ in range(R)]
+    for k in range(K):
+        e = x @ c
+        reset = (e == 0) | (e * e_prev < 0)
+        for r in np.flatnonzero(reset):
+            j = k - last[r] if last[r] >= 0 else 0
+            recs[r].append((k, prev_state[r].copy(), prev_log[r], j))
+            last[r] = k
+        x[reset] = x[reset] @ J.T
+        e_prev = e
+        prev_state, prev_log = x.copy(), logs.copy()
+        x = x @ Phi.T
+        nr = np.linalg.norm(x, axis=1)
+        x /= nr[:, None]
+        e_prev /= nr
+        logs += np.log(nr)
+    return recs
+
+
+def path_counts(seqs, L):
+    """How often each path (the intervals after one interval of ``L`` samples or more, up to
+    and with the next such) occurs in the interval sequences ``seqs``."""
+    paths = Counter()
+    for s in seqs:
+        cut = [i for i, j in enumerate(s) if j >= L]
+        for a, b in zip(cut[:-1], cut[1:], strict=False):
+            paths[tuple(int(v) for v in s[a + 1:b + 1])] += 1
+    return paths

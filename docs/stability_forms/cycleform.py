@@ -4,10 +4,9 @@ K most frequent simulated paths as transitions (every sign row), re-centred max 
 usage: cycleform.py LOOP K [rounds] [L]"""
 import sys
 import time
-from collections import Counter
 
 import numpy as np
-from common import interval_sequences, load, starts
+from common import interval_sequences, load, path_counts, starts
 from forms import check
 from paths import path_transition
 
@@ -18,11 +17,7 @@ rounds = int(sys.argv[3]) if len(sys.argv) > 3 else 3
 L = int(sys.argv[4]) if len(sys.argv) > 4 else 9
 zl, _, _ = load(name)
 seqs = interval_sequences(zl, starts(name), 2000)
-paths = Counter()
-for s in seqs:
-    cut = [i for i, j in enumerate(s) if j >= L]
-    for a, b in zip(cut[:-1], cut[1:], strict=False):
-        paths[tuple(int(v) for v in s[a + 1:b + 1])] += 1
+paths = path_counts(seqs, L)
 top = [list(p) for p, _ in paths.most_common(K)]
 share = sum(c for _, c in paths.most_common(K)) / sum(paths.values())
 print(name, f"{K} most frequent paths ({100 * share:.0f} % of the occurrences):", top, flush=True)

@@ -5,7 +5,7 @@ import sys
 from collections import Counter
 
 import numpy as np
-from common import interval_sequences, load, starts
+from common import interval_sequences, load, path_counts, starts
 from paths import path_transition
 
 from cloc_cli.stability.reset_map_lmi import lmi_work
@@ -14,11 +14,7 @@ name = sys.argv[1]
 L = int(sys.argv[2]) if len(sys.argv) > 2 else 9
 zl, _, _ = load(name)
 seqs = interval_sequences(zl, starts(name), 2000)
-paths = Counter()
-for s in seqs:
-    cut = [i for i, j in enumerate(s) if j >= L]
-    for a, b in zip(cut[:-1], cut[1:], strict=False):
-        paths[tuple(s[a + 1:b + 1])] += 1
+paths = path_counts(seqs, L)
 lengths = Counter(len(p) for p in paths)
 print(f"{name}: {len(paths)} distinct paths between intervals >= {L} "
       f"({sum(paths.values())} occurrences); paths by number of intervals "

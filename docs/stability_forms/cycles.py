@@ -3,21 +3,12 @@ import itertools
 import sys
 
 import numpy as np
-from common import load
+from common import load, maps
 
 name = sys.argv[1]
 zl, _, _ = load(name)
 Phi, J, c = zl.Phi, zl.J, zl.c
-mp = np.linalg.matrix_power
-JP = J @ Phi
-
-
-def M_of(j):
-    return mp(Phi, j - 1) @ JP
-
-
-def E_of(j):
-    return np.vstack([-c] + [c @ mp(Phi, i) @ JP for i in range(j)] + [-(c @ mp(Phi, j) @ JP)])
+M_of, E_of = maps(zl)
 
 
 def rho(A):

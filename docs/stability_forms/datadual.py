@@ -16,38 +16,11 @@ import time
 
 import cvxpy as cp
 import numpy as np
-from common import load, starts
+from common import load, record, starts
 
 
 def cls(j):
     return j if j <= 8 else 99
-
-
-def record(zl, x0, K=2000):
-    R = x0.shape[0]
-    Phi, J, c = zl.Phi, zl.J, zl.c
-    x = x0.copy()
-    e_prev = np.zeros(R)
-    last = np.full(R, -1)
-    logs = np.zeros(R)
-    prev_state, prev_log = x.copy(), logs.copy()
-    recs = [[] for _ in range(R)]
-    for k in range(K):
-        e = x @ c
-        reset = (e == 0) | (e * e_prev < 0)
-        for r in np.flatnonzero(reset):
-            j = k - last[r] if last[r] >= 0 else 0
-            recs[r].append((k, prev_state[r].copy(), prev_log[r], j))
-            last[r] = k
-        x[reset] = x[reset] @ J.T
-        e_prev = e
-        prev_state, prev_log = x.copy(), logs.copy()
-        x = x @ Phi.T
-        nr = np.linalg.norm(x, axis=1)
-        x /= nr[:, None]
-        e_prev /= nr
-        logs += np.log(nr)
-    return recs
 
 
 def kind_of(form, ints, i):

@@ -13,7 +13,7 @@ import time
 
 import cvxpy as cp
 import numpy as np
-from common import load, starts
+from common import load, record, starts
 
 name, form = sys.argv[1], sys.argv[2]
 eps = float(sys.argv[3]) if len(sys.argv) > 3 else 1e-6
@@ -28,30 +28,7 @@ def cls(j):
     return j if j <= 8 else 99
 
 
-# simulate, recording (sample, state one sample before the reset, interval that ended)
-x = x0.copy()
-e_prev = np.zeros(R)
-last = np.full(R, -1)
-logs = np.zeros(R)
-prev_state = x.copy()
-prev_log = logs.copy()
-recs = [[] for _ in range(R)]
-for k in range(K):
-    e = x @ c
-    reset = (e == 0) | (e * e_prev < 0)
-    for r in np.flatnonzero(reset):
-        j = k - last[r] if last[r] >= 0 else 0
-        recs[r].append((k, prev_state[r] * np.exp(prev_log[r] - prev_log[r]), prev_log[r], j))
-        last[r] = k
-    x[reset] = x[reset] @ J.T
-    e_prev = e
-    prev_state = x.copy()
-    prev_log = logs.copy()
-    x = x @ Phi.T
-    nr = np.linalg.norm(x, axis=1)
-    x /= nr[:, None]
-    e_prev /= nr
-    logs += np.log(nr)
+recs = record(zl, x0, K)
 # recs[r][i] = (sample of reset i, unit state one sample before it, its log scale, interval
 # ending at reset i (0 for the first)); the interval *starting* at reset i is recs[r][i+1][3]
 pairs = []   # (kind_a, xa, kind_b, xb scaled relative to xa)

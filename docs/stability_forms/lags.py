@@ -3,33 +3,16 @@ simulated runs: max ratio and the share of pairs that grow, per lag m."""
 import sys
 
 import numpy as np
-from common import load, starts
+from common import load, record, starts
 
 name = sys.argv[1]
 zl, _, _ = load(name)
 x0 = starts(name)
 Phi, J, c = zl.Phi, zl.J, zl.c
 R, n = x0.shape
-x = x0.copy()
-e_prev = np.zeros(R)
-logs = np.zeros(R)
-prev_state, prev_log = x.copy(), logs.copy()
-lognorm = [[] for _ in range(R)]
-samples = [[] for _ in range(R)]
-for k in range(2000):
-    e = x @ c
-    reset = (e == 0) | (e * e_prev < 0)
-    for r in np.flatnonzero(reset):
-        lognorm[r].append(np.log(np.linalg.norm(prev_state[r])) + prev_log[r])
-        samples[r].append(k)
-    x[reset] = x[reset] @ J.T
-    e_prev = e
-    prev_state, prev_log = x.copy(), logs.copy()
-    x = x @ Phi.T
-    nr = np.linalg.norm(x, axis=1)
-    x /= nr[:, None]
-    e_prev /= nr
-    logs += np.log(nr)
+recs = record(zl, x0, 2000)
+lognorm = [[np.log(np.linalg.norm(q[1])) + q[2] for q in rec] for rec in recs]
+samples = [[q[0] for q in rec] for rec in recs]
 for m in (1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64):
     d = np.concatenate([np.array(ln[m:]) - np.array(ln[:-m]) for ln in lognorm])
     print(f"lag {m:3d} resets: max ||x_(k+m)||/||x_k|| = {np.exp(d.max()):.4g}, "

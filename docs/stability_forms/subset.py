@@ -9,7 +9,7 @@ import sys
 import time
 
 import numpy as np
-from common import load
+from common import load, maps
 
 from cloc_cli.stability.reset_map_lmi import Transition, _solve_lmi, _unit, lmi_size
 
@@ -19,16 +19,7 @@ js = [int(s) for s in sys.argv[3].split(",")]
 zl, _, _ = load(name)
 n = zl.n
 Phi, J, c = zl.Phi, zl.J, zl.c
-mp = np.linalg.matrix_power
-JP = J @ Phi
-
-
-def M_of(j):
-    return mp(Phi, j - 1) @ JP
-
-
-def E_of(j):
-    return np.vstack([-c] + [c @ mp(Phi, i) @ JP for i in range(j)] + [-(c @ mp(Phi, j) @ JP)])
+M_of, E_of = maps(zl)
 
 
 trs = []
