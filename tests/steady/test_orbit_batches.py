@@ -360,7 +360,13 @@ def test_flow_loop_parts_cached_per_loop_and_not_stale(cloc_pi_2):
     lamA, VA = np.linalg.eig(cloc_pi_2.A * d[None, :] / d[:, None])
     assert np.array_equal(a.d, d) and np.array_equal(a.lamA, lamA) and np.array_equal(a.VA, VA)
     other = dataclasses.replace(cloc_pi_2, A=cloc_pi_2.A * 2.0)
+    # a dead loop's entry under this loop's id (ids are reused): the entry's matrices are not
+    # this loop's, so it is not used (before the review this case was not exercised: a new
+    # object never shares an id with a live one)
+    with flow._LOOP_PARTS_LOCK:
+        flow._LOOP_PARTS[id(other)] = flow._LOOP_PARTS[id(cloc_pi_2)]
     c = Flow(other, TWO_PI * 5.0, "reference", 1.0)
+    assert c.VA is not a.VA
     assert np.allclose(np.sort_complex(c.lamA), np.sort_complex(2.0 * a.lamA), rtol=1e-9)
 
 
