@@ -155,6 +155,18 @@ def _fixed_time_states(F: Flow, times: np.ndarray, P: float, flip: bool = False
     return _solve(J[: m * n, : m * n], -res[: m * n]).reshape(m, n)
 
 
+def _python_step(F: Flow, times, X, P, flip: bool = False):
+    """Residuals and Newton step from :func:`_residual` and :func:`_solve` (the path without
+    the closed-form flow): ``(res, delta)``, ``delta`` None where the system is singular."""
+    res, J = _residual(F, times, X, P, flip=flip)
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a singular system shows as non-finite
+            return res, _solve(J, -res)
+    except (np.linalg.LinAlgError, RuntimeError):
+        return res, None
+
+
 def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
     """Newton on the orbit equations. Returns ``(times, X, iterations, step, ok)``.
 
@@ -179,18 +191,10 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
         previous = history[done - 1] if done else np.inf  # on with the full solve
     fast = _kernel_ready(F)  # the blocks from the kernel, the full system solved
     for it in range(done + 1, max_iter + 1):
-        if fast:
-            res, delta = _kernel_step(F, times, X, P, flip, condensed=False)
-            if delta is None:
-                return times, X, it, np.inf, False
-        else:
-            res, J = _residual(F, times, X, P, flip=flip)
-            try:
-                with np.errstate(all="ignore"), warnings.catch_warnings():
-                    warnings.simplefilter("ignore")  # a singular system shows as non-finite
-                    delta = _solve(J, -res)
-            except (np.linalg.LinAlgError, RuntimeError):
-                return times, X, it, np.inf, False
+        res, delta = _kernel_step(F, times, X, P, flip, condensed=False) if fast else \
+            _python_step(F, times, X, P, flip)
+        if delta is None:
+            return times, X, it, np.inf, False
         if not np.all(np.isfinite(delta)):
             return times, X, it, np.inf, False
         dX, dt = delta[: m * n].reshape(m, n), delta[m * n:]
@@ -253,16 +257,8 @@ def multiplier_accuracy(F: Flow, times, X, P, flip: bool, mu: np.ndarray,
     orbit with hundreds of resets move by up to some 10 % under it (a product of hundreds of
     saltation matrices): the digits of ``max |mu|`` this estimate allows are the ones written."""
     m, n = X.shape
-    if _kernel_ready(F):
-        _, delta = _kernel_step(F, times, X, P, flip, blocks=blocks)
-    else:
-        try:
-            with np.errstate(all="ignore"), warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                res, J = _residual(F, times, X, P, flip=flip)
-                delta = _solve(J, -res)
-        except (np.linalg.LinAlgError, RuntimeError):
-            delta = None
+    _, delta = _kernel_step(F, times, X, P, flip, blocks=blocks) if _kernel_ready(F) else \
+        _python_step(F, times, X, P, flip)
     if delta is None or not np.all(np.isfinite(delta)):
         return float("nan")
     with np.errstate(all="ignore"):
