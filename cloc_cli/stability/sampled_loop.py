@@ -47,8 +47,11 @@ class SampledLoop:
         what the plant and the command history see, :func:`cloc_cli.simulation.loop.
         reference_step`).
     u_limits : (float, float) or None
-        The experiment's command limits (V), for the regional certificate
+        The experiment's command limits (command unit), for the regional certificate
         (:mod:`cloc_cli.stability.regional`); the sampled certificate itself ignores them.
+    command_unit, output_unit : str
+        The plant's input and output units (:attr:`cloc_cli.model.plant.Plant.input_unit`,
+        ``output_unit``): what the report says the command limit and the error are in.
     """
 
     Phi: np.ndarray
@@ -64,6 +67,8 @@ class SampledLoop:
     k_u: np.ndarray | None = None
     b_u: np.ndarray | None = None
     u_limits: tuple | None = None
+    command_unit: str = "command"
+    output_unit: str = "m"
 
     @property
     def n(self) -> int:
@@ -101,11 +106,10 @@ class SampledLoop:
     def transformed(self, T: np.ndarray) -> SampledLoop:
         """The same loop in coordinates ``z = T x``."""
         Ti = np.linalg.inv(T)
-        return SampledLoop(T @ self.Phi @ Ti, T @ self.J @ Ti, self.c @ Ti, T @ self.b_d,
-                           self.sample_time, self.discretisation, self.delay, self.n_plant,
-                           self.n_controller, self.has_reset,
-                           None if self.k_u is None else self.k_u @ Ti,
-                           None if self.b_u is None else T @ self.b_u, self.u_limits)
+        return dataclasses.replace(self, Phi=T @ self.Phi @ Ti, J=T @ self.J @ Ti,
+                                   c=self.c @ Ti, b_d=T @ self.b_d,
+                                   k_u=None if self.k_u is None else self.k_u @ Ti,
+                                   b_u=None if self.b_u is None else T @ self.b_u)
 
 
 def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
@@ -125,12 +129,14 @@ def sampled_loop(plant, controller, sample_time: float, delay: float = 0,
         ``computation_delay_samples``).
     discretisation : {"tustin", "zoh"}
     u_limits : (float, float), optional
-        Command limits (V) of the experiment, kept for the regional certificate.
+        Command limits (in the plant's input unit) of the experiment, kept for the regional
+        certificate.
     """
     from ..simulation.discrete import discretise_loop
 
     dl = discretise_loop(plant, controller, sample_time, delay=delay, method=discretisation)
-    loop = SampledLoop.from_discrete(dl, discretisation, delay)
+    loop = dataclasses.replace(SampledLoop.from_discrete(dl, discretisation, delay),
+                               command_unit=plant.input_unit, output_unit=plant.output_unit)
     if u_limits is not None:
         loop = dataclasses.replace(loop, u_limits=(float(u_limits[0]), float(u_limits[1])))
     return loop

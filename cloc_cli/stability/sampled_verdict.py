@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model.plant import OUTPUT_UNITS
 from .regional import RegionalCertificate, RegionCheck, linear_region, verify_region
 from .sampled import VERDICT_SAMPLED, SampledCertificate, sampled_certificate
 from .sampled_loop import SampledLoop
@@ -74,14 +75,15 @@ class SampledAnalysis:
         r, chk = self.region, self.region_check
         if r is None or chk is None:
             return ""
+        u, y = self.loop.command_unit, self.loop.output_unit
         if not chk.passed:
             return (f"; region with the command limit not verified (level ratio "
-                    f"{chk.level_ratio:.6g}, clipped {chk.clipped:.3g} V)")
-        return (f"; with the command limit +-{r.u_limit:g} V: every state with V_T <= "
+                    f"{chk.level_ratio:.6g}, clipped {chk.clipped:.3g} {u})")
+        return (f"; with the command limit +-{r.u_limit:g} {u}: every state with V_T <= "
                 f"{r.level:.6g} converges without reaching the limit (|e| <= "
-                f"{r.error_extent * 1e6:.4g} um, |u| <= {r.command_extent:.4g} V at the "
-                f"checkpoint; set by {r.worst}; verified along {chk.n_runs} saturated runs "
-                f"from its boundary)")
+                f"{r.error_extent / OUTPUT_UNITS[y]:.4g} {y}, |u| <= "
+                f"{r.command_extent:.4g} {u} at the checkpoint; set by {r.worst}; verified "
+                f"along {chk.n_runs} saturated runs from its boundary)")
 
 
 def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,

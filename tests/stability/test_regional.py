@@ -89,8 +89,25 @@ def test_sampled_verdict_reports_the_verified_region(analysed, certified):
     assert res.verdict == sv.VERDICT_SAMPLED
     assert res.region.level == region.level and res.region_check.passed
     text = res.describe(timing=False)
-    assert "with the command limit +-1 V: every state with V_T <=" in text
-    assert f"{region.error_extent * 1e6:.4g} um" in text
+    # in the plant's own units (review 2026-12-18: the text said V and um for every plant; this
+    # plant is plant_from_tf's default, command in "command", output in m)
+    assert "with the command limit +-1 command: every state with V_T <=" in text
+    assert f"|e| <= {region.error_extent:.4g} m," in text
+    # a stage in nm driven in A (the voice-coil's units): the same region in those units
+    vc = dataclasses.replace(res, loop=dataclasses.replace(res.loop, command_unit="A",
+                                                           output_unit="nm"))
+    text = vc.describe(timing=False)
+    assert "with the command limit +-1 A:" in text and "A at the checkpoint" in text
+    assert f"|e| <= {region.error_extent / 1e-9:.4g} nm," in text
+
+
+def test_the_sampled_loop_keeps_its_plants_units():
+    plant = plant_from_tf([1.0e9], [1.0, 0.0, 0.0], output_unit="nm", input_unit="A")
+    loop = ss.sampled_loop(plant, clegg(0.3), SAMPLE_TIME, u_limits=(-3.0, 3.0))
+    moved = loop.transformed(np.diag(np.arange(1.0, loop.n + 1)))
+    assert (loop.command_unit, loop.output_unit) == (moved.command_unit, moved.output_unit) \
+        == ("A", "nm")
+    assert moved.u_limits == (-3.0, 3.0)
 
 
 def test_clegg_03_is_certified_as_the_unsaturated_loop(analysed):
