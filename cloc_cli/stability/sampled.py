@@ -181,6 +181,10 @@ class SampledCertificate:
         Estimated time of one solve (s), given before solving.
     feasible_margin : float
         Verified margin of the feasibility solve's point (before the improvement).
+    margin_note : str
+        Why the certificate is the feasibility solve's point (its margin not raised): the
+        improvement not asked for, not fitting the time left, or not raising it; empty when the
+        improvement raised the margin.
     """
 
     certified: bool
@@ -210,14 +214,19 @@ class SampledCertificate:
     estimate_seconds: float = np.nan
     feasible_margin: float = np.nan
     all_decay: bool = False
+    margin_note: str = ""
 
     def describe(self, timing: bool = True) -> str:
         """One sentence for the report; ``timing=False`` leaves out the wall time (the CSV
         keeps it in timing.csv, so that summary.csv is byte-stable)."""
         if self.certified:
             took = f", {self.solve_seconds:.1f} s" if timing else ""
+            why = self.margin_note
+            if why and not timing:  # the seconds left vary from run to run
+                why = re.sub(r"the [0-9.e+-]+ s left", "the time left", why)
+            why = f"; the feasible point: {why}" if why else ""
             return (f"V shrinks by lambda = {self.lambda_factor:.9g} per checkpoint (N = {self.N}"
-                    f" samples, margin {self.margin:.3g}{took})")
+                    f" samples, margin {self.margin:.3g}{took}{why})")
         note = self.note
         if not timing:      # a time limit's leftover seconds vary from run to run
             note = re.sub(r"time limit of [0-9.e+-]+ s", "time limit", note)
@@ -413,6 +422,10 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
     # I <= P <= IMPROVE_P_MAX I (a well-conditioned problem; the solver's status may read
     # "inaccurate": the numpy check decides)
     left = remaining()
+    margin_note = "" if improve else "the improvement was not asked for (improve=False)"
+    if improve and not estimate < left:
+        margin_note = (f"the improvement solve, estimated at {estimate:.0f} s, did not fit the "
+                       f"{left:.0f} s left")
     if improve and estimate < left:
         PT = (sol.P["T"] + sol.P["T"].T) / 2
         L = np.linalg.cholesky(PT / np.linalg.eigvalsh(PT)[0]).T
@@ -424,13 +437,16 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
                           max_iter=IMPROVE_ITERATIONS, accept_unfinished=True)
         seconds += sol2.seconds
         n_solves += 1
+        margin_note = f"the improvement solve did not raise the margin ({sol2.status})"
         if sol2.P is not None:
             check2 = verify_sampled_certificate(zl2, trs2, sol2.P, sol2.U)
             if check2.passed and check2.margin > check.margin:
                 best = (check2, zl2, trs2, sol2, L @ T)
+                margin_note = ""
     check, zl_c, trs_c, sol_c, T_c = best
     base.update(solve_seconds=seconds, n_solves=n_solves, t=sol_c.t, status=sol_c.status,
-                transitions=trs_c, U=sol_c.U, P=sol_c.P, T=T_c, feasible_margin=feasible_margin)
+                transitions=trs_c, U=sol_c.U, P=sol_c.P, T=T_c, feasible_margin=feasible_margin,
+                margin_note=margin_note)
     traj = None
     if check.passed:
         say("checking V along the simulations")

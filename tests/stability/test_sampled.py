@@ -139,6 +139,20 @@ def test_the_margin_is_raised_after_the_feasible_point(certificates):
     assert improved.lambda_factor <= 0.995
 
 
+def test_a_margin_left_at_the_feasible_point_says_why(certificates):
+    """Issue 21: the verified margin, or the reason. The improved certificate says nothing more;
+    one whose improvement did not fit the time left says so, without the seconds in the
+    byte-stable text (the voice-coil CLOC-PI under --time-limit 120 kept 1.45e-9 silently)."""
+    cert = certificates[0.0]
+    assert cert.margin_note == "" and "feasible point" not in cert.describe()
+    thin = dataclasses.replace(cert, margin_note="the improvement solve, estimated at 181 s, "
+                                                 "did not fit the 27 s left")
+    assert thin.describe().endswith("did not fit the 27 s left)")
+    assert thin.describe(timing=False).endswith(
+        "; the feasible point: the improvement solve, estimated at 181 s, did not fit the time "
+        "left)")
+
+
 def test_clegg_on_unstable_base_loop_is_certified(certificates):
     assert_certified_clegg(certificates[0.0])
 
