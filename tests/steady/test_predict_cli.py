@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 
 import pytest
 from typer.testing import CliRunner
@@ -54,6 +55,9 @@ def test_predict_writes_the_issue_columns_and_validates(tmp_path, clegg_specs):
     assert set(COLUMNS) <= set(rows[0])
     assert [r["method"] for r in rows] == ["exact", "exact"]
     assert [float(r["resets_per_period"]) for r in rows] == [10.0, 2.0]
+    # the multiplier's accuracy is an estimate: written to two significant digits
+    acc = [float(r["max_multiplier_accuracy"]) for r in rows]
+    assert all(math.isfinite(a) and float(f"{a:.2g}") == a for a in acc)
     val = _read(out / "predict" / "validation.csv")
     assert {"controller", "freq_hz", "method", "resets_per_period", "quantity", "predicted",
             "simulated", "rel_error"} <= set(val[0])

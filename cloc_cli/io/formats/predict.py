@@ -69,7 +69,9 @@ def prediction_rows(pred: SteadyStatePrediction) -> list[dict]:
                "linear_sensitivity_mag": abs(pred.linear_sensitivity[i]),
                "linear_sensitivity_phase_deg": _phase_deg(pred.linear_sensitivity[i]),
                "max_multiplier": to_accuracy(mu[i], mu_acc[i]),
-               "max_multiplier_accuracy": mu_acc[i] if np.isfinite(mu[i]) else None,
+               # an estimate (one more Newton step): two significant digits of it
+               "max_multiplier_accuracy": float(f"{mu_acc[i]:.2g}") if np.isfinite(mu[i])
+               and np.isfinite(mu_acc[i]) else None,
                "exact_status": status[i] or None,
                "hosisf_s1_mag": abs(hs.error[i, 0]),
                "hosisf_s1_phase_deg": _phase_deg(hs.error[i, 0]),
