@@ -191,7 +191,8 @@ def _segment_kernel(lam_r, lam_re, lam_im, er, ed_re, ed_im, ur, ud_re, ud_im, s
             acc += part * (b - a)
             prev = geometric[q]
         # probes right after the reset, step 2^-12 .. 2^-1: each the square of the one before
-        # up to 2^-_SQUARED_NEAR, then direct
+        # up to 2^-_SQUARED_NEAR, then direct. (The max-tracking below and on the grid stays
+        # inline: one helper updating arrays made CLOC-PI 2's exact path 20 % slower, measured.)
         fmax_e = fmax_u = -1.0
         k_e = k_u = 0
         for k in range(n_near):
