@@ -221,20 +221,18 @@ def _condensed_kernel(res, A, a, b, c, alpha, beta, flip, delta):  # pragma: no 
 
 @numba.njit(cache=True)
 def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
-                   omega, tol, max_iter, stall, limit_rel, dense_size, history, kind,
+                   omega, tol, max_iter, stall, limit_rel, dense_size, history, E, zms, kind,
                    kindA):  # pragma: no cover - compiled
     """:func:`_newton`'s loop with the condensed step (:func:`_condensed_kernel`), ``times``
     and ``X`` updated in place; where the condensed step does not solve the full system to
     ``limit_rel``, the full system (up to ``dense_size`` unknowns) by Gaussian elimination
     with partial pivoting. Returns ``(iterations, step, status)``: 0 converged, 1 failed, 2 a
-    larger system needs the full (sparse) solve (the caller goes on from here)."""
+    larger system needs the full (sparse) solve (the caller goes on from here). ``E`` (m, n, n)
+    and ``zms`` (m, N) are work arrays left holding the blocks at the last step's start."""
     m, n = X.shape
-    N = h.size
     res = np.empty(m * (n + 1))
-    E = np.empty((m, n, n))
     a, b = np.empty((m, n)), np.empty((m, n))
     alpha, beta = np.empty(m), np.empty(m)
-    zms = np.empty((m, N))
     A = np.empty((m, n, n))
     c = np.empty((m, n))
     delta = np.empty(res.size)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse
@@ -167,8 +168,22 @@ def _python_step(F: Flow, times, X, P, flip: bool = False):
         return res, None
 
 
-def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
-    """Newton on the orbit equations. Returns ``(times, X, iterations, step, ok)``.
+class NewtonRun(NamedTuple):
+    """What :func:`_newton` returns: the last iterate, the iterations run, the last step's
+    size (relative), whether it converged, and ``before``: the last step's starting point as
+    ``(times, X, blocks)`` (``times``, ``X`` None on the kernel's path, which updates them in
+    place; ``blocks`` None off it), the orbit one Newton step away (:func:`multiplier_accuracy`)."""
+
+    times: np.ndarray
+    X: np.ndarray
+    iterations: int
+    step: float
+    ok: bool
+    before: tuple | None = None
+
+
+def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False) -> NewtonRun:
+    """Newton on the orbit equations (:class:`NewtonRun`).
 
     With the closed-form flow the residuals, blocks and (condensed) step come from the
     kernels (:func:`_newton_kernel`, :func:`_kernel_step`), otherwise from :func:`_residual`
@@ -180,37 +195,43 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False):
     done = 0
     if _kernel_ready(F):
         history = np.empty(max_iter)
+        E, zms = np.empty((m, n, n)), np.empty((m, F.h.size))
         with np.errstate(all="ignore"):
             done, step, status = _newton_kernel(
                 F.M, F.h, F.r, F.lam, F.V, F.Vinv, F.lamA, F.VA, F.VAinv,
                 np.ascontiguousarray(F.k * F.omega), bool(F.const), times, X, float(P),
                 bool(flip), F.omega, float(tol), int(max_iter), STALL_STEP, CONDENSED_RESIDUAL,
-                DENSE_SIZE, history, *_kinds(F))
+                DENSE_SIZE, history, E, zms, *_kinds(F))
         if status != 2:
-            return times, X, done, step, status == 0
+            before = (None, None, (None, E, None, None, None, None, zms)) if status == 0 \
+                else None
+            return NewtonRun(times, X, done, step, status == 0, before)
         previous = history[done - 1] if done else np.inf  # on with the full solve
     fast = _kernel_ready(F)  # the blocks from the kernel, the full system solved
     for it in range(done + 1, max_iter + 1):
-        res, delta = _kernel_step(F, times, X, P, flip, condensed=False) if fast else \
-            _python_step(F, times, X, P, flip)
+        blocks = _blocks(F, times, X, P, flip) if fast else None
+        res, delta = _kernel_step(F, times, X, P, flip, condensed=False, blocks=blocks) \
+            if fast else _python_step(F, times, X, P, flip)
         if delta is None:
-            return times, X, it, np.inf, False
+            return NewtonRun(times, X, it, np.inf, False)
         if not np.all(np.isfinite(delta)):
-            return times, X, it, np.inf, False
+            return NewtonRun(times, X, it, np.inf, False)
         dX, dt = delta[: m * n].reshape(m, n), delta[m * n:]
         # keep the instants ordered: move none by more than a third of its smallest gap
         gaps = np.diff(np.append(times, times[0] + P))
         limit = np.minimum(gaps, np.roll(gaps, 1)) / 3
         scale = min(1.0, float(np.min(limit / np.maximum(np.abs(dt), 1e-300))))
+        before = (times, X, blocks)
         times = times + scale * dt
         X = X + scale * dX
         # balanced coordinates: one scale for all states (reset states may be exactly zero)
         step = max(np.max(np.abs(dt)) * F.omega, np.max(np.abs(dX)) / max(np.max(np.abs(X)),
                                                                           1e-300))
         if scale == 1.0 and (step < tol or (step < STALL_STEP and step > 0.5 * previous)):
-            return times, X, it, step, True  # converged, or stalled at the rounding level
+            # converged, or stalled at the rounding level
+            return NewtonRun(times, X, it, step, True, before)
         previous = step
-    return times, X, max_iter, step, False
+    return NewtonRun(times, X, max_iter, step, False)
 
 
 def _multipliers(F: Flow, times, X, P, flip: bool = False, blocks=None) -> np.ndarray:
@@ -241,28 +262,35 @@ def _multipliers(F: Flow, times, X, P, flip: bool = False, blocks=None) -> np.nd
     return mu[np.argsort(-np.abs(mu))]
 
 
-def multipliers_with_accuracy(F: Flow, times, X, P, flip: bool = False):
+def multipliers_with_accuracy(F: Flow, times, X, P, flip: bool = False, before=None):
     """``(mu, accuracy of max |mu|)`` (:func:`_multipliers`, :func:`multiplier_accuracy`), the
-    orbit's blocks computed once for both."""
+    orbit's blocks computed once for both; ``before`` (:attr:`NewtonRun.before`) spares the
+    accuracy's extra Newton step."""
     blocks = _blocks(F, times, X, P, flip) if _kernel_ready(F) else None
     mu = _multipliers(F, times, X, P, flip, blocks)
-    return mu, multiplier_accuracy(F, times, X, P, flip, mu, blocks)
+    return mu, multiplier_accuracy(F, times, X, P, flip, mu, blocks, before)
 
 
 def multiplier_accuracy(F: Flow, times, X, P, flip: bool, mu: np.ndarray,
-                        blocks=None) -> float:
-    """How far ``max |mu|`` moves under one more Newton step from the orbit ``(times, X)``
-    (absolute; NaN if the step fails). The orbit is known to about that step (a stalled run:
-    the rounding level, ~1e-11 of a period on chattering orbits), and the multipliers of an
-    orbit with hundreds of resets move by up to some 10 % under it (a product of hundreds of
-    saltation matrices): the digits of ``max |mu|`` this estimate allows are the ones written."""
+                        blocks=None, before=None) -> float:
+    """How far ``max |mu|`` moves over one Newton step at the orbit ``(times, X)`` (absolute;
+    NaN if the step fails): the converged Newton run's last step, from ``before`` (its
+    starting point, :attr:`NewtonRun.before`) to the orbit, or without it one more step from
+    the orbit. A converged run's last step is below the tolerance or at the rounding level (a
+    stalled run: ~1e-11 of a period on chattering orbits), and the multipliers of an orbit with
+    hundreds of resets move by up to some 10 % under it (a product of hundreds of saltation
+    matrices): the digits of ``max |mu|`` this estimate allows are the ones written."""
     m, n = X.shape
-    _, delta = _kernel_step(F, times, X, P, flip, blocks=blocks) if _kernel_ready(F) else \
-        _python_step(F, times, X, P, flip)
-    if delta is None or not np.all(np.isfinite(delta)):
-        return float("nan")
     with np.errstate(all="ignore"):
-        moved = _multipliers(F, times + delta[m * n:], X + delta[: m * n].reshape(m, n), P, flip)
+        if before is not None and (before[2] is not None or before[0] is not None):
+            moved = _multipliers(F, before[0], before[1], P, flip, before[2])
+        else:
+            _, delta = _kernel_step(F, times, X, P, flip, blocks=blocks) if _kernel_ready(F) \
+                else _python_step(F, times, X, P, flip)
+            if delta is None or not np.all(np.isfinite(delta)):
+                return float("nan")
+            moved = _multipliers(F, times + delta[m * n:], X + delta[: m * n].reshape(m, n), P,
+                                 flip)
     return float(abs(np.max(np.abs(moved)) - np.max(np.abs(mu))))
 
 

@@ -63,7 +63,7 @@ class PeriodicOrbit:
         The harmonics, RMS and peaks passed :func:`_consistent` (all finite, RMS below the
         peak, Parseval); where not, they are NaN (never written).
     multiplier_accuracy : float
-        How far ``max_multiplier`` moves under one more Newton step
+        How far ``max_multiplier`` moves over one Newton step at the orbit
         (:func:`cloc_cli.steady.newton.multiplier_accuracy`; 0 for an orbit without resets).
     """
 
@@ -350,7 +350,7 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
 
     def solve(times, k, X=None, flip=False):
         """Newton, then zero scan, for a k-period orbit (``flip``: half of a symmetric one);
-        ``(times, X, step)`` or None."""
+        ``(times, X, step, before)`` (:class:`~.newton.NewtonRun`) or None."""
         nonlocal iterations
         P = T / 2 if flip else k * T
         for _ in range(insert_rounds):
@@ -361,7 +361,7 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
                     X = _fixed_time_states(F, times, P, flip)
                 except np.linalg.LinAlgError:
                     return None
-            times, X, it, step, ok = _newton(F, times, X, P, tol, flip=flip)
+            times, X, it, step, ok, before = _newton(F, times, X, P, tol, flip=flip)
             iterations += it
             if not ok:
                 return None
@@ -369,7 +369,7 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
             if not fine:
                 return None
             if not extra:
-                return times, X, step
+                return times, X, step, before
             if len(extra) > 4 * times.size + 8:
                 return None  # far from this guess (a chattering loop): the forward run is faster
             times, X = np.sort(np.concatenate([times, extra])), None
@@ -379,7 +379,7 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
         """``(attracting, args of result)`` of a solved orbit: attracting when ``max |mu| +
         accuracy < 1`` (an accuracy of NaN counts as 0)."""
         mu, mu_acc = multipliers_with_accuracy(F, found[0], found[1], T / 2 if flip else k * T,
-                                               flip)
+                                               flip, found[3])
         attracting = np.max(np.abs(mu)) + np.nan_to_num(mu_acc, nan=0.0) < 1
         return attracting, (found[0], found[1], k, found[2], flip, mu, mu_acc)
 

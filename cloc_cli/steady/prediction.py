@@ -95,7 +95,7 @@ class SteadyStatePrediction:
 
     @property
     def multiplier_accuracy(self) -> np.ndarray:
-        """How far :attr:`max_multiplier` moves under one more Newton step (absolute; NaN
+        """How far :attr:`max_multiplier` moves over one Newton step at the orbit (absolute; NaN
         where no exact orbit or the step failed)."""
         return np.array([o.multiplier_accuracy if o is not None and o.status != "no-convergence"
                          else np.nan for o in self.orbits] if self.orbits else

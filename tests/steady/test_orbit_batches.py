@@ -137,7 +137,7 @@ def test_the_zero_scan_finds_the_zeros_of_the_two_reset_orbit(cloc_pi_2):
     P = F.period / 2
     times = np.array([np.radians(hs.reset_phase_deg[0]) / w])
     X = newton._fixed_time_states(F, times, P, True)
-    times, X, _, _, ok = newton._newton(F, times, X, P, flip=True)
+    times, X, _, _, ok, _ = newton._newton(F, times, X, P, flip=True)
     assert ok
     found, fine = _zeros_inside(F, times, X, P, 1024)
     assert fine and len(found) >= 2
@@ -503,15 +503,25 @@ def test_compiled_along_equals_the_flows(cloc_pi_2, orbit_5hz):
 def test_multiplier_accuracy_shows_the_chattering_orbits_ill_conditioning(cloc_pi_2, orbit_5hz):
     # review finding (2026-12-18): max |mu| of a chattering orbit moved by up to 14 % between
     # two builds whose orbits differ at the Newton stall level (~1e-11 of a period), while
-    # 16 digits were written. The accuracy (one more Newton step) must show that: measured on
-    # this orbit 1.0e-9 on |mu| = 9.5e-6 (1.1e-4 relative); on a 2-reset orbit of the same
-    # loop (700 Hz, |mu| 0.97) 1.7e-12 absolute: the bounds sit 10 and 60 times from what was
-    # measured
+    # 16 digits were written. The accuracy (the change of max |mu| over the Newton run's last
+    # step) must show that: measured on this orbit 1.3e-8 on |mu| = 9.5e-6 (1.3e-3 relative);
+    # on a 2-reset orbit of the same loop (700 Hz, |mu| 0.97) 1.0e-11 absolute: the bounds sit
+    # 10 to 100 times from what was measured
     mu = orbit_5hz.max_multiplier
     assert 1e-5 * mu <= orbit_5hz.multiplier_accuracy <= 0.5 * mu
     smooth = periodic_orbit(cloc_pi_2, TWO_PI * 700.0, (1, 3, 5))
     assert smooth.converged and smooth.reset_times.size == 2
     assert smooth.multiplier_accuracy <= 1e-10 * smooth.max_multiplier
+    # the other estimate, one more Newton step from the orbit (no record of the run): both
+    # sample the same rounding-level sensitivity; measured ratios 0.56-8.3 on CLOC-PI 1 and 2
+    # at 5, 14 and 700 Hz, so a factor 30 either way
+    for orbit in (orbit_5hz, smooth):
+        F = Flow(cloc_pi_2, orbit.omega, "reference", 1.0)
+        half = orbit.reset_times.size // 2
+        times, X = orbit.reset_times[:half], orbit.states[:half] / F.d[None, :]
+        mus = newton._multipliers(F, times, X, F.period / 2, True)
+        one_more = newton.multiplier_accuracy(F, times, X, F.period / 2, True, mus)
+        assert 0 < one_more and 1 / 30 <= orbit.multiplier_accuracy / one_more <= 30
 
 
 @pytest.mark.parametrize("value, accuracy, written", [

@@ -69,7 +69,7 @@ def prediction_rows(pred: SteadyStatePrediction) -> list[dict]:
                "linear_sensitivity_mag": abs(pred.linear_sensitivity[i]),
                "linear_sensitivity_phase_deg": _phase_deg(pred.linear_sensitivity[i]),
                "max_multiplier": to_accuracy(mu[i], mu_acc[i]),
-               # an estimate (one more Newton step): two significant digits of it
+               # an estimate (over one Newton step): two significant digits of it
                "max_multiplier_accuracy": float(f"{mu_acc[i]:.2g}") if np.isfinite(mu[i])
                and np.isfinite(mu_acc[i]) else None,
                "exact_status": status[i] or None,
