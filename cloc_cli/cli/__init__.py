@@ -24,6 +24,15 @@ if "matplotlib" in sys.modules:  # imported by the caller already: switch it
 else:  # the CLI only writes files; never needs a screen (read when matplotlib is imported)
     os.environ["MPLBACKEND"] = "Agg"
 
+# one BLAS thread unless the user chose a count: a loop's matrices have 5-20 states, where
+# OpenBLAS's per-core threads cost more than they give, and on a busy machine their spinning
+# made `cloc bode` of the five paper loops 9.0 s wall, 7.5 s CPU instead of 1.7 s and 1.1 s
+# (measured at load 4 on 2 cores); read by OpenBLAS when numpy is first imported, inherited by
+# worker processes
+if not any(os.environ.get(name) for name in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS",
+                                               "OMP_NUM_THREADS")):
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
 import typer  # noqa: E402
 
 CONTEXT = {"help_option_names": ["-h", "--help"]}

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 import subprocess
 import sys
@@ -82,6 +83,30 @@ def test_help_imports_nothing_heavy():
     assert out.returncode == 0, out.stderr
     loaded = json.loads(out.stdout.strip().splitlines()[-1])
     assert loaded == [], f"cloc --help imported {loaded}"
+
+
+BLAS_THREADS = ("import os, sys\n{pre}from cloc_cli.cli import app\nimport numpy\n"
+                "from cloc_cli.simulation._blas import _openblas_controls\n"
+                "print(sorted({{get() for get, _ in _openblas_controls()}}))")
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="OpenBLAS starts one thread on one core")
+@pytest.mark.parametrize("user, expected", [(None, [1]), ("2", [2])])
+def test_the_cli_runs_one_blas_thread_unless_the_user_chose(user, expected):
+    """At load 4 on 2 cores, OpenBLAS's per-core threads made ``cloc bode`` of the five paper
+    loops 9.0 s wall and 7.5 s CPU instead of 1.7 s and 1.1 s: the CLI starts numpy with one
+    BLAS thread, unless the user set a count (then theirs)."""
+    env = cloc_env()
+    for name in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS"):
+        env.pop(name, None)
+    if user is not None:
+        env["OMP_NUM_THREADS"] = user
+    out = subprocess.run([sys.executable, "-c", BLAS_THREADS.format(pre="")],
+                         capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    counts = json.loads(out.stdout.strip().splitlines()[-1])
+    if counts:  # an OpenBLAS build was found (none: numpy on another BLAS)
+        assert counts == expected
 
 
 def _names(path) -> list[str]:
