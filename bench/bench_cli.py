@@ -58,9 +58,12 @@ PAPER = [str(ROOT / "configs" / "controllers" / f"{n}.yaml")
 PLANT = str(ROOT / "configs" / "plant" / "spyder.yaml")
 #: The figures alone: the result is computed first, then (with the argument ``figures``)
 #: matplotlib is imported and every figure ``cloc bode`` writes rendered; the figures' cost is
-#: this process's CPU with the argument less its CPU without (:func:`_figures_alone`).
+#: this process's CPU with the argument less its CPU without (:func:`_figures_alone`). Both
+#: start as the CLI does (``import cloc_cli.cli``): without its one BLAS thread, OpenBLAS's
+#: spinning threads made the two processes 6-11 s CPU at load 4 and their difference noise.
 FIGURES_ALONE = f"""
 import sys, tempfile
+import cloc_cli.cli  # the CLI's process settings (one BLAS thread, the Agg backend), in both runs
 from cloc_cli.api.bode import bode
 r = bode({PAPER!r}, plant={PLANT!r})
 arts = r.artifacts()
