@@ -12,6 +12,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 _CODE = """
 import json, sys
 import cloc_cli.tuning.problem
@@ -38,11 +40,15 @@ def test_every_public_campaign_name_resolves_to_its_module():
     """The lazy map of ``simulation.campaign`` names every entry of ``__all__`` once."""
     import cloc_cli.simulation.campaign as campaign
 
-    names = set(campaign._MODULE_OF) | set(campaign._ALIASES)
-    assert names == set(campaign.__all__)
+    assert set(campaign._MODULE_OF) == set(campaign.__all__)
     for name in campaign.__all__:
         value = getattr(campaign, name)
-        home = campaign._MODULE_OF[campaign._ALIASES.get(name, name)]
+        home = campaign._MODULE_OF[name]
         # classes and functions name their module; constants (tuples, strings) do not
         assert getattr(value, "__module__", home).endswith(home), name
-    assert campaign.CampaignResult is campaign.CampaignRuns
+    # the old name of CampaignRuns (another class than the api's CampaignResult) still
+    # resolves, with a warning each time, and is not offered
+    for _ in range(2):
+        with pytest.warns(DeprecationWarning, match="CampaignRuns"):
+            assert campaign.CampaignResult is campaign.CampaignRuns
+    assert "CampaignResult" not in campaign.__all__

@@ -13,7 +13,7 @@ from cloc_cli.simulation.campaign import (
     STATUS_CODES,
     Campaign,
     CampaignController,
-    CampaignResult,
+    CampaignRuns,
     PerturbationsSpec,
     VariantGridSpec,
     controller_variants,
@@ -112,7 +112,7 @@ def test_variant_grid_of_cloc_pi_1():
         controller_variants(c, VariantGridSpec(controller="x", reset_order=[[0, 0, 1]]))
 
 
-def _fake_result(values: np.ndarray) -> CampaignResult:
+def _fake_result(values: np.ndarray) -> CampaignRuns:
     """A result whose Table II is ``values`` (controllers x samples x 7), NaN = diverged."""
     labels = ["PID", "CgLp-PID (GFORE)", "CLOC-PI 2"]
     n, S, _ = values.shape
@@ -125,7 +125,7 @@ def _fake_result(values: np.ndarray) -> CampaignResult:
                       STATUS_CODES.index("diverged")).astype(np.int8)
     ctrls = tuple(CampaignController(lab, None, True, lab) for lab in labels)
     camp = Campaign("t", None, ctrls, tuple(range(S)), 1, 0)
-    return CampaignResult(camp, runs, status, np.zeros((n, 8)))
+    return CampaignRuns(camp, runs, status, np.zeros((n, 8)))
 
 
 def test_rank_statistics_by_hand():

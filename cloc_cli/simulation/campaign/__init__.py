@@ -38,17 +38,25 @@ _HOME = {
     "variants": ("controller_variants", "variant_count", "variant_text"),
 }
 _MODULE_OF = {name: module for module, names in _HOME.items() for name in names}
-#: the old name of :class:`CampaignRuns` (the api's result is
-#: :class:`cloc_cli.api.campaign.CampaignResult`)
-_ALIASES = {"CampaignResult": "CampaignRuns"}
+#: old names, still resolved with a DeprecationWarning: ``CampaignResult`` here was
+#: :class:`CampaignRuns`, a different class from :class:`cloc_cli.api.campaign.CampaignResult`
+#: (``cloc_cli.CampaignResult``), the api's result of the same name
+_DEPRECATED = {"CampaignResult": "CampaignRuns"}
 
 
 def __getattr__(name: str):
-    target = _ALIASES.get(name, name)
+    target = _DEPRECATED.get(name, name)
     module = _MODULE_OF.get(target)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     value = getattr(importlib.import_module(f".{module}", __name__), target)
+    if name in _DEPRECATED:
+        import warnings
+
+        warnings.warn(f"{__name__}.{name} is {target}; the name is deprecated (the api's "
+                      f"result cloc_cli.CampaignResult is another class)", DeprecationWarning,
+                      stacklevel=2)
+        return value  # not cached: every use warns
     globals()[name] = value
     return value
 
@@ -57,4 +65,4 @@ def __dir__() -> list[str]:
     return sorted(__all__)
 
 
-__all__ = sorted([*_MODULE_OF, *_ALIASES])
+__all__ = sorted(_MODULE_OF)
