@@ -203,13 +203,10 @@ def phase_crossings(system: ResetSystem, plant: Plant, omega=None, _grid=None):
     idx = np.flatnonzero((np.sign(d[:-1]) != np.sign(d[1:])) & (np.abs(d[:-1] - d[1:]) < 180))
     out_w, out_mag = [], []
     for k in idx:
-        # the odd multiple of 180 being crossed, ph - d: on the exact path as its arithmetic
-        # rounds it (off by an ulp where d < 0; kept, so that every margin cloc wrote stays
-        # the same to the bit), on the search path taken exactly, so that its values pick only
-        # the bracket, never the function refined in it
-        ref = ph[k] - d[k]
-        if not exact:
-            ref = 180.0 * (2.0 * np.floor(ref / 360.0) + 1.0)
+        # the odd multiple of 180 being crossed, exactly (``ph - d`` rounds it off by an ulp
+        # where d < 0), on both paths: the search path's values then pick only the bracket,
+        # never the function refined in it
+        ref = 180.0 * (2.0 * np.floor((ph[k] - d[k]) / 360.0) + 1.0)
 
         seen: dict = {}  # L_1 at the points the refinement evaluated (the root is one)
 
