@@ -239,6 +239,7 @@ def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
     gaps = np.empty(m)
     previous = np.inf
     step = np.inf
+    full = False
     for it in range(1, max_iter + 1):
         _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
                        res, E, a, b, alpha, beta, zms, kind, kindA)
@@ -305,8 +306,13 @@ def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
             for k in range(n):
                 big_x = max(big_x, abs(X[i, k]))
         step = max(big_dt * omega, big_dx / max(big_x, 1e-300))
-        if scale == 1.0 and (step < tol or (step < stall and step > 0.5 * previous)):
+        # converged: below tol, stalled at the rounding level, or (two full steps, the rate
+        # quadratic) the next step predicted below tol
+        rate = step / previous if full and previous > 0 else np.inf
+        if scale == 1.0 and (step < tol or (step < stall and (step > 0.5 * previous or
+                                                              step * rate * rate < tol))):
             return it, step, 0
+        full = scale == 1.0
         previous = step
         history[it - 1] = step
     return max_iter, step, 1

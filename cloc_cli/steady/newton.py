@@ -208,6 +208,7 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False) ->
             return NewtonRun(times, X, done, step, status == 0, before)
         previous = history[done - 1] if done else np.inf  # on with the full solve
     fast = _kernel_ready(F)  # the blocks from the kernel, the full system solved
+    full = False  # (the kernel's last step, if any, is not known to be full: no rate yet)
     for it in range(done + 1, max_iter + 1):
         blocks = _blocks(F, times, X, P, flip) if fast else None
         res, delta = _kernel_step(F, times, X, P, flip, condensed=False, blocks=blocks) \
@@ -227,9 +228,13 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False) ->
         # balanced coordinates: one scale for all states (reset states may be exactly zero)
         step = max(np.max(np.abs(dt)) * F.omega, np.max(np.abs(dX)) / max(np.max(np.abs(X)),
                                                                           1e-300))
-        if scale == 1.0 and (step < tol or (step < STALL_STEP and step > 0.5 * previous)):
-            # converged, or stalled at the rounding level
+        # converged: below tol, stalled at the rounding level, or (two full steps, the rate
+        # quadratic) the next step predicted below tol
+        rate = step / previous if full and previous > 0 else np.inf
+        if scale == 1.0 and (step < tol or (step < STALL_STEP and (step > 0.5 * previous or
+                                                                   step * rate**2 < tol))):
             return NewtonRun(times, X, it, step, True, before)
+        full = scale == 1.0
         previous = step
     return NewtonRun(times, X, max_iter, step, False)
 

@@ -255,6 +255,32 @@ def test_newton_kernel_converges_where_the_python_loop_does(cloc_pi_2, orbit_5hz
     assert np.max(np.abs(fast[1] - plain[1])) <= 1e-9 * np.max(np.abs(plain[1]))
 
 
+@pytest.mark.parametrize("kernel", [True, False])
+def test_newton_stops_on_a_quadratic_rate_only_where_the_orbit_is_converged(
+        cloc_pi_2, orbit_5hz, monkeypatch, kernel):
+    """The run stops once two full steps show a quadratic rate that puts the next step below
+    the tolerance (a chattering orbit's last steps cost 2 ms each at 1 Hz): from a perturbed
+    guess it needs at most 4 steps, and a second run from its result moves the instants by
+    at most 1e-12 of the period and the states by 1e-9 of their size (the stall level
+    measured on this orbit: ~1e-11 of the period), on both paths."""
+    F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
+    P = F.period / 2
+    t = orbit_5hz.reset_times
+    t = t[: t.size // 2]
+    X = orbit_5hz.states[: t.size] / F.d[None, :]
+    rng = np.random.default_rng(2)
+    t0 = t + 1e-7 * F.period * rng.standard_normal(t.size)
+    X0 = X * (1 + 1e-4 * rng.standard_normal(X.shape))
+    if not kernel:
+        monkeypatch.setattr(newton, "_kernel_ready", lambda F: False)
+    first = newton._newton(F, t0, X0, P, flip=True)
+    assert first.ok and first.iterations <= 4
+    again = newton._newton(F, first.times, first.X, P, flip=True)
+    assert again.ok
+    assert np.max(np.abs(again.times - first.times)) <= 1e-12 * F.period
+    assert np.max(np.abs(again.X - first.X)) <= 1e-9 * np.max(np.abs(first.X))
+
+
 def test_orbit_number_kernels_equal_their_numpy_twin(cloc_pi_2, orbit_5hz):
     """:func:`segments._numbers_kernel` (quadrature, grid and probe maxima, bounded search;
     powers and squares of exponentials) against :func:`segments._numbers_numpy` (direct
