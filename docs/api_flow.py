@@ -29,7 +29,7 @@ def flow(out: str) -> None:
     print(table)
     table.save(out)
 
-    with single_blas_thread():    # as `make paper` runs `cloc predict` (OPENBLAS_NUM_THREADS=1)
+    with single_blas_thread():    # as the CLI runs every command (one BLAS thread)
         pred = cloc.predict(validate=True, references=True)            # closed-loop steady state
     print(pred)
     pred.save(out)
