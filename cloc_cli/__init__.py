@@ -64,6 +64,7 @@ _EXPORTS = {
     "from_linear": "model.system",
     "series": "model.system",
     "ClocWarning": "errors",
+    "single_blas_thread": "simulation._blas",
     # one library function per command (cloc_cli/api/), each returning one Result
     "Result": "api._result",
     "Table": "api._result",

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import cloc_cli as cloc
-from cloc_cli.simulation._blas import single_blas_thread
 
 PAPER = [f"configs/controllers/{n}.yaml"
          for n in ("pid", "cglp_pid", "cglp_pi", "cloc_pi_1", "cloc_pi_2")]
@@ -29,7 +28,7 @@ def flow(out: str) -> None:
     print(table)
     table.save(out)
 
-    with single_blas_thread():    # as the CLI runs every command (one BLAS thread)
+    with cloc.single_blas_thread():   # as the CLI runs every command (one BLAS thread)
         pred = cloc.predict(validate=True, references=True)            # closed-loop steady state
     print(pred)
     pred.save(out)
