@@ -92,6 +92,12 @@ def _env() -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env.pop("PYTHONDONTWRITEBYTECODE", None)
+    # like for like: the CLI runs numpy with one BLAS thread (cloc_cli/cli/__init__.py), so the
+    # floors do too (with OpenBLAS's default threads `import numpy, scipy.linalg` took 0.39 s
+    # CPU at load 4 against 0.31-0.33 s, making the ratios look 1.2x better; review)
+    for name in ("GOTO_NUM_THREADS", "OMP_NUM_THREADS"):
+        env.pop(name, None)
+    env["OPENBLAS_NUM_THREADS"] = "1"
     return env
 
 

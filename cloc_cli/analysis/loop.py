@@ -191,7 +191,7 @@ def phase_crossings(system: ResetSystem, plant: Plant, omega=None, _grid=None):
     magnitude : ndarray, shape (C,)
     """
     plant = as_plant(plant)
-    omega, L1, exact = _grid or _first_harmonic_open_loop(system, plant, omega)
+    omega, L1, _ = _grid or _first_harmonic_open_loop(system, plant, omega)
     ok = np.isfinite(L1)
     w, L1 = omega[ok], L1[ok]
     if w.size < 2:

@@ -269,8 +269,7 @@ def _multipliers(F: Flow, times, X, P, flip: bool = False, blocks=None) -> np.nd
 
 def multipliers_with_accuracy(F: Flow, times, X, P, flip: bool = False, before=None):
     """``(mu, accuracy of max |mu|)`` (:func:`_multipliers`, :func:`multiplier_accuracy`), the
-    orbit's blocks computed once for both; ``before`` (:attr:`NewtonRun.before`) spares the
-    accuracy's extra Newton step."""
+    orbit's blocks computed once for both."""
     blocks = _blocks(F, times, X, P, flip) if _kernel_ready(F) else None
     mu = _multipliers(F, times, X, P, flip, blocks)
     return mu, multiplier_accuracy(F, times, X, P, flip, mu, blocks, before)
@@ -278,25 +277,31 @@ def multipliers_with_accuracy(F: Flow, times, X, P, flip: bool = False, before=N
 
 def multiplier_accuracy(F: Flow, times, X, P, flip: bool, mu: np.ndarray,
                         blocks=None, before=None) -> float:
-    """How far ``max |mu|`` moves over one Newton step at the orbit ``(times, X)`` (absolute;
-    NaN if the step fails): the converged Newton run's last step, from ``before`` (its
-    starting point, :attr:`NewtonRun.before`) to the orbit, or without it one more step from
-    the orbit. A converged run's last step is below the tolerance or at the rounding level (a
-    stalled run: ~1e-11 of a period on chattering orbits), and the multipliers of an orbit with
-    hundreds of resets move by up to some 10 % under it (a product of hundreds of saltation
-    matrices): the digits of ``max |mu|`` this estimate allows are the ones written."""
+    """How far ``max |mu|`` moves between the orbit ``(times, X)`` and its Newton neighbours
+    (absolute; NaN if no neighbour is known): the larger of its change over one more Newton
+    step from the orbit and, with ``before`` (:attr:`NewtonRun.before`), over the run's last
+    step. The orbit is known to about those steps (the rounding level, ~1e-11 of a period on
+    chattering orbits, or a step the quadratic rate accepted), and the multipliers of an orbit
+    with hundreds of resets move by up to some 10 % under them (a product of hundreds of
+    saltation matrices): the digits of ``max |mu|`` this estimate allows are the ones written.
+    One step is one sample of that spread: on 20 CLOC-PI orbits the last step alone gave a
+    median 0.29 and a minimum 0.0007 of the spread over 8 Newton re-runs from perturbed
+    orbits, the larger of the two a median 0.52 and a minimum 0.043 (review, 2026-12-18)."""
     m, n = X.shape
+    top = float(np.max(np.abs(mu)))
+    changes = []
     with np.errstate(all="ignore"):
         if before is not None and (before[2] is not None or before[0] is not None):
-            moved = _multipliers(F, before[0], before[1], P, flip, before[2])
-        else:
-            _, delta = _kernel_step(F, times, X, P, flip, blocks=blocks) if _kernel_ready(F) \
-                else _python_step(F, times, X, P, flip)
-            if delta is None or not np.all(np.isfinite(delta)):
-                return float("nan")
+            changes.append(abs(float(np.max(np.abs(
+                _multipliers(F, before[0], before[1], P, flip, before[2])))) - top))
+        _, delta = _kernel_step(F, times, X, P, flip, blocks=blocks) if _kernel_ready(F) \
+            else _python_step(F, times, X, P, flip)
+        if delta is not None and np.all(np.isfinite(delta)):
             moved = _multipliers(F, times + delta[m * n:], X + delta[: m * n].reshape(m, n), P,
                                  flip)
-    return float(abs(np.max(np.abs(moved)) - np.max(np.abs(mu))))
+            changes.append(abs(float(np.max(np.abs(moved))) - top))
+    changes = [c for c in changes if np.isfinite(c)]
+    return max(changes) if changes else float("nan")
 
 
 # -- the same equations in one numba kernel (closed-form flow), solved by condensing -----------

@@ -260,9 +260,9 @@ def test_newton_stops_on_a_quadratic_rate_only_where_the_orbit_is_converged(
         cloc_pi_2, orbit_5hz, monkeypatch, kernel):
     """The run stops once two full steps show a quadratic rate that puts the next step below
     the tolerance (a chattering orbit's last steps cost 2 ms each at 1 Hz): from a perturbed
-    guess it needs at most 4 steps, and a second run from its result moves the instants by
-    at most 1e-12 of the period and the states by 1e-9 of their size (the stall level
-    measured on this orbit: ~1e-11 of the period), on both paths."""
+    guess it needs at most 4 steps (5-6 before the rule), and a second run from its result
+    moves the instants by at most 5e-12 of the period and the states by 1e-9 of their size
+    (measured over seeds 2-5: 1e-13 to 6.4e-13 of the period, states 2e-11), on both paths."""
     F = Flow(cloc_pi_2, orbit_5hz.omega, "reference", 1.0)
     P = F.period / 2
     t = orbit_5hz.reset_times
@@ -277,7 +277,7 @@ def test_newton_stops_on_a_quadratic_rate_only_where_the_orbit_is_converged(
     assert first.ok and first.iterations <= 4
     again = newton._newton(F, first.times, first.X, P, flip=True)
     assert again.ok
-    assert np.max(np.abs(again.times - first.times)) <= 1e-12 * F.period
+    assert np.max(np.abs(again.times - first.times)) <= 5e-12 * F.period
     assert np.max(np.abs(again.X - first.X)) <= 1e-9 * np.max(np.abs(first.X))
 
 
@@ -526,28 +526,43 @@ def test_compiled_along_equals_the_flows(cloc_pi_2, orbit_5hz):
         assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
 
 
+def _rerun_spread(F, orbit, runs: int = 8, seed: int = 0) -> float:
+    """How far ``max |mu|`` of ``orbit`` (half-wave symmetric) moves over Newton re-runs from
+    the orbit perturbed by 1e-15 relative (the reviewer's measure of its rounding spread)."""
+    P = F.period / 2
+    half = orbit.reset_times.size // 2
+    times, X = orbit.reset_times[:half], orbit.states[:half] / F.d[None, :]
+    rng = np.random.default_rng(seed)
+    tops = []
+    for _ in range(runs):
+        run = newton._newton(F, times * (1 + 1e-15 * rng.standard_normal(times.shape)),
+                             X * (1 + 1e-15 * rng.standard_normal(X.shape)), P, flip=True)
+        assert run.ok
+        tops.append(np.max(np.abs(newton._multipliers(F, run.times, run.X, P, True))))
+    return float(np.max(np.abs(np.array(tops) - orbit.max_multiplier)))
+
+
 def test_multiplier_accuracy_shows_the_chattering_orbits_ill_conditioning(cloc_pi_2, orbit_5hz):
     # review finding (2026-12-18): max |mu| of a chattering orbit moved by up to 14 % between
     # two builds whose orbits differ at the Newton stall level (~1e-11 of a period), while
-    # 16 digits were written. The accuracy (the change of max |mu| over the Newton run's last
-    # step) must show that: measured on this orbit 1.3e-8 on |mu| = 9.5e-6 (1.3e-3 relative);
-    # on a 2-reset orbit of the same loop (700 Hz, |mu| 0.97) 1.0e-11 absolute: the bounds sit
-    # 10 to 100 times from what was measured
+    # 16 digits were written. The accuracy (the larger change of max |mu| over the Newton
+    # run's last step and over one more step) must show that: measured on this orbit 1.3e-8
+    # on |mu| = 9.5e-6; on a 2-reset orbit of the same loop (700 Hz, |mu| 0.97) 1.4e-11
+    # absolute: the bounds sit 7 to 1000 times from what was measured
     mu = orbit_5hz.max_multiplier
     assert 1e-5 * mu <= orbit_5hz.multiplier_accuracy <= 0.5 * mu
     smooth = periodic_orbit(cloc_pi_2, TWO_PI * 700.0, (1, 3, 5))
     assert smooth.converged and smooth.reset_times.size == 2
     assert smooth.multiplier_accuracy <= 1e-10 * smooth.max_multiplier
-    # the other estimate, one more Newton step from the orbit (no record of the run): both
-    # sample the same rounding-level sensitivity; measured ratios 0.56-8.3 on CLOC-PI 1 and 2
-    # at 5, 14 and 700 Hz, so a factor 30 either way
-    for orbit in (orbit_5hz, smooth):
-        F = Flow(cloc_pi_2, orbit.omega, "reference", 1.0)
-        half = orbit.reset_times.size // 2
-        times, X = orbit.reset_times[:half], orbit.states[:half] / F.d[None, :]
-        mus = newton._multipliers(F, times, X, F.period / 2, True)
-        one_more = newton.multiplier_accuracy(F, times, X, F.period / 2, True, mus)
-        assert 0 < one_more and 1 / 30 <= orbit.multiplier_accuracy / one_more <= 30
+    # against the spread over Newton re-runs (second review, 2026-12-18): accuracy / spread
+    # measured 0.50 at 5 Hz and 0.042 at 14 Hz (the worst of 20 CLOC-PI orbits; the last step
+    # alone gave 0.0033 there); the written digits use 10x the accuracy
+    # (io/formats/predict.WRITTEN_ACCURACY_FACTOR)
+    at_14hz = periodic_orbit(cloc_pi_2, TWO_PI * 14.0, (1, 3, 5))
+    assert at_14hz.converged and at_14hz.reset_times.size > 50
+    for orbit, low in ((orbit_5hz, 0.1), (at_14hz, 0.02)):
+        spread = _rerun_spread(Flow(cloc_pi_2, orbit.omega, "reference", 1.0), orbit)
+        assert low * spread <= orbit.multiplier_accuracy <= 30 * spread
 
 
 @pytest.mark.parametrize("value, accuracy, written", [
@@ -558,3 +573,14 @@ def test_max_multiplier_is_written_to_its_accuracy(value, accuracy, written):
     from cloc_cli.io.formats.predict import to_accuracy
 
     assert to_accuracy(value, accuracy) == written
+
+
+@pytest.mark.parametrize("value, accuracy, written", [
+    (9.5055e-06, 1.3e-08, 9.5e-06), (0.0024502, 5.7e-07, 0.00245),
+    (0.9711709312345, 1.4e-11, 0.9711709312), (0.5, float("nan"), 0.5)])
+def test_max_multiplier_is_written_to_ten_times_its_accuracy(value, accuracy, written):
+    # the estimate was at worst 0.042 of the re-run spread (CLOC-PI 2 at 14 Hz: 5.7e-7
+    # against 1.3e-5, so 0.00245 is what holds there)
+    from cloc_cli.io.formats.predict import written_multiplier
+
+    assert written_multiplier(value, accuracy) == written

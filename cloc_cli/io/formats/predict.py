@@ -36,6 +36,19 @@ def prediction_columns(harmonics) -> list[str]:
 
 
 
+#: ``max_multiplier`` is written to the digits this many times its accuracy estimate leaves:
+#: the estimate (:func:`cloc_cli.steady.newton.multiplier_accuracy`) is the larger of two
+#: one-step samples of the orbit's rounding-level spread, measured on 20 CLOC-PI orbits at a
+#: median 0.52 and a minimum 0.042 of the spread over 8 Newton re-runs (review, 2026-12-18)
+WRITTEN_ACCURACY_FACTOR = 10.0
+
+
+def written_multiplier(value: float, accuracy: float) -> float | None:
+    """``max_multiplier`` as written: :func:`to_accuracy` with
+    :data:`WRITTEN_ACCURACY_FACTOR` times its accuracy estimate."""
+    return to_accuracy(value, WRITTEN_ACCURACY_FACTOR * accuracy)
+
+
 def to_accuracy(value: float, accuracy: float) -> float | None:
     """``value`` rounded to the significant digits ``accuracy`` (absolute) leaves it: the
     rounding unit is the largest power of ten not above ``accuracy`` (at least one digit; in
@@ -68,8 +81,8 @@ def prediction_rows(pred: SteadyStatePrediction) -> list[dict]:
                "peak_command_per_unit": pred.peak_command[i],
                "linear_sensitivity_mag": abs(pred.linear_sensitivity[i]),
                "linear_sensitivity_phase_deg": _phase_deg(pred.linear_sensitivity[i]),
-               "max_multiplier": to_accuracy(mu[i], mu_acc[i]),
-               # an estimate (over one Newton step): two significant digits of it
+               "max_multiplier": written_multiplier(mu[i], mu_acc[i]),
+               # an estimate (one-step samples of a spread): two significant digits of it
                "max_multiplier_accuracy": float(f"{mu_acc[i]:.2g}") if np.isfinite(mu[i])
                and np.isfinite(mu_acc[i]) else None,
                "exact_status": status[i] or None,
@@ -155,7 +168,8 @@ def summary_row(name: str, pred: SteadyStatePrediction, plant_name: str = "",
            "hosisf_s1_max_rel_error": s1_max, "hosisf_s1_max_rel_error_freq_hz": s1_f,
            "hosisf_s1_max_rel_error_two_resets": worst(s1, two)[0],
            "hosisf_peak_max_rel_error_two_resets": worst(pk, two)[0],
-           "max_multiplier": None if i_mu is None else to_accuracy(mu[i_mu], mu_acc[i_mu]),
+           "max_multiplier": None if i_mu is None else written_multiplier(mu[i_mu],
+                                                                          mu_acc[i_mu]),
            "peak_error_max_per_unit": pe_max, "peak_error_max_freq_hz": pe_f,
            "linear_sensitivity_max": float(np.max(np.abs(pred.linear_sensitivity))),
            "plant": plant_name}
