@@ -222,7 +222,7 @@ def _condensed_kernel(res, A, a, b, c, alpha, beta, flip, delta):  # pragma: no 
 @numba.njit(cache=True)
 def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
                    omega, tol, max_iter, stall, limit_rel, dense_size, history, E, zms, kind,
-                   kindA):  # pragma: no cover - compiled
+                   kindA, lost_step, lost_runs):  # pragma: no cover - compiled
     """:func:`_newton`'s loop with the condensed step (:func:`_condensed_kernel`), ``times``
     and ``X`` updated in place; where the condensed step does not solve the full system to
     ``limit_rel``, the full system (up to ``dense_size`` unknowns) by Gaussian elimination
@@ -240,6 +240,7 @@ def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
     previous = np.inf
     step = np.inf
     full = False
+    lost = 0
     for it in range(1, max_iter + 1):
         _blocks_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, P, flip,
                        res, E, a, b, alpha, beta, zms, kind, kindA)
@@ -315,4 +316,7 @@ def _newton_kernel(M, h, r, lam, V, Vinv, lamA, VA, VAinv, kw, const, times, X, 
         full = scale == 1.0
         previous = step
         history[it - 1] = step
+        lost = lost + 1 if step >= lost_step else 0
+        if lost >= lost_runs:
+            return it, step, 1
     return max_iter, step, 1

@@ -44,6 +44,14 @@ from .flow import Flow
 #: Newton steps that stop decreasing below this (relative) are the rounding level: orbits with
 #: a thousand resets and microsecond intervals stall near 1e-10
 STALL_STEP = 1e-8
+#: a run whose steps stay at or above this (relative: instants moving by half a radian of the
+#: input, states by half their size) for this many iterations in a row has lost its way: it
+#: fails there instead of at the iteration cap (HOSISF guesses with a few resets for orbits
+#: with tens to hundreds bounce at 1-1e4 for 30-39 iterations in a row; of the runs that
+#: converged on the paper loops' 50 frequencies, one, CgLp-PI at 30.3 Hz, had 22 such steps
+#: before converging, the others at most 8: that one now goes to the forward run, which
+#: finds the same orbit to 1e-13)
+LOST_STEP, LOST_RUNS = 0.5, 16
 #: Newton systems up to this many unknowns are assembled and solved dense (LAPACK)
 DENSE_SIZE = 400
 
@@ -201,7 +209,7 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False) ->
                 F.M, F.h, F.r, F.lam, F.V, F.Vinv, F.lamA, F.VA, F.VAinv,
                 np.ascontiguousarray(F.k * F.omega), bool(F.const), times, X, float(P),
                 bool(flip), F.omega, float(tol), int(max_iter), STALL_STEP, CONDENSED_RESIDUAL,
-                DENSE_SIZE, history, E, zms, *_kinds(F))
+                DENSE_SIZE, history, E, zms, *_kinds(F), LOST_STEP, LOST_RUNS)
         if status != 2:
             before = (None, None, (None, E, None, None, None, None, zms)) if status == 0 \
                 else None
@@ -209,6 +217,7 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False) ->
         previous = history[done - 1] if done else np.inf  # on with the full solve
     fast = _kernel_ready(F)  # the blocks from the kernel, the full system solved
     full = False  # (the kernel's last step, if any, is not known to be full: no rate yet)
+    lost = 0
     for it in range(done + 1, max_iter + 1):
         blocks = _blocks(F, times, X, P, flip) if fast else None
         res, delta = _kernel_step(F, times, X, P, flip, condensed=False, blocks=blocks) \
@@ -236,6 +245,9 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False) ->
             return NewtonRun(times, X, it, step, True, before)
         full = scale == 1.0
         previous = step
+        lost = lost + 1 if step >= LOST_STEP else 0
+        if lost >= LOST_RUNS:
+            return NewtonRun(times, X, it, step, False)
     return NewtonRun(times, X, max_iter, step, False)
 
 

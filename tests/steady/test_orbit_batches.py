@@ -584,3 +584,28 @@ def test_max_multiplier_is_written_to_ten_times_its_accuracy(value, accuracy, wr
     from cloc_cli.io.formats.predict import written_multiplier
 
     assert written_multiplier(value, accuracy) == written
+
+
+def test_a_newton_run_that_has_lost_its_way_stops_early(cloc_pi_2, monkeypatch):
+    """CLOC-PI 2 at 20 Hz: from the HOSISF guess (one reset per half period), then with the
+    zero scan's four more, Newton bounced at steps of 1.0 for all 40 iterations before the
+    forward run found the 62-reset orbit (measured 2026-12-18). The run now fails after
+    LOST_RUNS (16) steps at or above LOST_STEP, and the orbit is the same (bound 20: the
+    measured 16 plus the steps before the bouncing starts)."""
+    import cloc_cli.steady.orbit as orbit_module
+
+    runs = []
+    plain = orbit_module._newton
+
+    def recording(*args, **kwargs):
+        run = plain(*args, **kwargs)
+        runs.append(run)
+        return run
+
+    monkeypatch.setattr(orbit_module, "_newton", recording)
+    w = TWO_PI * 20.0
+    t0 = 0.25 * TWO_PI / w
+    orbit = periodic_orbit(cloc_pi_2, w, (1,), guess_times=np.array([t0, t0 + np.pi / w]))
+    assert orbit.converged and orbit.reset_times.size == 62
+    failed = [r for r in runs if not r.ok]
+    assert failed and all(r.iterations <= 20 for r in failed)
