@@ -43,6 +43,14 @@ exponentially stable. Only a *subset* of the sign rows enters each ``E`` (sparse
 where the dual of the LMI shows the transition is blocking); every subset gives a valid, more
 conservative condition.
 
+**The macro form** (``macro=K``, off by default; issue 21): a loop that chatters in one-sample
+reset intervals (the testbed CLOC-PI loops) can contract only over a burst of them, so up to
+``K - 1`` consecutive one-sample intervals are merged into the next transition (map
+``M (J Phi)^k``, the sign rows of every reset of the burst) and a checkpoint of its own kind
+``C`` follows ``K`` of them (:func:`_macro_transitions`; the checkpoint rule in
+:func:`simulate_sampled`, the rebuild in :func:`_rebuild`). Tried only where the form above
+fails, with the same cost rule and checks.
+
 **Numerics** (REFERENCE.md "Numerical notes"): coordinates ``z = T x`` with ``T = chol(X)'``,
 ``X = A' X A + I``, ``A = Phi / (1.01 rho(Phi))`` (after diagonal balancing), sign rows scaled to
 unit norm, ``I <= P <= p_max I``.
@@ -56,6 +64,7 @@ evaluated along simulated trajectories at every checkpoint and must shrink by ``
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import time
 from collections.abc import Callable
@@ -92,7 +101,13 @@ from .sampled_loop import (  # noqa: F401
     spectral_radius_reset_maps,
 )
 from .sampled_runs import SampledRuns, initial_states, simulate_sampled  # noqa: F401
-from .sampled_transitions import SIGN_ROWS, _refine, _transitions  # noqa: F401
+from .sampled_transitions import (  # noqa: F401
+    SIGN_ROWS,
+    MacroTransition,
+    _macro_transitions,
+    _refine,
+    _transitions,
+)
 
 VERDICT_SAMPLED = "certified stable (sampled, reset-map LMI)"
 #: largest ``N n^2`` attempted (memory and time of the LMI: about 2N blocks of n x n)
@@ -185,6 +200,10 @@ class SampledCertificate:
         Why the certificate is the feasibility solve's point (its margin not raised): the
         improvement not asked for, not fitting the time left, or not raising it; empty when the
         improvement raised the margin.
+    macro : int
+        ``K`` of the macro form (:func:`_macro_transitions`) when the certificate is of that
+        form (checkpoint kinds ``"R"``, ``"C"``, ``"T"``); 0 for the form of the module
+        docstring.
     """
 
     certified: bool
@@ -215,6 +234,7 @@ class SampledCertificate:
     feasible_margin: float = np.nan
     all_decay: bool = False
     margin_note: str = ""
+    macro: int = 0
 
     def describe(self, timing: bool = True) -> str:
         """One sentence for the report; ``timing=False`` leaves out the wall time (the CSV
@@ -225,8 +245,10 @@ class SampledCertificate:
             if why and not timing:  # the seconds left vary from run to run
                 why = re.sub(r"the [0-9.e+-]+ s left", "the time left", why)
             why = f"; the feasible point: {why}" if why else ""
+            form = (f", macro form K = {self.macro}: {self.n_transitions} transitions, "
+                    f"{self.size.get('variables', 0)} variables" if self.macro else "")
             return (f"V shrinks by lambda = {self.lambda_factor:.9g} per checkpoint (N = {self.N}"
-                    f" samples, margin {self.margin:.3g}{took}{why})")
+                    f" samples{form}, margin {self.margin:.3g}{took}{why})")
         note = self.note
         if not timing:      # a time limit's leftover seconds vary from run to run
             note = re.sub(r"time limit of [0-9.e+-]+ s", "time limit", note)
@@ -241,7 +263,8 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
                         classes: tuple = (), *, sign_rows: int = SIGN_ROWS,
                         improve: bool = True, n_check_runs: int | None = None,
                         time_limit_s: float | None = None,
-                        progress: Callable[[str], None] | None = None) -> SampledCertificate:
+                        progress: Callable[[str], None] | None = None,
+                        macro: int = 0, macro_first: bool = False) -> SampledCertificate:
     """Search, verify and test a certificate for the sampled loop (module docstring).
 
     Parameters
@@ -280,7 +303,18 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         :data:`UNTIMED_LOOP_LIMIT_S`.
     progress : callable, optional
         ``progress(message)`` before each solve (with the problem size and the estimate).
+    macro : int
+        ``K`` of the macro form (:func:`_macro_transitions`: up to ``K - 1`` consecutive
+        one-sample intervals merged into the next transition), tried only when the form of the
+        module docstring fails on a loop whose simulations show one-sample intervals (same cost
+        rule, time budget and checks); 0 (default): never. Not with ``classes``.
+    macro_first : bool
+        With ``macro``: the macro form only (the form of the module docstring not tried).
     """
+    if macro and classes:
+        raise AnalysisError("the macro form has one R kind: give macro or classes, not both")
+    if macro < 0:
+        raise AnalysisError(f"expected macro = K >= 0 merged intervals; found {macro}")
     if not loop.has_reset:
         raise AnalysisError("the sampled reset-map LMI needs a controller with reset states")
     T = certificate_scaling(loop.Phi, loop.J)
@@ -329,11 +363,6 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
                                   status="not solved", blocking=(), check=None,
                                   trajectories=None, note="a simulation diverges (LMI not "
                                   "solved)", T=T, **common)
-    rows: dict = {}
-    seconds = 0.0
-    n_solves = 0
-    sol = None
-    trs = []
     start = time.perf_counter()
 
     untimed = time_limit_s is None
@@ -346,121 +375,149 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         if progress is not None:
             progress(msg)
 
-    size = {}
-    estimate = np.nan
-    note_stop = ""
-    for it in range(max_refinements + 1):
-        trs = _transitions(zl, N, rows, classes, k_rows=sign_rows)
-        size = lmi_size(trs, zl.n)
-        estimate = estimate_seconds(trs, zl.n)
-        left = remaining()
-        if untimed and it == 0 and estimate > UNTIMED_MAX_ESTIMATE_S:
-            note_stop = (f"not attempted: N = {N} samples for {zl.n} states make "
-                         f"{len(trs)} transitions, {size['variables']} variables, "
-                         f"{size['work']:.2g} work units; one solve is estimated at "
-                         f"{estimate:.0f} s, above the {UNTIMED_MAX_ESTIMATE_S:g} s a loop "
-                         "gets without a time limit (a time limit lifts this rule)")
-            break
-        if estimate > 3 * left:
-            note_stop = (f"not attempted: solve {it + 1} estimated at {estimate:.0f} s "
-                         f"({size['variables']} variables, {len(trs)} transitions) against "
-                         f"{max(left, 0):.0f} s left of the time limit")
-            break
-        say(f"solve {it + 1}: {len(trs)} transitions of {zl.n} states, {size['variables']} "
-            f"variables; estimate {estimate:.0f} s")
-        sol = _solve_lmi(trs, zl.n, t_min=T_FEASIBLE, time_limit_s=left)
-        seconds += sol.seconds
-        n_solves += 1
-        if sol.P is not None or "Infeasible" not in sol.status:
-            break
-        order = np.argsort(-sol.duals)
-        weight = sol.duals[order] / max(sol.duals.sum(), 1e-300)
-        changed = False
-        for q, w in zip(order, weight, strict=True):
-            if w < 0.02:
+    def attempt(build, sim_kw, form):
+        """Search (feasibility solves with refinements), improve, verify one form."""
+        rows: dict = {}
+        seconds = 0.0
+        n_solves = 0
+        sol = None
+        trs = []
+        size = {}
+        estimate = np.nan
+        note_stop = ""
+        for it in range(max_refinements + 1):
+            trs = build(zl, rows)
+            size = lmi_size(trs, zl.n)
+            estimate = estimate_seconds(trs, zl.n)
+            left = remaining()
+            if untimed and it == 0 and estimate > UNTIMED_MAX_ESTIMATE_S:
+                note_stop = (f"not attempted: N = {N} samples for {zl.n} states make "
+                             f"{len(trs)} transitions, {size['variables']} variables, "
+                             f"{size['work']:.2g} work units; one solve is estimated at "
+                             f"{estimate:.0f} s, above the {UNTIMED_MAX_ESTIMATE_S:g} s a loop "
+                             "gets without a time limit (a time limit lifts this rule)")
                 break
-            changed |= _refine(rows, trs[q])
-        if not changed:
-            break
-    if sol is None:
-        return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
-                                  solve_seconds=0.0, n_solves=0, n_transitions=len(trs),
-                                  n_sign_rows=0, status="not solved", blocking=(), check=None,
-                                  trajectories=None, note=note_stop, size=size,
-                                  estimate_seconds=estimate, T=T, **common)
-    n_rows = sum(tr.E.shape[0] for tr in trs if tr.E is not None)
-    blocking = ()
-    if sol.duals.sum() > 0:
-        order = np.argsort(-sol.duals)
-        share = sol.duals[order] / sol.duals.sum()
-        blocking = tuple(f"{trs[q].label} ({100 * s:.0f} %)" for q, s in zip(order[:4],
-                                                                              share[:4],
-                                                                              strict=True)
-                         if s >= 0.01)
-    base = dict(common, solve_seconds=seconds, n_solves=n_solves, n_transitions=len(trs),
-                n_sign_rows=n_rows, blocking=blocking, classes=tuple(classes), size=size, T=T,
-                estimate_seconds=estimate)
-    if sol.P is None:
-        if "Infeasible" in sol.status:
-            note = (f"LMI infeasible after {n_solves} solves (blocking: "
-                    f"{', '.join(blocking) or '-'})")
-        elif "Time" in sol.status or remaining() <= 0:
-            note = (f"the {budget:g} s budget of a loop without a time limit reached in solve "
-                    f"{n_solves} (time_limit_s, --time-limit, sets another)" if untimed else
-                    f"time limit of {budget:g} s reached in solve {n_solves}")
-        else:
-            note = f"solver: {sol.status}"
-            if blocking:
-                note += f" (dual weight at its last iterate: {', '.join(blocking)})"
-        return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=sol.t,
-                                  check=None, trajectories=None, note=note, status=sol.status,
-                                  transitions=trs, **base)
-    check = verify_sampled_certificate(zl, trs, sol.P, sol.U)
-    best = (check, zl, trs, sol, T)
-    feasible_margin = check.margin
-    # improve: in the coordinates where the feasible V_T is the identity, maximise t with
-    # I <= P <= IMPROVE_P_MAX I (a well-conditioned problem; the solver's status may read
-    # "inaccurate": the numpy check decides)
-    left = remaining()
-    margin_note = "" if improve else "the improvement was not asked for (improve=False)"
-    if improve and not estimate < left:
-        margin_note = (f"the improvement solve, estimated at {estimate:.0f} s, did not fit the "
-                       f"{left:.0f} s left")
-    if improve and estimate < left:
-        PT = (sol.P["T"] + sol.P["T"].T) / 2
-        L = np.linalg.cholesky(PT / np.linalg.eigvalsh(PT)[0]).T
-        zl2 = zl.transformed(L)
-        trs2 = _transitions(zl2, N, rows, classes, k_rows=sign_rows)
-        say(f"improving the margin (feasible margin {check.margin:.3g}); estimate "
-            f"{estimate:.0f} s")
-        sol2 = _solve_lmi(trs2, zl2.n, p_max=IMPROVE_P_MAX, time_limit_s=left,
-                          max_iter=IMPROVE_ITERATIONS, accept_unfinished=True)
-        seconds += sol2.seconds
-        n_solves += 1
-        margin_note = f"the improvement solve did not raise the margin ({sol2.status})"
-        if sol2.P is not None:
-            check2 = verify_sampled_certificate(zl2, trs2, sol2.P, sol2.U)
-            if check2.passed and check2.margin > check.margin:
-                best = (check2, zl2, trs2, sol2, L @ T)
-                margin_note = ""
-    check, zl_c, trs_c, sol_c, T_c = best
-    base.update(solve_seconds=seconds, n_solves=n_solves, t=sol_c.t, status=sol_c.status,
-                transitions=trs_c, U=sol_c.U, P=sol_c.P, T=T_c, feasible_margin=feasible_margin,
-                margin_note=margin_note)
-    traj = None
-    if check.passed:
-        say("checking V along the simulations")
-        x0c = initial_states(loop, T, n_check_runs or n_runs, seed + (1 if n_check_runs else 0))
-        runs_cp = simulate_sampled(zl_c, x0c @ T_c.T, K, n_tail=N, classes=tuple(classes))
-        traj = check_trajectories(runs_cp, sol_c.P, check.lambda_factor)
-    certified = bool(check.passed and traj is not None and traj.passed and not diverged)
-    note = ""
-    if not check.passed:
-        note = (f"numpy check failed (margin {check.margin:.3g} < {VERIFY_MARGIN:g} at "
-                f"{check.worst})")
-    elif not traj.passed:
-        note = f"V grew along a simulation (ratio {traj.max_ratio:.6g})"
-    elif diverged:
-        note = "a simulation diverges"
-    return SampledCertificate(certified, lambda_factor=check.lambda_factor, margin=check.margin,
-                              check=check, trajectories=traj, note=note, **base)
+            if estimate > 3 * left:
+                note_stop = (f"not attempted: solve {it + 1} estimated at {estimate:.0f} s "
+                             f"({size['variables']} variables, {len(trs)} transitions) against "
+                             f"{max(left, 0):.0f} s left of the time limit")
+                break
+            say(f"solve {it + 1}: {len(trs)} transitions of {zl.n} states, {size['variables']} "
+                f"variables; estimate {estimate:.0f} s")
+            sol = _solve_lmi(trs, zl.n, t_min=T_FEASIBLE, time_limit_s=left)
+            seconds += sol.seconds
+            n_solves += 1
+            if sol.P is not None or "Infeasible" not in sol.status:
+                break
+            order = np.argsort(-sol.duals)
+            weight = sol.duals[order] / max(sol.duals.sum(), 1e-300)
+            changed = False
+            for q, w in zip(order, weight, strict=True):
+                if w < 0.02:
+                    break
+                changed |= _refine(rows, trs[q])
+            if not changed:
+                break
+        if sol is None:
+            return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=np.nan,
+                                      solve_seconds=0.0, n_solves=0, n_transitions=len(trs),
+                                      n_sign_rows=0, status="not solved", blocking=(), check=None,
+                                      trajectories=None, note=note_stop, size=size,
+                                      estimate_seconds=estimate, T=T, **common)
+        n_rows = sum(tr.E.shape[0] for tr in trs if tr.E is not None)
+        blocking = ()
+        if sol.duals.sum() > 0:
+            order = np.argsort(-sol.duals)
+            share = sol.duals[order] / sol.duals.sum()
+            blocking = tuple(f"{trs[q].label} ({100 * s:.0f} %)" for q, s in zip(order[:4],
+                                                                                  share[:4],
+                                                                                  strict=True)
+                             if s >= 0.01)
+        base = dict(common, solve_seconds=seconds, n_solves=n_solves, n_transitions=len(trs),
+                    n_sign_rows=n_rows, blocking=blocking, classes=tuple(classes), size=size, T=T,
+                    estimate_seconds=estimate)
+        if sol.P is None:
+            if "Infeasible" in sol.status:
+                note = (f"LMI infeasible after {n_solves} solves (blocking: "
+                        f"{', '.join(blocking) or '-'})")
+            elif "Time" in sol.status or remaining() <= 0:
+                note = (f"the {budget:g} s budget of a loop without a time limit reached in solve "
+                        f"{n_solves} (time_limit_s, --time-limit, sets another)" if untimed else
+                        f"time limit of {budget:g} s reached in solve {n_solves}")
+            else:
+                note = f"solver: {sol.status}"
+                if blocking:
+                    note += f" (dual weight at its last iterate: {', '.join(blocking)})"
+            return SampledCertificate(False, lambda_factor=np.nan, margin=np.nan, t=sol.t,
+                                      check=None, trajectories=None, note=note, status=sol.status,
+                                      transitions=trs, **base)
+        check = verify_sampled_certificate(zl, trs, sol.P, sol.U)
+        best = (check, zl, trs, sol, T)
+        feasible_margin = check.margin
+        # improve: in the coordinates where the feasible V_T is the identity, maximise t with
+        # I <= P <= IMPROVE_P_MAX I (a well-conditioned problem; the solver's status may read
+        # "inaccurate": the numpy check decides)
+        left = remaining()
+        margin_note = "" if improve else "the improvement was not asked for (improve=False)"
+        if improve and not estimate < left:
+            margin_note = (f"the improvement solve, estimated at {estimate:.0f} s, did not fit the "
+                           f"{left:.0f} s left")
+        if improve and estimate < left:
+            PT = (sol.P["T"] + sol.P["T"].T) / 2
+            L = np.linalg.cholesky(PT / np.linalg.eigvalsh(PT)[0]).T
+            zl2 = zl.transformed(L)
+            trs2 = build(zl2, rows)
+            say(f"improving the margin (feasible margin {check.margin:.3g}); estimate "
+                f"{estimate:.0f} s")
+            sol2 = _solve_lmi(trs2, zl2.n, p_max=IMPROVE_P_MAX, time_limit_s=left,
+                              max_iter=IMPROVE_ITERATIONS, accept_unfinished=True)
+            seconds += sol2.seconds
+            n_solves += 1
+            margin_note = f"the improvement solve did not raise the margin ({sol2.status})"
+            if sol2.P is not None:
+                check2 = verify_sampled_certificate(zl2, trs2, sol2.P, sol2.U)
+                if check2.passed and check2.margin > check.margin:
+                    best = (check2, zl2, trs2, sol2, L @ T)
+                    margin_note = ""
+        check, zl_c, trs_c, sol_c, T_c = best
+        base.update(solve_seconds=seconds, n_solves=n_solves, t=sol_c.t, status=sol_c.status,
+                    transitions=trs_c, U=sol_c.U, P=sol_c.P, T=T_c, feasible_margin=feasible_margin,
+                    margin_note=margin_note)
+        traj = None
+        if check.passed:
+            say("checking V along the simulations")
+            x0c = initial_states(loop, T, n_check_runs or n_runs, seed + (1 if n_check_runs else 0))
+            runs_cp = simulate_sampled(zl_c, x0c @ T_c.T, K, n_tail=N, **sim_kw)
+            traj = check_trajectories(runs_cp, sol_c.P, check.lambda_factor)
+        certified = bool(check.passed and traj is not None and traj.passed and not diverged)
+        note = ""
+        if not check.passed:
+            note = (f"numpy check failed (margin {check.margin:.3g} < {VERIFY_MARGIN:g} at "
+                    f"{check.worst})")
+        elif not traj.passed:
+            note = f"V grew along a simulation (ratio {traj.max_ratio:.6g})"
+        elif diverged:
+            note = "a simulation diverges"
+        return SampledCertificate(certified, lambda_factor=check.lambda_factor, margin=check.margin,
+                                  check=check, trajectories=traj, note=note, macro=form, **base)
+
+    def macro_form():
+        say(f"the macro form (K = {macro}: up to {macro - 1} one-sample intervals merged)")
+        return attempt(lambda z, rows: _macro_transitions(z, N, macro, rows, k_rows=sign_rows),
+                       {"macro": macro}, macro)
+
+    if macro and macro_first:
+        return macro_form()
+    cert = attempt(lambda z, rows: _transitions(z, N, rows, classes, k_rows=sign_rows),
+                   {"classes": tuple(classes)}, 0)
+    # the macro form only where this one fails on a loop that chatters (one-sample intervals
+    # in the simulations): the loops it certifies keep their certificates
+    if cert.certified or not macro or shortest != 1:
+        return cert
+    alt = macro_form()
+    spent = dict(solve_seconds=cert.solve_seconds + alt.solve_seconds,
+                 n_solves=cert.n_solves + alt.n_solves)
+    if alt.certified:
+        return dataclasses.replace(alt, **spent)
+    return dataclasses.replace(cert, note=f"{cert.note}; the macro form (K = {macro}): "
+                               f"{alt.note}", **spent)

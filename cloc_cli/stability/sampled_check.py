@@ -61,6 +61,9 @@ def _rebuild(loop: SampledLoop, tr: Transition) -> tuple[np.ndarray, np.ndarray 
     mp = np.linalg.matrix_power
     Phi, J, c = loop.Phi, loop.J, loop.c
     JP = J @ Phi
+    ones = int(getattr(tr, "ones", 0))
+    if tr.name == "RC" or ones:
+        return _rebuild_macro(loop, tr, ones)
     if tr.name == "RR":
         M = mp(Phi, tr.j - 1) @ JP
         E = [-c] + [c @ mp(Phi, i) @ JP for i in tr.rows] + [-(c @ mp(Phi, tr.j) @ JP)]
@@ -79,6 +82,35 @@ def _rebuild(loop: SampledLoop, tr: Transition) -> tuple[np.ndarray, np.ndarray 
         return Phi @ J, None, scipy.linalg.null_space(c[None, :])
     else:  # pragma: no cover - guarded by the dataclass users
         raise AnalysisError(f"unknown transition {tr.name!r}")
+    return M, _unit(np.array(E)), None
+
+
+def _rebuild_macro(loop: SampledLoop, tr: Transition, k: int) -> tuple:
+    """``(M, E, W)`` of a macro transition (``k`` one-sample intervals first; ``RC``: ``tr.j``
+    of them to ``C``) with matrix powers: the state after the ``k``-th reset of the prefix is
+    ``(J Phi)^(k+1) v``, the error at the ``i``-th reset ``c (J Phi)^(i+1) v`` with the sign
+    ``(-1)^i``."""
+    mp = np.linalg.matrix_power
+    Phi, J, c = loop.Phi, loop.J, loop.c
+    JP = J @ Phi
+    if tr.name == "RC":
+        K = tr.j
+        E = ([-c] + [(-1.0) ** i * (c @ mp(JP, i + 1)) for i in range(K)]
+             + [(-1.0) ** K * (c @ Phi @ mp(JP, K))])
+        return mp(JP, K), _unit(np.array(E)), None
+    A = mp(JP, k + 1)
+    s = (-1.0) ** k
+    E = [-c] + [(-1.0) ** i * (c @ mp(JP, i + 1)) for i in range(k)]
+    if tr.name == "RR":
+        M = mp(Phi, tr.j - 1) @ A
+        E += [s * (c @ mp(Phi, i) @ A) for i in tr.rows] + [-s * (c @ mp(Phi, tr.j) @ A)]
+    elif tr.name == "RT":
+        M = mp(Phi, tr.j) @ A
+        E += [s * (c @ mp(Phi, i) @ A) for i in tr.rows]
+    elif tr.name == "RZ":
+        return Phi @ A, None, scipy.linalg.null_space((c @ Phi @ mp(JP, k))[None, :])
+    else:  # pragma: no cover - guarded by the dataclass users
+        raise AnalysisError(f"unknown macro transition {tr.name!r}")
     return M, _unit(np.array(E)), None
 
 

@@ -45,7 +45,7 @@ class SampledRuns:
 
 def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
                      n_tail: int | None = None, classes: tuple = (),
-                     u_limits: tuple | None = None) -> SampledRuns:
+                     u_limits: tuple | None = None, macro: int = 0) -> SampledRuns:
     """Run the sampled reset law from the rows of ``x0`` (shape (R, n)), ``e[-1] = 0``.
 
     ``u_limits = (lo, hi)`` (V): the applied command is ``clip(k_u x, lo, hi)`` (the command
@@ -57,7 +57,11 @@ def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
     reset test against the previous sample's error, reset, then one sample of flow. States are
     renormalised per run (the loop is homogeneous). With ``n_tail = N`` the checkpoints of the
     certificate (module docstring) are recorded, an ``R`` checkpoint reached after an interval
-    ``j`` in ``classes`` as kind ``"R<j>"``.
+    ``j`` in ``classes`` as kind ``"R<j>"``. With ``macro = K > 0`` the checkpoints are those of
+    the macro form (:func:`cloc_cli.stability.sampled_transitions._macro_transitions`): no ``R``
+    checkpoint before a reset that ends a one-sample interval (unless it is the first reset
+    after a ``T`` checkpoint), except the ``K``-th such in a row since the last checkpoint,
+    which is of kind ``"C"``.
     """
     x = np.array(x0, dtype=float, copy=True)
     R, n = x.shape
@@ -81,6 +85,8 @@ def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
         fresh = np.ones(R, dtype=bool)         # a T checkpoint is due at this sample
         x_prev = x.copy()                      # state one sample earlier (after its reset)
         lp_prev = log_scale.copy()
+        ones = np.zeros(R, dtype=np.int64)     # macro: one-sample intervals since a checkpoint
+        since_t = np.ones(R, dtype=bool)       # macro: no reset since the last T checkpoint
 
         def add(rows, kind, states, logs, k):
             for r, s, lg in zip(rows, states, logs, strict=True):
@@ -102,11 +108,23 @@ def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
                 rows = np.flatnonzero(due)
                 add(rows, "T", x[rows], log_scale[rows], k)
                 anchor[rows] = k
+                ones[rows] = 0
+                since_t[rows] = True
             zero = reset & (e == 0.0)
             # R checkpoints: one sample before every reset, except an exact zero at a T
             # checkpoint (transition TZ)
             r_due = reset & ~(zero & fresh)
-            if r_due.any():
+            if macro:
+                one = r_due & ~since_t & (k - anchor == 1)
+                ones = np.where(one, ones + 1, ones)
+                c_due = one & (ones >= macro)
+                r_only = r_due & ~one
+                for r in np.flatnonzero(c_due | r_only):
+                    add([r], "C" if c_due[r] else "R", x_prev[[r]], lp_prev[[r]], k - 1)
+                ones[c_due | r_only] = 0
+                anchor[r_due] = k
+                since_t[reset] = False
+            elif r_due.any():
                 rows = np.flatnonzero(r_due)
                 for r in rows:
                     add([r], _r_kind(int(k - anchor[r]), classes), x_prev[[r]], lp_prev[[r]],

@@ -3,6 +3,8 @@ refinement of their sign rows."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg
 
@@ -58,7 +60,7 @@ def _transitions(loop: SampledLoop, N: int, rows: dict, classes: tuple = (),
 
 def _refine(rows: dict, tr: Transition, factor: int = 2) -> bool:
     """Densify the sign rows of a blocking transition; False if already dense."""
-    if tr.E is None:
+    if tr.E is None or tr.name == "RC":     # RC (macro form) uses all its rows already
         return False
     span = tr.j if tr.name in ("RR", "TR") else tr.j + 1
     have = set(tr.rows)
@@ -70,3 +72,77 @@ def _refine(rows: dict, tr: Transition, factor: int = 2) -> bool:
     new |= {i for i in range(max(0, span - 4), span)}
     rows[tr.key] = tuple(sorted(new))
     return True
+
+
+# ----------------------------------------------------------------------------------------------
+# the macro form: consecutive one-sample intervals merged into the next transition
+# ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class MacroTransition(Transition):
+    """A transition of the macro form (:func:`_macro_transitions`): ``ones`` one-sample reset
+    intervals after the checkpoint, then the transition ``name`` (``RR j``, ``RT``, ``RZ``; or
+    ``RC``: the ``K``-th one-sample interval, to a checkpoint of kind ``C``)."""
+
+    ones: int = 0
+
+    @property
+    def key(self) -> str:
+        base = "RC" if self.name == "RC" else Transition.key.fget(self)
+        return "1," * self.ones + base
+
+
+def _macro_transitions(loop: SampledLoop, N: int, K: int, rows: dict,
+                       k_rows: int = SIGN_ROWS) -> list[Transition]:
+    """Every transition of the macro form for tail length ``N`` and ``K`` merged intervals.
+
+    Checkpoints: ``R``, the state one sample before a reset that ends an interval of two
+    samples or more (or the first reset after a ``T`` checkpoint); ``C``, the state one sample
+    before the reset that ends the ``K``-th consecutive one-sample interval after the last
+    checkpoint; ``T`` as in :func:`_transitions`. From ``R`` and from ``C``, with ``k < K``
+    one-sample intervals first (maps ``A_k = (J Phi)^(k+1)``, the state after the ``k``-th of
+    them):
+
+    * ``[1^k] RR j`` (j = 2..N): ``Phi^(j-1) A_k`` to ``R``;
+    * ``RC``: ``(J Phi)^K`` to ``C`` (``K`` one-sample intervals);
+    * ``[1^k] RT``: ``Phi^N A_k`` to ``T`` (``N`` samples without a reset);
+    * ``[1^k] RZ``: ``Phi A_k`` to ``T``, on ``c Phi (J Phi)^k v = 0`` (the reset ending the
+      ``k``-th interval at an exact zero);
+
+    and ``TR j``, ``TT``, ``TZ`` of :func:`_transitions`. Sign rows: ``-c`` (the checkpoint),
+    the error at each of the ``k`` resets of the prefix with alternating signs (all of them),
+    then those of the last interval as in :func:`_transitions`, with the sign of the prefix's
+    parity."""
+    n = loop.n
+    Phi, J, c = loop.Phi, loop.J, loop.c
+    pw = [np.eye(n)]
+    for _ in range(N + 1):
+        pw.append(Phi @ pw[-1])
+    cr = np.array([c @ p for p in pw])                # c Phi^i, i = 0..N+1
+    JP = J @ Phi
+    A = [JP]
+    for _ in range(K):
+        A.append(JP @ A[-1])                          # A[k] = (J Phi)^(k+1)
+    out = []
+    for src in ("R", "C"):
+        for k in range(K):
+            s = (-1.0) ** k
+            pre = [-c] + [(-1.0) ** i * (c @ A[i]) for i in range(k)]
+            crk = cr @ A[k]                           # c Phi^i A_k
+            for j in range(2, N + 1):
+                sel = rows.get("1," * k + f"RR{j}", default_rows(j, k_rows))
+                E = _unit(np.vstack(pre + [s * crk[list(sel)], -s * crk[j][None, :]]))
+                out.append(MacroTransition("RR", j, src, "R", pw[j - 1] @ A[k], tuple(sel), E,
+                                           ones=k))
+            sel = rows.get("1," * k + "RT", default_rows(N + 1, k_rows))
+            E = _unit(np.vstack(pre + [s * crk[list(sel)]]))
+            out.append(MacroTransition("RT", N, src, "T", pw[N] @ A[k], tuple(sel), E, ones=k))
+            W = scipy.linalg.null_space((c @ Phi @ (A[k - 1] if k else np.eye(n)))[None, :])
+            out.append(MacroTransition("RZ", 0, src, "T", Phi @ A[k], (), None, W, ones=k))
+        E = _unit(np.vstack([-c] + [(-1.0) ** i * (c @ A[i]) for i in range(K)]
+                            + [(-1.0) ** K * (c @ Phi @ A[K - 1])]))
+        out.append(MacroTransition("RC", K, src, "C", A[K - 1], (), E))
+    for tr in _transitions(loop, N, rows, (), k_rows):
+        if tr.name in ("TR", "TT", "TZ"):
+            out.append(tr)
+    return out

@@ -106,7 +106,9 @@ def analyse_sampled(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
                                progress=progress, n_check_runs=n_check_runs,
                                n_samples=n_samples)
     region = region_check = None
-    if cert.certified and loop.u_limits is not None and loop.k_u is not None:
+    # the region is built on the checkpoints of the form of sampled.py's module docstring, so
+    # not for a certificate of the macro form
+    if cert.certified and not cert.macro and loop.u_limits is not None and loop.k_u is not None:
         zl = loop.transformed(cert.T)
         region = linear_region(zl, cert.P, cert.N, loop.u_limits, cert.lambda_factor, T=cert.T)
         region_check = verify_region(zl, cert.P, cert.N, region, loop.u_limits,

@@ -104,3 +104,18 @@ def path_counts(seqs, L):
         for a, b in zip(cut[:-1], cut[1:], strict=False):
             paths[tuple(int(v) for v in s[a + 1:b + 1])] += 1
     return paths
+
+
+def used_transitions(trs, runs):
+    """How often each transition (index into ``trs``) carries one recorded checkpoint of
+    ``runs`` to the next (its kinds match and its map gives the next state to 1e-8)."""
+    used = Counter()
+    for kinds, states, logs, _ in runs.checkpoints:
+        for a in range(len(kinds) - 1):
+            xa, xb = states[a], states[a + 1] * np.exp(logs[a + 1] - logs[a])
+            for q, tr in enumerate(trs):
+                if tr.kind_in == kinds[a] and tr.kind_out == kinds[a + 1] and \
+                        np.linalg.norm(tr.M @ xa - xb) < 1e-8 * np.linalg.norm(xb):
+                    used[q] += 1
+                    break
+    return used
