@@ -5,7 +5,9 @@ certificate's, move to the coordinates where the mean form is I, repeat. A subse
 infeasible at P = I proves the whole form infeasible; a point feasible on every transition is a
 certificate (issue 21). Prints and appends to macrosubset_used.log.
 
-usage: macrosubset_used.py LOOP n [rounds]"""
+usage: macrosubset_used.py LOOP n [rounds] [rows] [centre]  (rows: sign rows per interval,
+default 16; 64 = every row of every interval up to N = 49; centre: mean (default) or worst =
+the form of the largest condition number, recentre.py's default)"""
 import sys
 import time
 from pathlib import Path
@@ -45,19 +47,22 @@ def say(s):
 
 name, n_used = sys.argv[1], int(sys.argv[2])
 rounds = int(sys.argv[3]) if len(sys.argv) > 3 else 8
+k_rows = int(sys.argv[4]) if len(sys.argv) > 4 else 16
+centre = sys.argv[5] if len(sys.argv) > 5 else "mean"
 N, K = 49, 3
 zl, _, _ = load(name)
 runs = simulate_sampled(zl, starts(name), 3000, n_tail=N, macro=K)
-trs = _macro_transitions(zl, N, K, {})
+trs = _macro_transitions(zl, N, K, {}, k_rows=k_rows)
 used = used_transitions(trs, runs)
 S = sorted(q for q, _ in used.most_common(n_used))
 share = sum(c for q, c in used.items() if q in S) / sum(used.values())
 say(f"--- {time.strftime('%H:%M:%S')} {name}: the {len(S)} most used of {len(used)} used "
-    f"transitions ({100 * share:.1f} % of the steps)")
+    f"transitions ({100 * share:.1f} % of the steps), {k_rows} sign rows per interval, "
+    f"re-centred on the {centre} form")
 T = np.eye(zl.n)
 for r in range(rounds):
     zr = zl.transformed(T)
-    full = _macro_transitions(zr, N, K, {})
+    full = _macro_transitions(zr, N, K, {}, k_rows=k_rows)
     sub = [full[q] for q in S]
     t0 = time.time()
     sol = _solve_lmi(sub, zr.n, accept_unfinished=True, max_iter=400)
@@ -74,7 +79,11 @@ for r in range(rounds):
     if chk.passed:
         say("  FEASIBLE on the subset (numpy-checked)")
         break
-    Pk = sum(v / np.linalg.eigvalsh(v)[0] for v in P.values() if np.linalg.eigvalsh(v)[0] > 0)
+    if centre == "worst":
+        Pk = P[max(P, key=lambda k: cond[k])]
+    else:
+        Pk = sum(v / np.linalg.eigvalsh(v)[0] for v in P.values()
+                 if np.linalg.eigvalsh(v)[0] > 0)
     Pk = (Pk + Pk.T) / 2
     if np.linalg.cond(Pk) < 1.05:
         say(f"  P = I (mean form cond {np.linalg.cond(Pk):.3g}): the box is inactive")

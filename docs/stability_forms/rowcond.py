@@ -31,3 +31,9 @@ ev = np.linalg.eigvals(zl.J @ zl.Phi)
 print("||J||", f"{np.linalg.norm(zl.J, 2):.3g}", "||Phi||", f"{np.linalg.norm(zl.Phi, 2):.3g}",
       "||Phi^48||", f"{np.linalg.norm(np.linalg.matrix_power(zl.Phi, 48), 2):.3g}",
       "largest eigenvalues of J Phi", np.round(ev[np.argsort(-abs(ev))][:3], 6))
+v = np.real(np.linalg.eig(zl.J @ zl.Phi)[1][:, np.argmax(abs(ev))])
+v /= np.linalg.norm(v)
+tr = next(t for t in _macro_transitions(zl, 49, 3, {}) if t.key == "1,1,RR49")
+_, s, vt = np.linalg.svd(tr.E)
+print("1,1,RR49: smallest singular value", f"{s[-1]:.3g}", "overlap of its right singular vector"
+      " with the eigenvector of J Phi at", f"{np.max(abs(ev)):.6f}:", f"{abs(vt[-1] @ v):.3g}")
