@@ -137,7 +137,8 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
     (no objective: an interior-point method then stops at a well-centred feasible point instead
     of pushing ``t`` against the bounds of ``P``, where Clarabel ends in NumericalError).
     ``time_limit_s``: Clarabel's wall-time limit. ``accept_unfinished``: also return the
-    iterate when Clarabel stops at ``max_iter`` or the time limit (status ``"unfinished"``;
+    iterate when Clarabel stops at ``max_iter`` or the time limit (status ``"unfinished
+    (<Clarabel's status>)"``, e.g. ``"unfinished (NumericalError)"``;
     only for a caller that verifies the point independently)."""
     import clarabel
     import scipy.sparse as sp
@@ -274,7 +275,7 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
         else:
             U.append(Uq)
     return _Solution("optimal" if status == "Solved" else
-                     "unfinished" if unfinished else "optimal_inaccurate",
+                     f"unfinished ({status})" if unfinished else "optimal_inaccurate",
                      float(x[i_t]), P, U, duals, dt)
 
 

@@ -223,6 +223,16 @@ def test_direct_clarabel_assembly_matches_cvxpy():
     assert a.t == pytest.approx(b.t, rel=1e-4)
 
 
+def test_an_unfinished_solve_names_the_solvers_own_status():
+    # the macro helper (2026-12-18) found solves reported "unfinished" that had stopped in
+    # Clarabel NumericalError, not at the iteration cap: the status says which
+    loop = ss.sampled_loop(plant_from_tf([1.0], [1.0, 1.0]), clegg(0.0, 4.0), 0.05)
+    zl = loop.transformed(ss.lyapunov_scaling(loop.Phi))
+    trs = ss._transitions(zl, 23, {})
+    a = ss._solve_lmi(trs, zl.n, max_iter=2, accept_unfinished=True)
+    assert a.status == "unfinished (MaxIterations)" and a.P is not None
+
+
 def test_sign_row_refinement_keeps_valid_rows():
     loop = ss.sampled_loop(PLANT, clegg(0.3), SAMPLE_TIME)
     trs = ss._transitions(loop, 40, {})
