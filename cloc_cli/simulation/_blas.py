@@ -42,12 +42,11 @@ def _library_paths() -> list[str]:
 
 
 def _openblas_controls() -> list[tuple]:
-    """(get, set) thread-count functions of every bundled OpenBLAS (cached per process id)."""
-    import os
-
-    pid = os.getpid()
-    if pid in _CACHE:
-        return _CACHE[pid]
+    """(get, set) thread-count functions of every bundled OpenBLAS (cached: a forked worker
+    inherits the loaded libraries at the same addresses, so it keeps the parent's functions
+    instead of loading them again, 13 ms of its first chunk)."""
+    if "controls" in _CACHE:
+        return _CACHE["controls"]
     controls = []
     for path in _library_paths():
         try:
@@ -61,8 +60,7 @@ def _openblas_controls() -> list[tuple]:
                 set_.argtypes = [ctypes.c_int]
                 controls.append((get, set_))
                 break
-    _CACHE.clear()
-    _CACHE[pid] = controls
+    _CACHE["controls"] = controls
     return controls
 
 

@@ -319,3 +319,57 @@ def test_campaign_on_the_voice_coil_stage(tmp_path):
     assert all(r["paper_row"] is None for r in res.rows("vs_paper.csv"))
     gains = [r["gain"] for r in res.rows("samples.csv")]
     assert np.isnan(gains[0]) and all(0.8 <= g <= 1.2 for g in gains[1:])
+
+
+def test_the_pool_inherits_the_feedforward_computed_before_it_forks():
+    # each worker computed the filtered feedforward of the design model again (40 ms of its
+    # first chunk on the paper campaign, issue 23 goal 5): it is computed once, before the fork,
+    # and equals the direct computation bit for bit
+    from cloc_cli.simulation.campaign import evaluate as ev
+    from cloc_cli.simulation.runs import _plant_key, feedforward_signal
+    from cloc_cli.simulation.table2 import TABLE2_REFERENCES
+
+    camp = load_campaign(CONFIGS / "campaigns" / "table2_robustness.yaml", samples=2)
+    ev.clear_caches()
+    ev._prepare(camp)
+    refs, ff = ev._references(camp)
+    models = {_plant_key(ev._model(camp, e)): ev._model(camp, e) for e in camp.controllers}
+    assert set(ff) == {(key, k) for key in models for k in TABLE2_REFERENCES}
+    for (key, k), value in ff.items():
+        assert np.array_equal(value, feedforward_signal(models[key], camp.experiment, refs[k]))
+    ev.clear_caches()
+
+
+def _child_blas_loads() -> tuple[int, list[int]]:
+    """In a forked worker: libraries loaded by the BLAS controls, and the thread counts
+    inside ``single_blas_thread``."""
+    import ctypes
+
+    from cloc_cli.simulation import _blas
+
+    loads = []
+    real = ctypes.CDLL
+    ctypes.CDLL = lambda *a, **k: loads.append(a) or real(*a, **k)
+    try:
+        controls = _blas._openblas_controls()
+        with _blas.single_blas_thread():
+            inside = [get() for get, _ in controls]
+    finally:
+        ctypes.CDLL = real
+    return len(loads), inside
+
+
+def test_a_forked_worker_keeps_the_parents_blas_controls():
+    # the controls were cached per process id, so every forked worker loaded the OpenBLAS
+    # libraries again (13 ms of its first chunk): the parent's functions stay valid after fork
+    import multiprocessing as mp
+
+    from cloc_cli.simulation import _blas
+
+    if "fork" not in mp.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    if not _blas._openblas_controls():
+        pytest.skip("numpy without a bundled OpenBLAS")
+    with mp.get_context("fork").Pool(1) as pool:
+        loads, inside = pool.apply(_child_blas_loads)
+    assert loads == 0 and inside and all(n == 1 for n in inside)

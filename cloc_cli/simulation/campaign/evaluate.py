@@ -322,13 +322,23 @@ def _key(campaign: Campaign) -> str:
 
 
 def _prepare(campaign: Campaign) -> None:
-    """Before forking the chunks' pool: load the kernel and sample the references (the workers
-    inherit both; the designs come from the design phase)."""
+    """Before forking the chunks' pool: load the kernel, sample the references and compute the
+    feedforward of every design model (the workers inherit all three instead of each
+    computing the feedforward again: 40 ms of each worker's first chunk on the paper
+    campaign; the designs come from the design phase)."""
     from .._blas import single_blas_thread
+    from ..runs import _plant_key, feedforward_signal
 
     warm_up()
     with single_blas_thread():
-        _references(campaign)
+        refs, ff = _references(campaign)
+        exp = campaign.experiment
+        for entry in campaign.controllers:
+            model = _model(campaign, entry)
+            for k in TABLE2_REFERENCES:
+                key = (_plant_key(model), k)
+                if key not in ff:
+                    ff[key] = feedforward_signal(model, exp, refs[k])
 
 
 def warm_up() -> None:
