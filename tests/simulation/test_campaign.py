@@ -373,3 +373,20 @@ def test_a_forked_worker_keeps_the_parents_blas_controls():
     with mp.get_context("fork").Pool(1) as pool:
         loads, inside = pool.apply(_child_blas_loads)
     assert loads == 0 and inside and all(n == 1 for n in inside)
+
+
+def test_a_feedforward_that_fails_before_the_fork_is_left_to_the_task(monkeypatch):
+    # the task reports a failing feedforward as it did (a SpecError naming the controller or
+    # the sample, or the library's own error): the pre-fork computation only skips it
+    from cloc_cli.simulation import runs
+    from cloc_cli.simulation.campaign import evaluate as ev
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("feedforward")
+
+    monkeypatch.setattr(runs, "feedforward_signal", broken)
+    camp = load_campaign(CONFIGS / "campaigns" / "table2_robustness.yaml", samples=2)
+    ev.clear_caches()
+    ev._prepare(camp)
+    assert ev._references(camp)[1] == {}
+    ev.clear_caches()

@@ -337,8 +337,12 @@ def _prepare(campaign: Campaign) -> None:
             model = _model(campaign, entry)
             for k in TABLE2_REFERENCES:
                 key = (_plant_key(model), k)
-                if key not in ff:
+                if key in ff:
+                    continue
+                try:
                     ff[key] = feedforward_signal(model, exp, refs[k])
+                except Exception:  # noqa: BLE001 - left to the task, which reports it as before
+                    pass
 
 
 def warm_up() -> None:
