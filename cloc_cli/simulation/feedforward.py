@@ -5,6 +5,7 @@ trajectory derivatives.
 from __future__ import annotations
 
 import math
+import threading
 
 import control
 import numpy as np
@@ -78,11 +79,43 @@ def filtered_feedforward(plant: Plant, poles_hz, r, sample_time: float) -> np.nd
     ndarray, shape (K,)
         Command (plant input units).
     """
+    num_d, den_d = _discrete_filter(plant, tuple(float(f) for f in poles_hz), float(sample_time))
+    return scipy.signal.lfilter(num_d, den_d, np.asarray(r, dtype=float))
+
+
+#: discretised feedforward filters by (plant matrices, poles, sample time): the references of
+#: one run set share them (Table II's three filtered references, each worker of a campaign),
+#: and the conversion through python-control and ``cont2discrete`` was 13 ms of each call
+_FILTERS: dict = {}
+_FILTERS_SIZE = 32
+_FILTERS_LOCK = threading.Lock()  # dask workers run tasks in threads
+
+
+def _discrete_filter(plant: Plant, poles_hz: tuple, sample_time: float):
+    """``(num_d, den_d)`` of :func:`inverse_feedforward` discretised (first-order hold),
+    read-only, computed once per plant, poles and sample time (the same numbers as computed
+    each time)."""
+    s = plant.system
+    key = None if s is None else (b"|".join(np.ascontiguousarray(v).tobytes()
+                                            for v in (s.A, s.B, s.C, s.D)), poles_hz,
+                                  sample_time)
+    with _FILTERS_LOCK:
+        hit = _FILTERS.get(key) if key is not None else None
+    if hit is not None:
+        return hit
     F = inverse_feedforward(plant, poles_hz)
     num = np.atleast_1d(np.squeeze(F.num[0][0]))
     den = np.atleast_1d(np.squeeze(F.den[0][0]))
     num_d, den_d, _ = scipy.signal.cont2discrete((num, den), sample_time, "foh")
-    return scipy.signal.lfilter(np.ravel(num_d), np.ravel(den_d), np.asarray(r, dtype=float))
+    out = (np.ravel(num_d).copy(), np.ravel(den_d).copy())
+    for a in out:
+        a.setflags(write=False)
+    if key is not None:
+        with _FILTERS_LOCK:
+            if len(_FILTERS) >= _FILTERS_SIZE:
+                _FILTERS.pop(next(iter(_FILTERS)))
+            _FILTERS[key] = out
+    return out
 
 
 def _plant_tf(plant: Plant) -> tuple[np.ndarray, np.ndarray]:

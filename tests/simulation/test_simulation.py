@@ -121,6 +121,31 @@ def test_filtered_inverse_is_strictly_proper_and_inverts_the_plant(paper):
         inverse_feedforward(plant, [1500.0, 1500.0])
 
 
+def test_the_discretised_feedforward_filter_is_computed_once_per_plant_poles_and_rate(paper):
+    # Table II's three filtered references and every campaign worker converted the same
+    # filter through python-control and cont2discrete (13 ms each): it is computed once per
+    # (plant, poles, sample time), read-only, and the filtered command equals the direct one
+    import scipy.signal
+
+    from cloc_cli.simulation import feedforward as ffmod
+
+    plant = paper["pid"].plant
+    r = np.sin(np.linspace(0.0, 20.0, 500)) * 1e-6
+    ffmod._FILTERS.clear()
+    first = ffmod.filtered_feedforward(plant, [1500.0] * 3, r, 1e-4)
+    F = inverse_feedforward(plant, [1500.0] * 3)
+    num_d, den_d, _ = scipy.signal.cont2discrete(
+        (np.atleast_1d(np.squeeze(F.num[0][0])), np.atleast_1d(np.squeeze(F.den[0][0]))),
+        1e-4, "foh")
+    assert np.array_equal(first, scipy.signal.lfilter(np.ravel(num_d), np.ravel(den_d), r))
+    assert len(ffmod._FILTERS) == 1
+    cached = ffmod._discrete_filter(plant, (1500.0,) * 3, 1e-4)
+    assert cached is next(iter(ffmod._FILTERS.values())) and not cached[0].flags.writeable
+    assert np.array_equal(ffmod.filtered_feedforward(plant, [1500.0] * 3, r, 1e-4), first)
+    ffmod.filtered_feedforward(plant, [1500.0] * 3, r, 2e-4)  # another rate: its own filter
+    assert len(ffmod._FILTERS) == 2
+
+
 def test_feedforward_makes_tracking_error_small(paper):
     """Feedforward from the model inverse removes most of the feedback error on ref 3."""
     exp = load_experiment(EXPERIMENT)
