@@ -48,10 +48,15 @@ def _expm_grid(A: np.ndarray, eig, tau: np.ndarray, kernel: bool = False,
         # where tau ||A|| is small, expm is close to I and the DF's cancellations magnify the
         # batched forms' last bits (a 20 kHz critically damped lowpass with a GSORE: search vs
         # exact DF 3e-5 relative at 1 GHz with scipy's below 1e-3, 1e-8 with it below 1e-2)
-        near_i = tau * float(np.abs(A).sum(axis=0).max()) < BATCHED_MIN_NORM
-        E = _expm_2x2(A, tau) if n == 2 and np.isrealobj(A) else _expm_taylor(A, tau)
-        if np.any(near_i):
-            E[near_i] = scipy.linalg.expm(tau[near_i].reshape(-1, 1, 1) * A.reshape(1, n, n))
+        # (both forms go row by row: each row's value does not depend on the others')
+        far = tau * float(np.abs(A).sum(axis=0).max()) >= BATCHED_MIN_NORM
+        form = _expm_2x2 if n == 2 and np.isrealobj(A) else _expm_taylor
+        if np.all(far):
+            return form(A, tau)
+        E = np.empty((tau.size, n, n), dtype=np.result_type(A, float))
+        if np.any(far):
+            E[far] = form(A, tau[far])
+        E[~far] = scipy.linalg.expm(tau[~far].reshape(-1, 1, 1) * A.reshape(1, n, n))
         return E
     return scipy.linalg.expm(tau.reshape(-1, 1, 1) * A.reshape(1, n, n))
 

@@ -95,10 +95,7 @@ def _discrete_filter(plant: Plant, poles_hz: tuple, sample_time: float):
     """``(num_d, den_d)`` of :func:`inverse_feedforward` discretised (first-order hold),
     read-only, computed once per plant, poles and sample time (the same numbers as computed
     each time)."""
-    s = plant.system
-    key = None if s is None else (b"|".join(np.ascontiguousarray(v).tobytes()
-                                            for v in (s.A, s.B, s.C, s.D)), poles_hz,
-                                  sample_time)
+    key = None if plant.system is None else (plant_key(plant), poles_hz, sample_time)
     with _FILTERS_LOCK:
         hit = _FILTERS.get(key) if key is not None else None
     if hit is not None:
@@ -116,6 +113,15 @@ def _discrete_filter(plant: Plant, poles_hz: tuple, sample_time: float):
                 _FILTERS.pop(next(iter(_FILTERS)))
             _FILTERS[key] = out
     return out
+
+
+def plant_key(plant: Plant) -> bytes:
+    """The model's matrices as bytes (empty for an FRF): what a feedforward of ``plant``
+    depends on, the key of the caches of its filter and of its signals
+    (:func:`cloc_cli.simulation.table2.table2`)."""
+    s = plant.system
+    return b"" if s is None else b"|".join(np.ascontiguousarray(v).tobytes()
+                                           for v in (s.A, s.B, s.C, s.D))
 
 
 def _plant_tf(plant: Plant) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,7 @@ from ..model.plant import Plant
 from ..model.system import ResetSystem
 from .discrete import DiscreteLoop, discretise_loop
 from .experiment import Experiment, ReferenceSignal, run_options, sensor_noise
-from .feedforward import exact_feedforward, filtered_feedforward
+from .feedforward import exact_feedforward, filtered_feedforward, plant_key
 from .loop import SimulationResult, simulate
 
 
@@ -31,10 +31,14 @@ def feedforward_signal(plant: Plant, experiment: Experiment, ref: ReferenceSigna
     return filtered_feedforward(plant, spec.poles_hz, ref.r, experiment.sample_time)
 
 
-def _plant_key(plant: Plant) -> bytes:
-    s = plant.system
-    return b"" if s is None else b"|".join(np.ascontiguousarray(v).tobytes()
-                                           for v in (s.A, s.B, s.C))
+def cached_feedforward(cache: dict, plant: Plant, experiment: Experiment, refs: dict,
+                       key: str) -> np.ndarray:
+    """:func:`feedforward_signal` of reference ``refs[key]``, kept in ``cache`` by (model,
+    reference) (Table II's runs and a campaign's workers share it)."""
+    ff_key = (plant_key(plant), key)
+    if ff_key not in cache:
+        cache[ff_key] = feedforward_signal(plant, experiment, refs[key])
+    return cache[ff_key]
 
 
 # --------------------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ from ..model.plant import Plant
 from ..model.system import ResetSystem
 from . import ranking
 from .experiment import Experiment, build_reference
-from .runs import RunResult, _plant_key, analyse_loop, feedforward_signal, run_controller
+from .runs import RunResult, analyse_loop, cached_feedforward, run_controller
 
 # --------------------------------------------------------------------------------------------
 # Table II
@@ -141,11 +141,9 @@ def table2(controllers: list[tuple[str, str, ResetSystem, Plant]], experiment: E
         ff_plant = model if model is not None else plant
         loop = analyse_loop(simulated_plant, system, experiment)
         for k in TABLE2_REFERENCES:
-            ff_key = (_plant_key(ff_plant), k)
-            if ff_key not in ff_cache:
-                ff_cache[ff_key] = feedforward_signal(ff_plant, experiment, refs[k])
+            ff = cached_feedforward(ff_cache, ff_plant, experiment, refs, k)
             runs[k].append(run_controller(name, system, simulated_plant, experiment, refs[k],
-                                          seed, label, ff_cache[ff_key], loop=loop))
+                                          seed, label, ff, loop=loop))
     simulated = table2_values(runs)
     labels = tuple(label for _, label, _, _ in controllers)
     paper = np.array([paper_row(lab) for lab in labels], dtype=float)

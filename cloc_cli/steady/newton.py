@@ -222,9 +222,7 @@ def _newton(F: Flow, times, X, P, tol=1e-13, max_iter=40, flip: bool = False) ->
         blocks = _blocks(F, times, X, P, flip) if fast else None
         res, delta = _kernel_step(F, times, X, P, flip, condensed=False, blocks=blocks) \
             if fast else _python_step(F, times, X, P, flip)
-        if delta is None:
-            return NewtonRun(times, X, it, np.inf, False)
-        if not np.all(np.isfinite(delta)):
+        if delta is None or not np.all(np.isfinite(delta)):
             return NewtonRun(times, X, it, np.inf, False)
         dX, dt = delta[: m * n].reshape(m, n), delta[m * n:]
         # keep the instants ordered: move none by more than a third of its smallest gap
@@ -303,7 +301,7 @@ def multiplier_accuracy(F: Flow, times, X, P, flip: bool, mu: np.ndarray,
     top = float(np.max(np.abs(mu)))
     changes = []
     with np.errstate(all="ignore"):
-        if before is not None and (before[2] is not None or before[0] is not None):
+        if before is not None:  # its blocks (kernel path) or its instants and states
             changes.append(abs(float(np.max(np.abs(
                 _multipliers(F, before[0], before[1], P, flip, before[2])))) - top))
         _, delta = _kernel_step(F, times, X, P, flip, blocks=blocks) if _kernel_ready(F) \

@@ -326,14 +326,15 @@ def test_the_pool_inherits_the_feedforward_computed_before_it_forks():
     # first chunk on the paper campaign, issue 23 goal 5): it is computed once, before the fork,
     # and equals the direct computation bit for bit
     from cloc_cli.simulation.campaign import evaluate as ev
-    from cloc_cli.simulation.runs import _plant_key, feedforward_signal
+    from cloc_cli.simulation.feedforward import plant_key
+    from cloc_cli.simulation.runs import feedforward_signal
     from cloc_cli.simulation.table2 import TABLE2_REFERENCES
 
     camp = load_campaign(CONFIGS / "campaigns" / "table2_robustness.yaml", samples=2)
     ev.clear_caches()
     ev._prepare(camp)
     refs, ff = ev._references(camp)
-    models = {_plant_key(ev._model(camp, e)): ev._model(camp, e) for e in camp.controllers}
+    models = {plant_key(ev._model(camp, e)): ev._model(camp, e) for e in camp.controllers}
     assert set(ff) == {(key, k) for key in models for k in TABLE2_REFERENCES}
     for (key, k), value in ff.items():
         assert np.array_equal(value, feedforward_signal(models[key], camp.experiment, refs[k]))

@@ -327,20 +327,15 @@ def _prepare(campaign: Campaign) -> None:
     computing the feedforward again: 40 ms of each worker's first chunk on the paper
     campaign; the designs come from the design phase)."""
     from .._blas import single_blas_thread
-    from ..runs import _plant_key, feedforward_signal
+    from ..runs import cached_feedforward
 
     warm_up()
     with single_blas_thread():
         refs, ff = _references(campaign)
-        exp = campaign.experiment
         for entry in campaign.controllers:
-            model = _model(campaign, entry)
             for k in TABLE2_REFERENCES:
-                key = (_plant_key(model), k)
-                if key in ff:
-                    continue
                 try:
-                    ff[key] = feedforward_signal(model, exp, refs[k])
+                    cached_feedforward(ff, _model(campaign, entry), campaign.experiment, refs, k)
                 except Exception:  # noqa: BLE001 - left to the task, which reports it as before
                     pass
 
