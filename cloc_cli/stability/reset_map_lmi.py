@@ -279,8 +279,12 @@ def _solve_lmi(trs: list[Transition], n: int, p_max: float = _P_MAX,
                      float(x[i_t]), P, U, duals, dt)
 
 
-def _solve_lmi_cvxpy(trs: list[Transition], n: int, p_max: float = _P_MAX) -> _Solution:
-    """:func:`_solve_lmi` written with cvxpy (the reference for tests; slow to compile)."""
+def cvxpy_problem(trs: list[Transition], n: int, p_max: float | None = _P_MAX,
+                  feasibility: bool = False):
+    """The LMI of :func:`_solve_lmi` in cvxpy: ``(problem, P, U, t)``, ``P`` by kind, ``U``
+    per transition (None without sign rows). ``p_max`` None: no upper bound on ``P``;
+    ``feasibility``: find a point with ``t >= 1e-6`` instead of maximising ``t`` (the
+    prototypes in docs/stability_forms solve it with SCS)."""
     import cvxpy as cp
 
     kinds = sorted({tr.kind_in for tr in trs} | {tr.kind_out for tr in trs})
@@ -289,7 +293,7 @@ def _solve_lmi_cvxpy(trs: list[Transition], n: int, p_max: float = _P_MAX) -> _S
     eye = np.eye(n)
     cons = []
     for Pk in P.values():
-        cons += [Pk >> eye, Pk << p_max * eye]
+        cons += [Pk >> eye] + ([] if p_max is None else [Pk << p_max * eye])
     Us = []
     for tr in trs:
         Q = P[tr.kind_in] - tr.M.T @ P[tr.kind_out] @ tr.M
@@ -303,9 +307,18 @@ def _solve_lmi_cvxpy(trs: list[Transition], n: int, p_max: float = _P_MAX) -> _S
         else:
             Us.append(None)
             Q = tr.W.T @ Q @ tr.W
-            size = n - 1
+            size = tr.W.shape[1]
         cons.append((Q + Q.T) / 2 - t * np.eye(size) >> 0)
-    prob = cp.Problem(cp.Maximize(t), cons)
+    if feasibility:
+        return cp.Problem(cp.Minimize(0), cons + [t >= 1e-6]), P, Us, t
+    return cp.Problem(cp.Maximize(t), cons), P, Us, t
+
+
+def _solve_lmi_cvxpy(trs: list[Transition], n: int, p_max: float = _P_MAX) -> _Solution:
+    """:func:`_solve_lmi` written with cvxpy (the reference for tests; slow to compile)."""
+    import cvxpy as cp
+
+    prob, P, Us, t = cvxpy_problem(trs, n, p_max)
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)

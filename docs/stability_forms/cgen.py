@@ -15,12 +15,11 @@ usage: cgen.py LOOP K [recentrings] [p_max] [rows]
 Every figure is printed and appended to docs/stability_forms/cgen.log."""
 import sys
 import time
-from pathlib import Path
 
 import clarabel
 import numpy as np
 import scipy.sparse as sp
-from common import load, starts, used_transitions
+from common import load, logger, starts, used_transitions
 
 from cloc_cli.stability.reset_map_lmi import _solve_lmi, _svec, _triu, lmi_size
 from cloc_cli.stability.sampled import verify_sampled_certificate
@@ -32,14 +31,7 @@ recentrings = int(sys.argv[3]) if len(sys.argv) > 3 else 4
 p_max = float(sys.argv[4]) if len(sys.argv) > 4 else 1e6
 k_rows = int(sys.argv[5]) if len(sys.argv) > 5 else 16
 N = 49
-LOG = Path(__file__).with_name("cgen.log")
-
-
-def say(*a):
-    s = " ".join(str(v) for v in a)
-    print(s, flush=True)
-    with LOG.open("a") as f:
-        f.write(s + "\n")
+say = logger("cgen.log")
 
 
 def margin_of(tr, P):

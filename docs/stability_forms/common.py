@@ -119,3 +119,18 @@ def used_transitions(trs, runs):
                     used[q] += 1
                     break
     return used
+
+
+def logger(log_name: str):
+    """``say(*parts)``: print a line and append it to ``docs/stability_forms/<log_name>``."""
+    from pathlib import Path
+
+    log = Path(__file__).with_name(log_name)
+
+    def say(*parts):
+        line = " ".join(str(v) for v in parts)
+        print(line, flush=True)
+        with log.open("a") as f:
+            f.write(line + "\n")
+
+    return say

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import clarabel
 import numpy as np
-from common import load
+from common import load, logger
 from forms import check
 from paths import path_transition
 
@@ -45,14 +45,7 @@ name, N, K, mode, max_iter = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sy
     int(sys.argv[5])
 n_rows = int(sys.argv[6]) if len(sys.argv) > 6 else 16
 state = sys.argv[7] if len(sys.argv) > 7 else None
-LOG = Path(__file__).with_name("macroconv.log")
-
-
-def say(*a):
-    s = " ".join(str(v) for v in a)
-    print(s, flush=True)
-    with LOG.open("a") as f:
-        f.write(s + "\n")
+say = logger("macroconv.log")
 
 
 zl, _, _ = load(name)

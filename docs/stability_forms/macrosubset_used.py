@@ -10,11 +10,10 @@ default 16; 64 = every row of every interval up to N = 49; centre: mean (default
 the form of the largest condition number, recentre.py's default)"""
 import sys
 import time
-from pathlib import Path
 
 import clarabel
 import numpy as np
-from common import load, starts, used_transitions
+from common import load, logger, starts, used_transitions
 
 from cloc_cli.stability.reset_map_lmi import _solve_lmi
 from cloc_cli.stability.sampled import verify_sampled_certificate
@@ -23,7 +22,7 @@ from cloc_cli.stability.sampled_transitions import _macro_transitions
 
 LAST = {}
 _orig = clarabel.DefaultSolver
-LOG = Path(__file__).with_name("macrosubset_used.log")
+say = logger("macrosubset_used.log")
 
 
 class _Rec:
@@ -37,12 +36,6 @@ class _Rec:
 
 
 clarabel.DefaultSolver = _Rec
-
-
-def say(s):
-    print(s, flush=True)
-    with LOG.open("a") as f:
-        f.write(s + "\n")
 
 
 name, n_used = sys.argv[1], int(sys.argv[2])

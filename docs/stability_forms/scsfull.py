@@ -13,13 +13,12 @@ Figures are printed and appended to docs/stability_forms/scsfull.log."""
 import sys
 import time
 import warnings
-from pathlib import Path
 
 import cvxpy as cp
 import numpy as np
-from common import load, starts
+from common import load, logger, starts
 
-from cloc_cli.stability.reset_map_lmi import lmi_size
+from cloc_cli.stability.reset_map_lmi import cvxpy_problem, lmi_size
 from cloc_cli.stability.sampled import check_trajectories, verify_sampled_certificate
 from cloc_cli.stability.sampled_runs import simulate_sampled
 from cloc_cli.stability.sampled_transitions import _macro_transitions
@@ -29,14 +28,7 @@ eps = float(sys.argv[4]) if len(sys.argv) > 4 else 1e-6
 max_iters = int(sys.argv[5]) if len(sys.argv) > 5 else 20000
 state = sys.argv[6] if len(sys.argv) > 6 else None
 N, p_max = 49, 1e6
-LOG = Path(__file__).with_name("scsfull.log")
-
-
-def say(*a):
-    s = " ".join(str(v) for v in a)
-    print(s, flush=True)
-    with LOG.open("a") as f:
-        f.write(s + "\n")
+say = logger("scsfull.log")
 
 
 zl0, _, _ = load(name)
@@ -48,33 +40,9 @@ say(f"--- {time.strftime('%H:%M:%S')} {name} macro K = {K}, N = {N}, mode {mode}
     f" max_iters {max_iters}, coordinates {state or 'certificate'}: {len(trs)} transitions "
     f"{lmi_size(trs, n)}")
 t0 = time.time()
-kinds = sorted({tr.kind_in for tr in trs} | {tr.kind_out for tr in trs})
-P = {k: cp.Variable((n, n), symmetric=True) for k in kinds}
-t = cp.Variable()
-eye = np.eye(n)
-cons = []
-for Pk in P.values():
-    cons += [Pk >> eye] + ([Pk << p_max * eye] if mode == "max" else [])
-Us = []
-for tr in trs:
-    Q = P[tr.kind_in] - tr.M.T @ P[tr.kind_out] @ tr.M
-    if tr.E is not None:
-        m = tr.E.shape[0]
-        U = cp.Variable((m, m), symmetric=True)
-        cons += [U >= 0, cp.diag(U) == 0]
-        Us.append(U)
-        Q = Q - tr.E.T @ U @ tr.E
-        size = n
-    else:
-        Us.append(None)
-        Q = tr.W.T @ Q @ tr.W
-        size = tr.W.shape[1]
-    cons.append((Q + Q.T) / 2 - t * np.eye(size) >> 0)
-if mode == "feas":
-    cons.append(t >= 1e-6)
-    prob = cp.Problem(cp.Minimize(0), cons)
-else:
-    prob = cp.Problem(cp.Maximize(t), cons)
+prob, P, Us, t = cvxpy_problem(trs, n, p_max if mode == "max" else None,
+                               feasibility=mode == "feas")
+kinds = sorted(P)
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", UserWarning)
     try:

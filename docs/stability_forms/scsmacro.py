@@ -8,11 +8,10 @@ Figures printed and appended to docs/stability_forms/scsmacro.log."""
 import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import scsbridge
-from common import load, starts
+from common import load, logger, starts
 
 from cloc_cli.stability.reset_map_lmi import _solve_lmi, lmi_size
 from cloc_cli.stability.sampled import check_trajectories, verify_sampled_certificate
@@ -22,14 +21,7 @@ from cloc_cli.stability.sampled_transitions import _macro_transitions
 name, K, mode, max_iters = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
 state = sys.argv[5] if len(sys.argv) > 5 else None
 N = 49
-LOG = Path(__file__).with_name("scsmacro.log")
-
-
-def say(*a):
-    s = " ".join(str(v) for v in a)
-    print(s, flush=True)
-    with LOG.open("a") as f:
-        f.write(s + "\n")
+say = logger("scsmacro.log")
 
 
 zl0, _, _ = load(name)

@@ -7,11 +7,10 @@ scsrecentre.log.
 usage: SCS_EPS=1e-7 scsrecentre.py LOOP JS K [rounds] [max_iters]"""
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import scsbridge
-from common import load
+from common import load, logger
 from forms import build, check
 
 from cloc_cli.stability.reset_map_lmi import _solve_lmi
@@ -19,13 +18,7 @@ from cloc_cli.stability.reset_map_lmi import _solve_lmi
 name, js, K = sys.argv[1], [int(v) for v in sys.argv[2].split(",")], int(sys.argv[3])
 rounds = int(sys.argv[4]) if len(sys.argv) > 4 else 6
 max_iters = int(sys.argv[5]) if len(sys.argv) > 5 else 50000
-LOG = Path(__file__).with_name("scsrecentre.log")
-
-
-def say(s):
-    print(s, flush=True)
-    with LOG.open("a") as f:
-        f.write(s + "\n")
+say = logger("scsrecentre.log")
 
 
 zl, _, _ = load(name)
