@@ -241,20 +241,22 @@ class SampledCertificate:
         keeps it in timing.csv, so that summary.csv is byte-stable)."""
         if self.certified:
             took = f", {self.solve_seconds:.1f} s" if timing else ""
-            why = self.margin_note
-            if why and not timing:  # the seconds left vary from run to run
-                why = re.sub(r"the [0-9.e+-]+ s left", "the time left", why)
+            why = self.margin_note if timing else _untimed(self.margin_note)
             why = f"; the feasible point: {why}" if why else ""
             form = (f", macro form K = {self.macro}: {self.n_transitions} transitions, "
                     f"{self.size.get('variables', 0)} variables" if self.macro else "")
             return (f"V shrinks by lambda = {self.lambda_factor:.9g} per checkpoint (N = {self.N}"
                     f" samples{form}, margin {self.margin:.3g}{took}{why})")
-        note = self.note
-        if not timing:      # a time limit's leftover seconds vary from run to run
-            note = re.sub(r"time limit of [0-9.e+-]+ s", "time limit", note)
-            note = re.sub(r"against [0-9.e+-]+ s left of the time limit",
-                          "against what was left of the time limit", note)
-        return f"not certified: {note}"
+        return f"not certified: {self.note if timing else _untimed(self.note)}"
+
+
+def _untimed(text: str) -> str:
+    """``text`` without the seconds a time limit left, which vary from run to run (the
+    sentence of summary.csv stays byte-stable)."""
+    text = re.sub(r"time limit of [0-9.e+-]+ s", "time limit", text)
+    text = re.sub(r"against [0-9.e+-]+ s left of the time limit",
+                  "against what was left of the time limit", text)
+    return re.sub(r"the [0-9.e+-]+ s left", "the time left", text)
 
 
 def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
@@ -462,7 +464,7 @@ def sampled_certificate(loop: SampledLoop, seed: int = 0, n_runs: int = 48,
         if improve and not estimate < left:
             margin_note = (f"the improvement solve, estimated at {estimate:.0f} s, did not fit the "
                            f"{left:.0f} s left")
-        if improve and estimate < left:
+        elif improve:
             PT = (sol.P["T"] + sol.P["T"].T) / 2
             L = np.linalg.cholesky(PT / np.linalg.eigvalsh(PT)[0]).T
             zl2 = zl.transformed(L)

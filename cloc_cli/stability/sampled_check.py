@@ -57,60 +57,39 @@ class SampledCheck:
 def _rebuild(loop: SampledLoop, tr: Transition) -> tuple[np.ndarray, np.ndarray | None,
                                                         np.ndarray | None]:
     """``(M, E, W)`` of ``tr`` from the loop with matrix powers (independent of
-    :func:`_transitions`)."""
+    :func:`_transitions` and :func:`_macro_transitions`). A transition out of a reset after
+    ``k = tr.ones`` one-sample intervals (the macro form; ``k = 0`` otherwise) starts from
+    ``(J Phi)^(k+1) v``, the error at the ``i``-th reset of the prefix being
+    ``c (J Phi)^(i+1) v`` with the sign ``(-1)^i``; ``RC`` is ``tr.j`` of them to ``C``."""
     mp = np.linalg.matrix_power
     Phi, J, c = loop.Phi, loop.J, loop.c
     JP = J @ Phi
-    ones = int(getattr(tr, "ones", 0))
-    if tr.name == "RC" or ones:
-        return _rebuild_macro(loop, tr, ones)
+    k = int(getattr(tr, "ones", 0))
+    prefix = [-c] + [(-1.0) ** i * (c @ mp(JP, i + 1)) for i in range(k)]
+    A, s = mp(JP, k + 1), (-1.0) ** k    # the state after the prefix, the interval's sign
     if tr.name == "RR":
-        M = mp(Phi, tr.j - 1) @ JP
-        E = [-c] + [c @ mp(Phi, i) @ JP for i in tr.rows] + [-(c @ mp(Phi, tr.j) @ JP)]
-    elif tr.name == "TR":
-        M = mp(Phi, tr.j - 1)
-        E = [c @ mp(Phi, i) for i in tr.rows] + [-(c @ mp(Phi, tr.j))]
+        M = mp(Phi, tr.j - 1) @ A
+        E = prefix + [s * (c @ mp(Phi, i) @ A) for i in tr.rows] + [-s * (c @ mp(Phi, tr.j) @ A)]
     elif tr.name == "RT":
-        M = mp(Phi, tr.j) @ JP
-        E = [-c] + [c @ mp(Phi, i) @ JP for i in tr.rows]
-    elif tr.name == "TT":
-        M = mp(Phi, tr.j)
-        E = [c @ mp(Phi, i) for i in tr.rows]
+        M = mp(Phi, tr.j) @ A
+        E = prefix + [s * (c @ mp(Phi, i) @ A) for i in tr.rows]
     elif tr.name == "RZ":
-        return Phi @ JP, None, scipy.linalg.null_space((c @ Phi)[None, :])
-    elif tr.name == "TZ":
-        return Phi @ J, None, scipy.linalg.null_space(c[None, :])
-    else:  # pragma: no cover - guarded by the dataclass users
-        raise AnalysisError(f"unknown transition {tr.name!r}")
-    return M, _unit(np.array(E)), None
-
-
-def _rebuild_macro(loop: SampledLoop, tr: Transition, k: int) -> tuple:
-    """``(M, E, W)`` of a macro transition (``k`` one-sample intervals first; ``RC``: ``tr.j``
-    of them to ``C``) with matrix powers: the state after the ``k``-th reset of the prefix is
-    ``(J Phi)^(k+1) v``, the error at the ``i``-th reset ``c (J Phi)^(i+1) v`` with the sign
-    ``(-1)^i``."""
-    mp = np.linalg.matrix_power
-    Phi, J, c = loop.Phi, loop.J, loop.c
-    JP = J @ Phi
-    if tr.name == "RC":
+        return Phi @ A, None, scipy.linalg.null_space((c @ Phi @ mp(JP, k))[None, :])
+    elif tr.name == "RC":
         K = tr.j
         E = ([-c] + [(-1.0) ** i * (c @ mp(JP, i + 1)) for i in range(K)]
              + [(-1.0) ** K * (c @ Phi @ mp(JP, K))])
         return mp(JP, K), _unit(np.array(E)), None
-    A = mp(JP, k + 1)
-    s = (-1.0) ** k
-    E = [-c] + [(-1.0) ** i * (c @ mp(JP, i + 1)) for i in range(k)]
-    if tr.name == "RR":
-        M = mp(Phi, tr.j - 1) @ A
-        E += [s * (c @ mp(Phi, i) @ A) for i in tr.rows] + [-s * (c @ mp(Phi, tr.j) @ A)]
-    elif tr.name == "RT":
-        M = mp(Phi, tr.j) @ A
-        E += [s * (c @ mp(Phi, i) @ A) for i in tr.rows]
-    elif tr.name == "RZ":
-        return Phi @ A, None, scipy.linalg.null_space((c @ Phi @ mp(JP, k))[None, :])
+    elif tr.name == "TR":
+        M = mp(Phi, tr.j - 1)
+        E = [c @ mp(Phi, i) for i in tr.rows] + [-(c @ mp(Phi, tr.j))]
+    elif tr.name == "TT":
+        M = mp(Phi, tr.j)
+        E = [c @ mp(Phi, i) for i in tr.rows]
+    elif tr.name == "TZ":
+        return Phi @ J, None, scipy.linalg.null_space(c[None, :])
     else:  # pragma: no cover - guarded by the dataclass users
-        raise AnalysisError(f"unknown macro transition {tr.name!r}")
+        raise AnalysisError(f"unknown transition {tr.name!r}")
     return M, _unit(np.array(E)), None
 
 

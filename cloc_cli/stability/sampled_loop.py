@@ -71,6 +71,13 @@ class SampledLoop:
     output_unit: str = "m"
 
     @property
+    def output_scale(self) -> float:
+        """Metres per ``output_unit`` (:attr:`cloc_cli.model.plant.Plant.output_scale`)."""
+        from ..model.plant import OUTPUT_UNITS
+
+        return OUTPUT_UNITS[self.output_unit]
+
+    @property
     def n(self) -> int:
         return self.Phi.shape[0]
 

@@ -28,11 +28,12 @@ class SampledRuns:
         ``-log_norm_final / (K T)`` (1/s); positive = decaying.
     n_samples : int
     checkpoints : list of tuple or None
-        Per run, ``(kinds, states, log_scales, samples)``: kinds ``"R"``, ``"R<j>"``, ``"T"``;
+        Per run, ``(kinds, states, log_scales, samples)``: kinds ``"R"``, ``"R<j>"``, ``"T"``,
+        ``"C"`` (the macro rule);
         unit states whose true norm is ``exp(log_scale)``; sample index. None unless ``n_tail``
         was given.
     max_clip : float
-        Largest ``|u - sat(u)|`` over the runs (V; 0 without ``u_limits``).
+        Largest ``|u - sat(u)|`` over the runs (command units; 0 without ``u_limits``).
     """
 
     intervals: np.ndarray
@@ -48,8 +49,9 @@ def simulate_sampled(loop: SampledLoop, x0: np.ndarray, n_samples: int,
                      u_limits: tuple | None = None, macro: int = 0) -> SampledRuns:
     """Run the sampled reset law from the rows of ``x0`` (shape (R, n)), ``e[-1] = 0``.
 
-    ``u_limits = (lo, hi)`` (V): the applied command is ``clip(k_u x, lo, hi)`` (the command
-    limit of the experiment, no anti-windup: :func:`cloc_cli.simulation.loop.reference_step`);
+    ``u_limits = (lo, hi)`` (command units, e.g. V or A): the applied command is
+    ``clip(k_u x, lo, hi)`` (the command limit of the experiment, no anti-windup:
+    :func:`cloc_cli.simulation.loop.reference_step`);
     the loop is then not homogeneous, so the states are not renormalised (``log_scales`` of
     the checkpoints stay 0) and ``max_clip`` records the largest ``|u - sat(u)|``.
 

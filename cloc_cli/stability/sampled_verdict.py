@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model.plant import OUTPUT_UNITS
 from .regional import RegionalCertificate, RegionCheck, linear_region, verify_region
 from .sampled import VERDICT_SAMPLED, SampledCertificate, sampled_certificate
 from .sampled_loop import SampledLoop
@@ -81,7 +80,7 @@ class SampledAnalysis:
                     f"{chk.level_ratio:.6g}, clipped {chk.clipped:.3g} {u})")
         return (f"; with the command limit +-{r.u_limit:g} {u}: every state with V_T <= "
                 f"{r.level:.6g} converges without reaching the limit (|e| <= "
-                f"{r.error_extent / OUTPUT_UNITS[y]:.4g} {y}, |u| <= "
+                f"{r.error_extent / self.loop.output_scale:.4g} {y}, |u| <= "
                 f"{r.command_extent:.4g} {u} at the checkpoint; set by {r.worst}; verified "
                 f"along {chk.n_runs} saturated runs from its boundary)")
 

@@ -101,7 +101,9 @@ def test_macro_checkpoints_are_chains_of_macro_transitions(testbed):
     labels = _explain(zl, ss._macro_transitions(zl, N, K, {}), runs)
     assert None not in labels
     used = Counter(labels)
-    # the chattering cycle (15 or 16, 2, 2, 1, 1, 1, 1, 1): prefixed transitions and C occur
+    # the chattering cycle (15 or 16, 2, 2, 1, 1, 1, 1, 1) of about 25 samples: the 12 runs of
+    # 3000 samples hold about 1,400 cycles, each with one RC and one prefixed 15/16 step (100:
+    # a fourteenth of that, so a rule that drops C or the prefixes fails)
     assert used["RC"] > 100 and used["1,1,RR15 from C"] + used["1,1,RR16 from C"] > 100
     kinds = Counter(k for ks, *_ in runs.checkpoints for k in ks)
     plain = ss.simulate_sampled(zl, x0, 3000, n_tail=N)
@@ -112,8 +114,11 @@ def test_macro_checkpoints_are_chains_of_macro_transitions(testbed):
 
 
 def test_macro_off_keeps_the_checkpoints_of_the_form_of_sampled_py(testbed):
+    # (review: a and b are the same call, macro=0 being the default; the check that can fail
+    # is that every step of a is one transition of the form of sampled.py)
     zl, x0 = testbed
     a = ss.simulate_sampled(zl, x0, 1500, n_tail=49)
+    assert None not in _explain(zl, ss._transitions(zl, 49, {}), a)
     b = ss.simulate_sampled(zl, x0, 1500, n_tail=49, macro=0)
     for (ka, sa, la, ia), (kb, sb, lb, ib) in zip(a.checkpoints, b.checkpoints, strict=True):
         assert ka.tolist() == kb.tolist() and ia.tolist() == ib.tolist()
@@ -145,6 +150,7 @@ def test_trajectory_check_of_the_macro_form_uses_the_C_checkpoints():
     cert = ss.sampled_certificate(clegg_loop(0.0), seed=0, n_runs=24, macro=1,
                                   macro_first=True, improve=False)
     assert cert.certified, cert.note
+    assert cert.margin_note == "the improvement was not asked for (improve=False)"
     zl = clegg_loop(0.0).transformed(cert.T)
     runs = ss.simulate_sampled(zl, ss.initial_states(zl, np.eye(zl.n), 24, 0), 2000,
                                n_tail=cert.N, macro=1)
@@ -172,6 +178,8 @@ def test_a_diverging_loop_is_never_certified_by_the_macro_form():
                                       macro_first=True, solve_if_diverged=True)
         assert cert.diverged and not cert.certified
         assert cert.simulated_decay_rate < 0
+        # and the form itself is not accepted (certified already excludes a diverging loop)
+        assert cert.check is None or not (cert.check.passed and cert.trajectories.passed)
 
 
 def test_macro_arguments_are_checked():
