@@ -74,9 +74,11 @@ def register(app: typer.Typer) -> None:
         from ..arguments import check_sample_rate, check_time_limit
         from ..io.artifacts import check_output_dir
         from ..io.formats.stability import SHORT_COLUMNS, short_row
+        from ..io.specs import check_specs
         from ..stability.report import VERDICT_RULE, VERDICT_SIM
 
         check_output_dir(out, "stability")
+        check_specs(specs or [], plant, resolve_kp)  # a bad spec refused before the progress bar
         # checked here under the options' names (the library names them sample_rate_hz, ...)
         if sample_rate is not None:
             check_sample_rate(sample_rate, "sample_rate", maximum=1e9)

@@ -64,7 +64,8 @@ class PeriodicOrbit:
         peak, Parseval); where not, they are NaN (never written).
     multiplier_accuracy : float
         How far ``max_multiplier`` moves over one Newton step at the orbit
-        (:func:`cloc_cli.steady.newton.multiplier_accuracy`; 0 for an orbit without resets).
+        (:func:`cloc_cli.steady.newton.multiplier_accuracy`; for an orbit without resets the
+        difference to ``max |e^(lam P)|`` of the loop's eigenvalues).
     """
 
     omega: float
@@ -324,7 +325,10 @@ def periodic_orbit(loop: ClosedLoop, omega: float, harmonics=(1, 3, 5), input="r
             starts, ends, Xs = np.zeros(1), np.array([P]), X
             mu = np.linalg.eigvals(F.expm(P)[:n, :n])
             mu = mu[np.argsort(-np.abs(mu))]
-            mu_acc = 0.0
+            # against the second path |e^(lam P)| from the loop's eigenvalues (it was written
+            # as exact, 0, while the two differ by ~1e-12 relative; a user's check, 2026-12-18)
+            lam = np.linalg.eigvals(F.M[:n, :n])
+            mu_acc = abs(float(np.abs(mu[0])) - float(np.max(np.exp(lam.real * P))))
         with np.errstate(all="ignore"):
             E_n, U_n, rms, pe, pu = _orbit_quantities(F, starts, Xs, ends, harmonics,
                                                       points_per_period,

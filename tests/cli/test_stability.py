@@ -70,6 +70,14 @@ def test_cli_rejects_bad_input_before_writing(tmp_path):
                               str(tmp_path / "o")])
     assert res.exit_code == 2 and "expected an existing file" in res.output
     assert not (tmp_path / "o").exists()
+    # a key typo: one line, before the progress bar (a user saw the bar's line first)
+    typo = tmp_path / "typo.yaml"
+    typo.write_text(spec.read_text().replace("kp:", "kpp:", 1))
+    res = runner.invoke(app, ["stability", str(typo), "--plant", str(plant), "--out",
+                              str(tmp_path / "o")])
+    assert res.exit_code == 2 and "unknown key 'kpp'" in res.output
+    assert res.output.strip().count("\n") == 0 and "stability" not in res.output.split(":")[0]
+    assert not (tmp_path / "o").exists()
 
 
 CLEGG_UNSTABLE_BASE = """

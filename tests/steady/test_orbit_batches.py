@@ -609,3 +609,20 @@ def test_a_newton_run_that_has_lost_its_way_stops_early(cloc_pi_2, monkeypatch):
     assert orbit.converged and orbit.reset_times.size == 62
     failed = [r for r in runs if not r.ok]
     assert failed and all(r.iterations <= 20 for r in failed)
+
+
+def test_a_linear_loops_multiplier_has_its_rounding_as_accuracy():
+    # a user's check (2026-12-18): the voice-coil PID's max |mu| at 1 Hz was written with 17
+    # digits and accuracy 0, 7.8e-12 relative from exp(-35.5158 T); the accuracy is now the
+    # difference to that second path, |e^(lam P)| of the loop's eigenvalues (measured 7.8e-12,
+    # 7.8e-13, 1.1e-13 relative at 1, 10, 80 Hz; bounds 0 < acc <= 1e-9 |mu|)
+    plant = load_plant(CONFIGS / "examples" / "voicecoil" / "plant.yaml")
+    system = load_controller(CONFIGS / "examples" / "voicecoil" / "pid.yaml",
+                             plant=plant).compile(plant)
+    loop = close_loop(plant, system)
+    for f in (1.0, 80.0):
+        orbit = periodic_orbit(loop, TWO_PI * f, (1,))
+        assert orbit.converged and orbit.reset_times.size == 0
+        assert 0 < orbit.multiplier_accuracy <= 1e-9 * orbit.max_multiplier
+        rate = np.max(np.linalg.eigvals(loop.A).real)
+        assert orbit.max_multiplier == pytest.approx(np.exp(rate / f), rel=1e-9)
